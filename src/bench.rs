@@ -1,0 +1,190 @@
+//! Fixed benchmark scenes for `rbcflow bench`: a fixed number of steps after a warm-up,
+//! repeated, reporting the median.
+//!
+//! MLUPS counts box nodes (lbmpy's convention); `fluid_mlups` counts fluid nodes only.
+
+use crate::case::{
+    Case, DomainSpec, DriveSpec, FluidSpec, LatticeSpec, MAGIC_POISEUILLE, MonitorSpec,
+    ObserveSpec, OutputSpec, Scene, StopSpec,
+};
+use crate::geometry::{Region, Shape};
+use crate::lattice::{CollisionKind, Precision, Storage};
+use crate::sim::Simulation;
+use serde::Serialize;
+use std::time::Instant;
+
+/// One benchmark result.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchRecord {
+    pub name: String,
+    pub nx: usize,
+    pub ny: usize,
+    pub precision: String,
+    pub threads: usize,
+    pub steps: u64,
+    /// Median wall time of one repetition of `steps` steps.
+    pub seconds: f64,
+    pub mlups: f64,
+    pub fluid_mlups: f64,
+    /// Share of step time in membrane and IB work (0 for cell-free scenes).
+    pub ib_fraction: f64,
+}
+
+/// A benchmark scene.
+pub struct BenchScene {
+    pub name: &'static str,
+    pub case: Case,
+    pub steps: u64,
+}
+
+fn base_case(name: &str, dx_m: f64, size_m: (f64, f64), geometry: Vec<Region>) -> Case {
+    Case {
+        name: name.into(),
+        fluid: FluidSpec {
+            density_kg_m3: 1000.0,
+            viscosity_pa_s: 1.2e-3,
+        },
+        lattice: LatticeSpec {
+            dx_m,
+            tau: 1.0,
+            collision: CollisionKind::Bgk,
+            trt_magic: MAGIC_POISEUILLE,
+            precision: Precision::F64,
+        },
+        drive: DriveSpec {
+            pressure_gradient_pa_m: 1.2e6,
+        },
+        domain: DomainSpec {
+            origin_m: (0.0, 0.0),
+            size_m,
+        },
+        geometry,
+        stop: StopSpec::Time { end_s: 1.0 },
+        monitor: MonitorSpec::default(),
+        observe: ObserveSpec {
+            stations: vec![],
+            flux: Default::default(),
+        },
+        output: OutputSpec::default(),
+    }
+}
+
+/// The paper's bifurcation: island centre at `island_cy_m`.
+pub fn bifurcation_regions(island_cy_m: f64) -> Vec<Region> {
+    vec![
+        Region::Union(Shape::Strip {
+            y_min_m: 10e-6,
+            y_max_m: 30e-6,
+        }),
+        Region::Union(Shape::Ellipse {
+            centre_m: (70e-6, 20e-6),
+            semi_axes_m: (34e-6, 18e-6),
+        }),
+        Region::Difference(Shape::Ellipse {
+            centre_m: (70e-6, island_cy_m),
+            semi_axes_m: (20e-6, 8e-6),
+        }),
+    ]
+}
+
+/// The fixed scenes, both precisions each.
+pub fn scenes() -> Vec<BenchScene> {
+    let mut v = Vec::new();
+    for p in [Precision::F64, Precision::F32] {
+        // 2048 x 2048, every node fluid; the box's y edges are bounce-back walls.
+        let dx = 0.25e-6;
+        let side = 2048.0 * dx;
+        let mut c = base_case(
+            "channel_2048",
+            dx,
+            (side, side),
+            vec![Region::Union(Shape::Strip {
+                y_min_m: -1.0,
+                y_max_m: 1.0,
+            })],
+        );
+        c.lattice.precision = p;
+        v.push(BenchScene {
+            name: "channel_2048",
+            case: c,
+            steps: 20,
+        });
+        let mut c = base_case(
+            "bifurcation_asym",
+            0.25e-6,
+            (140e-6, 40e-6),
+            bifurcation_regions(23e-6),
+        );
+        c.lattice.precision = p;
+        v.push(BenchScene {
+            name: "bifurcation_asym",
+            case: c,
+            steps: 400,
+        });
+        // 560 x 160 box, all fluid: the populations fit in cache.
+        let mut c = base_case(
+            "box_560x160",
+            0.25e-6,
+            (140e-6, 40e-6),
+            vec![Region::Union(Shape::Strip {
+                y_min_m: -1.0,
+                y_max_m: 1.0,
+            })],
+        );
+        c.lattice.precision = p;
+        v.push(BenchScene {
+            name: "box_560x160",
+            case: c,
+            steps: 400,
+        });
+    }
+    v
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn time_scene<T: Storage>(scene: Scene, steps: u64, reps: usize) -> (usize, usize, f64) {
+    let (nx, ny) = (scene.grid().nx, scene.grid().ny);
+    let mut sim = Simulation::<T>::new(scene);
+    sim.advance((steps / 4).max(2));
+    let times: Vec<f64> = (0..reps)
+        .map(|_| {
+            let t0 = Instant::now();
+            sim.advance(steps);
+            t0.elapsed().as_secs_f64()
+        })
+        .collect();
+    (nx, ny, median(times))
+}
+
+/// Run one scene `reps` times in the current rayon pool.
+pub fn run_scene(b: &BenchScene, reps: usize) -> BenchRecord {
+    let scene = Scene::new(b.case.clone(), "bench").expect("benchmark scenes are valid");
+    let fluid = scene.geometry.fluid_nodes() as f64;
+    let precision = scene.case.lattice.precision;
+    let (nx, ny, seconds) = match precision {
+        Precision::F32 => time_scene::<f32>(scene, b.steps, reps),
+        Precision::F64 => time_scene::<f64>(scene, b.steps, reps),
+    };
+    let updates = b.steps as f64 / seconds / 1e6;
+    BenchRecord {
+        name: b.name.into(),
+        nx,
+        ny,
+        precision: precision.name().into(),
+        threads: rayon::current_num_threads(),
+        steps: b.steps,
+        seconds,
+        mlups: updates * (nx * ny) as f64,
+        fluid_mlups: updates * fluid,
+        ib_fraction: 0.0,
+    }
+}

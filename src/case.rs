@@ -1,0 +1,498 @@
+//! Case files: the RON schema (SI units, unknown fields denied) and its validation into a
+//! [`Scene`], the checked description that the rest of the program consumes.
+//!
+//! Nothing downstream reads the case file; it reads the `Scene`.
+
+use crate::geometry::{Geometry, Grid, Region};
+use crate::lattice::{CollisionKind, Precision};
+use crate::units::{self, Units};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+
+/// The TRT magic parameter that makes half-way bounce-back exact for Poiseuille flow.
+pub const MAGIC_POISEUILLE: f64 = 3.0 / 16.0;
+
+/// A case file, as written by the user.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Case {
+    /// A short name, copied into the outputs.
+    pub name: String,
+    pub fluid: FluidSpec,
+    pub lattice: LatticeSpec,
+    pub drive: DriveSpec,
+    pub domain: DomainSpec,
+    /// Applied in order to a box that starts all wall.
+    pub geometry: Vec<Region>,
+    pub stop: StopSpec,
+    #[serde(default)]
+    pub monitor: MonitorSpec,
+    #[serde(default)]
+    pub observe: ObserveSpec,
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidSpec {
+    pub density_kg_m3: f64,
+    /// Dynamic viscosity.
+    pub viscosity_pa_s: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LatticeSpec {
+    /// Lattice spacing.
+    pub dx_m: f64,
+    /// Relaxation time (lattice units, > 1/2); sets dt through the viscosity.
+    pub tau: f64,
+    pub collision: CollisionKind,
+    /// TRT magic parameter Lambda (ignored by BGK).
+    #[serde(default = "default_magic")]
+    pub trt_magic: f64,
+    #[serde(default = "default_precision")]
+    pub precision: Precision,
+}
+
+fn default_magic() -> f64 {
+    MAGIC_POISEUILLE
+}
+fn default_precision() -> Precision {
+    Precision::F64
+}
+
+/// The flow is driven by a uniform body force along +x, equivalent to a pressure gradient.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriveSpec {
+    /// Body force density G = -dp/dx (Pa/m).
+    pub pressure_gradient_pa_m: f64,
+}
+
+/// The lattice box. Periodic in x; its two y edges are walls.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DomainSpec {
+    /// Lower-left corner of the box.
+    #[serde(default)]
+    pub origin_m: (f64, f64),
+    /// Width and height; both must be whole multiples of dx.
+    pub size_m: (f64, f64),
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum StopSpec {
+    /// Stop at a fixed physical time.
+    Time { end_s: f64 },
+    /// Stop when the relative velocity change per unit physical time,
+    /// `|u(t) - u(t - T)| / (|u(t)| T)` with `T` the monitor interval, falls below the
+    /// tolerance (1/s); or at `max_time_s`, whichever comes first.
+    SteadyState {
+        tolerance_per_s: f64,
+        max_time_s: f64,
+    },
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MonitorSpec {
+    /// How often (physical time) the steady-state and stability checks run.
+    pub interval_s: f64,
+    /// The run stops as diverged when the largest velocity exceeds this Mach number.
+    pub max_mach: f64,
+}
+
+impl Default for MonitorSpec {
+    fn default() -> Self {
+        MonitorSpec {
+            interval_s: 1e-5,
+            max_mach: 0.3,
+        }
+    }
+}
+
+/// A vertical line where velocity profiles are recorded.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Station {
+    pub name: String,
+    pub x_m: f64,
+}
+
+/// Where fluxes are measured: `parent` on the column nearest `parent_x_m`; `upper` and
+/// `lower` on the column nearest `branch_x_m`, above and below `split_y_m`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FluxSpec {
+    pub parent_x_m: f64,
+    pub branch_x_m: f64,
+    pub split_y_m: f64,
+}
+
+impl Default for FluxSpec {
+    /// The paper's: parent at x = 20 um, branches at x = 70 um split at the island centre of
+    /// the symmetric geometry.
+    fn default() -> Self {
+        FluxSpec {
+            parent_x_m: 20e-6,
+            branch_x_m: 70e-6,
+            split_y_m: 20e-6,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObserveSpec {
+    pub stations: Vec<Station>,
+    pub flux: FluxSpec,
+}
+
+impl Default for ObserveSpec {
+    /// The paper's stations (geometry.md) plus the parent channel at x = 20 um.
+    fn default() -> Self {
+        let st = |name: &str, x_um: f64| Station {
+            name: name.into(),
+            x_m: x_um * 1e-6,
+        };
+        ObserveSpec {
+            stations: vec![
+                st("parent", 20.0),
+                st("diverging_apex", 50.0),
+                st("mid", 70.0),
+                st("converging_apex", 90.0),
+                st("outlet", 138.0),
+            ],
+            flux: FluxSpec::default(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSpec {
+    /// Times at which `profiles.csv` gets a block of rows (one is always written at the end).
+    pub profile_times_s: Vec<f64>,
+    /// Times at which a VTK snapshot is written (one is always written at the end).
+    pub vtk_times_s: Vec<f64>,
+    /// Also write a VTK snapshot every this much physical time.
+    pub vtk_every_s: Option<f64>,
+}
+
+/// Command-line overrides of case values.
+#[derive(Clone, Debug, Default)]
+pub struct Overrides {
+    pub dx_m: Option<f64>,
+    pub tau: Option<f64>,
+    pub collision: Option<CollisionKind>,
+    pub precision: Option<Precision>,
+    /// Replace the stop rule by a fixed end time.
+    pub until_s: Option<f64>,
+}
+
+impl Overrides {
+    pub fn apply(&self, case: &mut Case) {
+        if let Some(v) = self.dx_m {
+            case.lattice.dx_m = v;
+        }
+        if let Some(v) = self.tau {
+            case.lattice.tau = v;
+        }
+        if let Some(v) = self.collision {
+            case.lattice.collision = v;
+        }
+        if let Some(v) = self.precision {
+            case.lattice.precision = v;
+        }
+        if let Some(v) = self.until_s {
+            case.stop = StopSpec::Time { end_s: v };
+        }
+    }
+}
+
+/// A problem with the input, naming where it is.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InputError {
+    /// The file (or "command line").
+    pub origin: String,
+    /// The field path, for example `lattice.tau`, or a `line:column` position.
+    pub location: String,
+    pub message: String,
+}
+
+impl fmt::Display for InputError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}: {}", self.origin, self.location, self.message)
+    }
+}
+
+impl std::error::Error for InputError {}
+
+impl Case {
+    /// Read and parse a case file. Does not validate values; see [`Scene::new`].
+    pub fn load(path: &Path) -> Result<Case, InputError> {
+        let origin = path.display().to_string();
+        let err = |location: &str, message: String| InputError {
+            origin: origin.clone(),
+            location: location.into(),
+            message,
+        };
+        if path.is_dir() {
+            return Err(err("path", "is a directory, not a case file".into()));
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| err("path", e.to_string()))?;
+        Case::parse(&text, &origin)
+    }
+
+    /// Parse RON text; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Case, InputError> {
+        ron::from_str(text).map_err(|e: ron::error::SpannedError| InputError {
+            origin: origin.into(),
+            location: format!("line {}, column {}", e.span.start.line, e.span.start.col),
+            message: e.code.to_string(),
+        })
+    }
+}
+
+/// A checked case: every value in range, the geometry sampled, the lattice derived.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub case: Case,
+    pub geometry: Geometry,
+    pub units: Units,
+    /// Lattice viscosity.
+    pub nu_lat: f64,
+    /// Driving force density in lattice units (along +x).
+    pub force_lat: f64,
+    /// Warnings to show the user before running (Mach, tau).
+    pub warnings: Vec<String>,
+}
+
+impl Scene {
+    /// Validate a case (with overrides already applied) and derive the lattice.
+    pub fn new(case: Case, origin: &str) -> Result<Scene, InputError> {
+        let err = |location: &str, message: String| InputError {
+            origin: origin.into(),
+            location: location.into(),
+            message,
+        };
+        let positive = |location: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(err(
+                    location,
+                    format!("must be a finite number > 0, got {v}"),
+                ))
+            }
+        };
+        positive("fluid.density_kg_m3", case.fluid.density_kg_m3)?;
+        positive("fluid.viscosity_pa_s", case.fluid.viscosity_pa_s)?;
+        positive("lattice.dx_m", case.lattice.dx_m)?;
+        let tau = case.lattice.tau;
+        if !tau.is_finite() || tau <= 0.5 {
+            return Err(err(
+                "lattice.tau",
+                format!(
+                    "must be > 0.5 (the lattice viscosity (tau - 1/2)/3 must be positive), got {tau}"
+                ),
+            ));
+        }
+        if case.lattice.collision == CollisionKind::Trt {
+            positive("lattice.trt_magic", case.lattice.trt_magic)?;
+        }
+        if !case.drive.pressure_gradient_pa_m.is_finite() {
+            return Err(err("drive.pressure_gradient_pa_m", "must be finite".into()));
+        }
+        let (ox, oy) = case.domain.origin_m;
+        if !ox.is_finite() || !oy.is_finite() {
+            return Err(err("domain.origin_m", "must be finite".into()));
+        }
+        let dx = case.lattice.dx_m;
+        let cells = |location: &str, len: f64| -> Result<usize, InputError> {
+            positive(location, len)?;
+            let n = len / dx;
+            let r = n.round();
+            if r < 1.0 || (n - r).abs() > 1e-6 * r.max(1.0) {
+                return Err(err(
+                    location,
+                    format!(
+                        "{len} m is not a whole number of lattice spacings ({dx} m): {n:.6} of them"
+                    ),
+                ));
+            }
+            Ok(r as usize)
+        };
+        let nx = cells("domain.size_m.0", case.domain.size_m.0)?;
+        let ny = cells("domain.size_m.1", case.domain.size_m.1)?;
+        if case.geometry.is_empty() {
+            return Err(err("geometry", "is empty: nothing is fluid".into()));
+        }
+        for (k, r) in case.geometry.iter().enumerate() {
+            let s = match r {
+                Region::Union(s) | Region::Difference(s) => s,
+            };
+            s.check().map_err(|m| err(&format!("geometry[{k}]"), m))?;
+        }
+        match case.stop {
+            StopSpec::Time { end_s } => positive("stop.end_s", end_s)?,
+            StopSpec::SteadyState {
+                tolerance_per_s,
+                max_time_s,
+            } => {
+                positive("stop.tolerance_per_s", tolerance_per_s)?;
+                positive("stop.max_time_s", max_time_s)?;
+            }
+        }
+        positive("monitor.interval_s", case.monitor.interval_s)?;
+        positive("monitor.max_mach", case.monitor.max_mach)?;
+        let in_x = |v: f64| v >= ox && v <= ox + case.domain.size_m.0;
+        for (k, s) in case.observe.stations.iter().enumerate() {
+            if !s.x_m.is_finite() || !in_x(s.x_m) {
+                return Err(err(
+                    &format!("observe.stations[{k}].x_m"),
+                    format!("{} m lies outside the box in x", s.x_m),
+                ));
+            }
+        }
+        for (loc, v) in [
+            ("observe.flux.parent_x_m", case.observe.flux.parent_x_m),
+            ("observe.flux.branch_x_m", case.observe.flux.branch_x_m),
+        ] {
+            if !v.is_finite() || !in_x(v) {
+                return Err(err(loc, format!("{v} m lies outside the box in x")));
+            }
+        }
+        for (k, t) in case.output.profile_times_s.iter().enumerate() {
+            positive(&format!("output.profile_times_s[{k}]"), *t)?;
+        }
+        for (k, t) in case.output.vtk_times_s.iter().enumerate() {
+            positive(&format!("output.vtk_times_s[{k}]"), *t)?;
+        }
+        if let Some(v) = case.output.vtk_every_s {
+            positive("output.vtk_every_s", v)?;
+        }
+
+        let grid = Grid {
+            nx,
+            ny,
+            dx_m: dx,
+            origin_m: (ox, oy),
+        };
+        let geometry = Geometry::sample(grid, &case.geometry);
+        if geometry.fluid_nodes() == 0 {
+            return Err(err("geometry", "leaves no fluid node in the box".into()));
+        }
+        if !geometry.has_through_path() {
+            return Err(err(
+                "geometry",
+                "has no fluid path from x = min to x = max: the flow would be blocked".into(),
+            ));
+        }
+        let nu = case.fluid.viscosity_pa_s / case.fluid.density_kg_m3;
+        let units = Units::diffusive(dx, tau, nu, case.fluid.density_kg_m3);
+        let nu_lat = units::lattice_viscosity(tau);
+        let force_lat = units.force_density_to_lat(case.drive.pressure_gradient_pa_m);
+        let mut scene = Scene {
+            case,
+            geometry,
+            units,
+            nu_lat,
+            force_lat,
+            warnings: vec![],
+        };
+        let est = scene.estimate();
+        if est.mach > 0.1 {
+            scene.warnings.push(format!(
+                "estimated Mach number {:.3} > 0.1: compressibility errors grow as Ma^2; lower tau or dx",
+                est.mach
+            ));
+        }
+        if tau < 0.55 {
+            scene.warnings.push(format!(
+                "tau = {tau} < 0.55: close to the stability limit; expect noise or divergence"
+            ));
+        }
+        Ok(scene)
+    }
+
+    /// Load, override and validate in one go.
+    pub fn load(path: &Path, overrides: &Overrides) -> Result<Scene, InputError> {
+        let mut case = Case::load(path)?;
+        overrides.apply(&mut case);
+        Scene::new(case, &path.display().to_string())
+    }
+
+    pub fn grid(&self) -> Grid {
+        self.geometry.grid
+    }
+
+    /// Estimates made before running.
+    pub fn estimate(&self) -> Estimate {
+        let w = self.geometry.widest_cross_section_m();
+        let mu = self.case.fluid.viscosity_pa_s;
+        let nu = mu / self.case.fluid.density_kg_m3;
+        let g = self.case.drive.pressure_gradient_pa_m.abs();
+        // Plane Poiseuille peak in the widest cross-section: an upper bound for these scenes.
+        let u_max_m_s = g * w * w / (8.0 * mu);
+        let u_lat = self.units.velocity_to_lat(u_max_m_s);
+        let end_s = match self.case.stop {
+            StopSpec::Time { end_s } => end_s,
+            StopSpec::SteadyState {
+                tolerance_per_s,
+                max_time_s,
+            } => {
+                // The slowest viscous mode of the widest section decays at rate
+                // lambda = nu pi^2 / w^2; from rest the relative change rate is about
+                // lambda exp(-lambda t), which reaches the tolerance at ln(lambda/tol)/lambda.
+                let lambda = nu * std::f64::consts::PI.powi(2) / (w * w);
+                let t = (lambda / tolerance_per_s).max(1.0).ln() / lambda;
+                t.min(max_time_s)
+            }
+        };
+        let steps = self.units.steps_for(end_s);
+        let fluid = self.geometry.fluid_nodes();
+        let nodes = self.grid().nodes();
+        let bytes = 2 * 9 * nodes * self.case.lattice.precision.bytes() + nodes * (3 * 8 + 1);
+        Estimate {
+            u_max_m_s,
+            u_max_lat: u_lat,
+            mach: units::mach(u_lat),
+            reynolds: u_max_m_s * w / nu,
+            end_s,
+            steps,
+            fluid_nodes: fluid,
+            box_nodes: nodes,
+            fluid_updates: steps as f64 * fluid as f64,
+            memory_bytes: bytes,
+            wall_s_at_nominal: steps as f64 * fluid as f64 / (NOMINAL_MLUPS * 1e6),
+        }
+    }
+}
+
+/// Fluid-node updates per second assumed for the wall-time estimate before a run (a
+/// conservative figure for this code on two laptop cores; `rbcflow bench` measures it).
+pub const NOMINAL_MLUPS: f64 = 50.0;
+
+/// What a run is expected to cost and reach, before it starts.
+#[derive(Clone, Debug, Serialize)]
+pub struct Estimate {
+    /// Plane-Poiseuille peak velocity of the widest cross-section.
+    pub u_max_m_s: f64,
+    pub u_max_lat: f64,
+    pub mach: f64,
+    /// `u_max w / nu` with `w` the widest cross-section.
+    pub reynolds: f64,
+    /// Physical time the run is expected to reach (steady state: an estimate).
+    pub end_s: f64,
+    pub steps: u64,
+    pub fluid_nodes: usize,
+    pub box_nodes: usize,
+    pub fluid_updates: f64,
+    pub memory_bytes: usize,
+    pub wall_s_at_nominal: f64,
+}

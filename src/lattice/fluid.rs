@@ -1,0 +1,303 @@
+//! Fluid state and the fused stream-collide kernel.
+//!
+//! Layout: structure of arrays, `f[q * n + j * nx + i]`, two copies (read and write) swapped
+//! after every step. What is stored is the *post-collision* state, weight-shifted
+//! (`g = f* - w`). One step pulls each fluid node's populations from its neighbours (or, across
+//! a wall, reflects its own: [`super::boundary`]), computes the moments, collides with Guo
+//! forcing and writes the result. Rows are independent, so they run in parallel with rayon; each
+//! row writes only its own nodes and every reduction sums per-row results in row order, so the
+//! results do not depend on the number of threads.
+
+use super::collision::Collision;
+use super::forcing;
+use super::plan::StreamPlan;
+use super::precision::Storage;
+use super::stencil::{CX, CY, OPP, Q, W};
+use rayon::prelude::*;
+
+/// Body force density on the lattice (lattice units), looked up per node.
+pub trait BodyForce: Sync {
+    fn at(&self, idx: usize) -> (f64, f64);
+}
+
+/// The same force everywhere: the driving pressure gradient.
+#[derive(Clone, Copy, Debug)]
+pub struct UniformForce {
+    pub fx: f64,
+    pub fy: f64,
+}
+
+impl BodyForce for UniformForce {
+    #[inline(always)]
+    fn at(&self, _idx: usize) -> (f64, f64) {
+        (self.fx, self.fy)
+    }
+}
+
+/// A uniform force plus a per-node field (the immersed-boundary force, for example).
+#[derive(Clone, Copy, Debug)]
+pub struct FieldForce<'a> {
+    pub uniform: UniformForce,
+    pub fx: &'a [f64],
+    pub fy: &'a [f64],
+}
+
+impl BodyForce for FieldForce<'_> {
+    #[inline(always)]
+    fn at(&self, idx: usize) -> (f64, f64) {
+        (
+            self.uniform.fx + self.fx[idx],
+            self.uniform.fy + self.fy[idx],
+        )
+    }
+}
+
+/// Macroscopic fields in lattice units, row-major, zero on solid nodes.
+#[derive(Clone, Debug)]
+pub struct Moments {
+    /// Density deviation `rho - 1`.
+    pub drho: Vec<f64>,
+    /// Force-corrected velocity.
+    pub ux: Vec<f64>,
+    pub uy: Vec<f64>,
+}
+
+impl Moments {
+    pub fn zeros(n: usize) -> Self {
+        Moments {
+            drho: vec![0.0; n],
+            ux: vec![0.0; n],
+            uy: vec![0.0; n],
+        }
+    }
+}
+
+/// Raw pointer shared by row tasks that write disjoint indices.
+#[derive(Clone, Copy)]
+struct RowWriter<T>(*mut T);
+unsafe impl<T: Send> Send for RowWriter<T> {}
+unsafe impl<T: Send> Sync for RowWriter<T> {}
+
+impl<T> RowWriter<T> {
+    /// A method, not a field access, so that closures capture the whole (Sync) wrapper.
+    fn ptr(&self) -> *mut T {
+        self.0
+    }
+}
+
+/// The populations of a lattice and the plan that streams them.
+pub struct Fluid<T: Storage> {
+    plan: StreamPlan,
+    n: usize,
+    src: Vec<T>,
+    dst: Vec<T>,
+}
+
+/// One node's collision: moments, force-corrected velocity, Guo source, relaxation.
+#[inline(always)]
+fn update_node<C: Collision>(g: &mut [f64; Q], coll: &C, fx: f64, fy: f64) {
+    let mut drho = 0.0;
+    let mut jx = 0.0;
+    let mut jy = 0.0;
+    for q in 0..Q {
+        drho += g[q];
+        jx += CX[q] as f64 * g[q];
+        jy += CY[q] as f64 * g[q];
+    }
+    let (ux, uy) = forcing::velocity(1.0 + drho, jx, jy, fx, fy);
+    let src = forcing::source(ux, uy, fx, fy);
+    coll.collide(g, drho, ux, uy, &src);
+}
+
+/// Stream and collide one bulk run: node k pulls direction q from `s[q][k]` and writes its
+/// post-collision populations to `d[q][k]`. No wall links and no wrap-around, so every access
+/// is unit-stride.
+#[inline(always)]
+fn stream_run<T: Storage, C: Collision, F: BodyForce>(
+    s: &[&[T]; Q],
+    d: [&mut [T]; Q],
+    len: usize,
+    start: usize,
+    coll: &C,
+    force: &F,
+) {
+    for q in 0..Q {
+        assert!(s[q].len() == len && d[q].len() == len);
+    }
+    let [d0, d1, d2, d3, d4, d5, d6, d7, d8] = d;
+    for k in 0..len {
+        let mut g: [f64; Q] = std::array::from_fn(|q| s[q][k].to_f64());
+        let (fx, fy) = force.at(start + k);
+        update_node(&mut g, coll, fx, fy);
+        d0[k] = T::from_f64(g[0]);
+        d1[k] = T::from_f64(g[1]);
+        d2[k] = T::from_f64(g[2]);
+        d3[k] = T::from_f64(g[3]);
+        d4[k] = T::from_f64(g[4]);
+        d5[k] = T::from_f64(g[5]);
+        d6[k] = T::from_f64(g[6]);
+        d7[k] = T::from_f64(g[7]);
+        d8[k] = T::from_f64(g[8]);
+    }
+}
+
+impl<T: Storage> Fluid<T> {
+    /// A fluid at rest with unit density on every fluid node.
+    pub fn at_rest(plan: StreamPlan) -> Self {
+        let n = plan.nx * plan.ny;
+        Fluid {
+            plan,
+            n,
+            src: vec![T::default(); Q * n],
+            dst: vec![T::default(); Q * n],
+        }
+    }
+
+    /// Set one node's state to the equilibrium of `(1 + drho, ux, uy)` under force `(fx, fy)`,
+    /// so that [`Fluid::moments`] returns exactly these values there.
+    pub fn set_node(&mut self, idx: usize, drho: f64, ux: f64, uy: f64, fx: f64, fy: f64) {
+        let rho = 1.0 + drho;
+        let eq = super::equilibrium::shifted(drho, ux - 0.5 * fx / rho, uy - 0.5 * fy / rho);
+        // Post-collision momentum is rho u + F/2; the shift above put it at rho u - F/2.
+        for q in 0..Q {
+            let cf = CX[q] as f64 * fx + CY[q] as f64 * fy;
+            self.src[q * self.n + idx] = T::from_f64(eq[q] + 3.0 * W[q] * cf);
+        }
+    }
+
+    pub fn plan(&self) -> &StreamPlan {
+        &self.plan
+    }
+
+    /// The stored (post-collision, weight-shifted) populations, `q * n + idx`.
+    pub fn populations(&self) -> &[T] {
+        &self.src
+    }
+
+    /// Bytes held by the two population arrays.
+    pub fn bytes(&self) -> usize {
+        2 * Q * self.n * std::mem::size_of::<T>()
+    }
+
+    /// Advance one time step.
+    pub fn step<C: Collision, F: BodyForce>(&mut self, coll: &C, force: &F) {
+        let (nx, ny, n) = (self.plan.nx, self.plan.ny, self.n);
+        let src: &[T] = &self.src;
+        let out = RowWriter(self.dst.as_mut_ptr());
+        let min_rows = (ny / (8 * rayon::current_num_threads().max(1))).max(1);
+        self.plan
+            .rows
+            .par_iter()
+            .enumerate()
+            .with_min_len(min_rows)
+            .for_each(|(j, row)| {
+                let row_base = j * nx;
+                for run in &row.bulk {
+                    let start = row_base + run.start as usize;
+                    let len = (run.end - run.start) as usize;
+                    // Source slices: direction q at node idx pulls from idx - c_q.
+                    let s: [&[T]; Q] = std::array::from_fn(|q| {
+                        let off = CY[q] as isize * nx as isize + CX[q] as isize;
+                        let at = ((q * n + start) as isize - off) as usize;
+                        &src[at..at + len]
+                    });
+                    // SAFETY: the nodes start..start + len belong to row j alone, so these
+                    // nine destination ranges are disjoint from every other task's, and they
+                    // lie inside the Q * n buffer, which `src` does not alias.
+                    let d: [&mut [T]; Q] = std::array::from_fn(|q| unsafe {
+                        std::slice::from_raw_parts_mut(out.ptr().add(q * n + start), len)
+                    });
+                    stream_run(&s, d, len, start, coll, force);
+                }
+                for e in &row.edge {
+                    let i = e.i as usize;
+                    let idx = row_base + i;
+                    let mut g = [0.0f64; Q];
+                    for q in 0..Q {
+                        g[q] = if e.walls & (1 << q) != 0 {
+                            src[OPP[q] * n + idx].to_f64()
+                        } else {
+                            let si = (i as isize - CX[q] as isize).rem_euclid(nx as isize);
+                            let sj = j as isize - CY[q] as isize;
+                            src[q * n + sj as usize * nx + si as usize].to_f64()
+                        };
+                    }
+                    let (fx, fy) = force.at(idx);
+                    update_node(&mut g, coll, fx, fy);
+                    for (q, &gq) in g.iter().enumerate() {
+                        // SAFETY: as above.
+                        unsafe { out.ptr().add(q * n + idx).write(T::from_f64(gq)) };
+                    }
+                }
+            });
+        std::mem::swap(&mut self.src, &mut self.dst);
+    }
+
+    /// Density deviation and force-corrected velocity of the current state.
+    ///
+    /// The stored post-collision momentum is `rho u + F/2` (BGK and TRT alike), so
+    /// `u = (sum_q c_q g*_q - F/2) / rho`.
+    pub fn moments<F: BodyForce>(&self, force: &F, out: &mut Moments) {
+        let (nx, n) = (self.plan.nx, self.n);
+        let src = &self.src;
+        let plan = &self.plan;
+        out.drho
+            .par_chunks_mut(nx)
+            .zip(out.ux.par_chunks_mut(nx))
+            .zip(out.uy.par_chunks_mut(nx))
+            .enumerate()
+            .for_each(|(j, ((dr, ux), uy))| {
+                dr.fill(0.0);
+                ux.fill(0.0);
+                uy.fill(0.0);
+                let row = &plan.rows[j];
+                let mut visit = |i: usize| {
+                    let idx = j * nx + i;
+                    let (mut d, mut jx, mut jy) = (0.0, 0.0, 0.0);
+                    for q in 0..Q {
+                        let gq = src[q * n + idx].to_f64();
+                        d += gq;
+                        jx += CX[q] as f64 * gq;
+                        jy += CY[q] as f64 * gq;
+                    }
+                    let (fx, fy) = force.at(idx);
+                    let rho = 1.0 + d;
+                    dr[i] = d;
+                    ux[i] = (jx - 0.5 * fx) / rho;
+                    uy[i] = (jy - 0.5 * fy) / rho;
+                };
+                for run in &row.bulk {
+                    (run.start as usize..run.end as usize).for_each(&mut visit);
+                }
+                for e in &row.edge {
+                    visit(e.i as usize);
+                }
+            });
+    }
+
+    /// Total mass, `sum over fluid nodes of rho`, summed row by row in a fixed order.
+    pub fn total_mass(&self) -> f64 {
+        let (nx, n) = (self.plan.nx, self.n);
+        let src = &self.src;
+        let per_row: Vec<f64> = self
+            .plan
+            .rows
+            .par_iter()
+            .enumerate()
+            .map(|(j, row)| {
+                let node = |i: usize| -> f64 {
+                    let idx = j * nx + i;
+                    1.0 + (0..Q).map(|q| src[q * n + idx].to_f64()).sum::<f64>()
+                };
+                let bulk: f64 = row
+                    .bulk
+                    .iter()
+                    .flat_map(|r| r.start as usize..r.end as usize)
+                    .map(node)
+                    .sum();
+                bulk + row.edge.iter().map(|e| node(e.i as usize)).sum::<f64>()
+            })
+            .collect();
+        per_row.iter().sum()
+    }
+}

@@ -1,0 +1,24 @@
+//! The lattice Boltzmann fluid solver, in lattice units throughout.
+//!
+//! - [`stencil`]: the D2Q9 velocity set
+//! - [`equilibrium`]: the equilibrium distribution
+//! - [`collision`]: BGK and TRT
+//! - [`forcing`]: Guo forcing
+//! - [`boundary`]: half-way bounce-back
+//! - [`plan`]: which nodes are streamed and how (fluid runs, wall links)
+//! - [`precision`]: f32 or f64 population storage
+//! - [`fluid`]: the populations and the fused stream-collide kernel
+
+pub mod boundary;
+pub mod collision;
+pub mod equilibrium;
+pub mod fluid;
+pub mod forcing;
+pub mod plan;
+pub mod precision;
+pub mod stencil;
+
+pub use collision::{Bgk, Collision, CollisionKind, Trt};
+pub use fluid::{BodyForce, FieldForce, Fluid, Moments, UniformForce};
+pub use plan::StreamPlan;
+pub use precision::{Precision, Storage};

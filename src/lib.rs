@@ -1,0 +1,15 @@
+//! rbcflow: red blood cells through microvessel bifurcations, on a D2Q9 lattice Boltzmann
+//! fluid.
+//!
+//! Data flow (one way): [`case`] (RON, SI) -> [`case::Scene`] (checked) -> [`units`] (the one
+//! SI/lattice conversion) -> [`geometry`] (wall mask) -> [`lattice`] (populations, kernel) ->
+//! [`sim`] (the step loop) -> [`observe`] (fluxes, profiles) -> [`output`] (JSON, CSV, VTK).
+
+pub mod bench;
+pub mod case;
+pub mod geometry;
+pub mod lattice;
+pub mod observe;
+pub mod output;
+pub mod sim;
+pub mod units;

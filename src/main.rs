@@ -1,0 +1,404 @@
+//! The `rbcflow` command line.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use rbcflow::case::{Estimate, InputError, Overrides, Scene, StopSpec};
+use rbcflow::lattice::{CollisionKind, Precision};
+use rbcflow::output::summary::Status;
+use rbcflow::sim::{self, RunOptions};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Exit code for bad input (case file or arguments).
+const EXIT_INPUT: u8 = 2;
+/// Exit code for a run that went unstable.
+const EXIT_DIVERGED: u8 = 3;
+
+#[derive(Parser)]
+#[command(
+    name = "rbcflow",
+    version,
+    about = "Red blood cells through microvessel bifurcations on a D2Q9 lattice Boltzmann fluid"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a case and write summary.json, profiles.csv and VTK snapshots into DIR.
+    Run(RunArgs),
+    /// Show the derived lattice parameters and the cost of a case without running it.
+    Info(InfoArgs),
+    /// Time fixed scenes and report median MLUPS.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Print a JSON array of records instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
+    /// Run only the scenes with this name.
+    #[arg(long, value_name = "NAME")]
+    only: Option<String>,
+    /// Repetitions per scene (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    reps: usize,
+}
+
+fn cmd_bench(a: BenchArgs) -> ExitCode {
+    let pool = match thread_pool(a.threads) {
+        Ok(p) => p,
+        Err(e) => return usage_error(&e),
+    };
+    let scenes: Vec<_> = rbcflow::bench::scenes()
+        .into_iter()
+        .filter(|s| a.only.as_deref().is_none_or(|n| n == s.name))
+        .collect();
+    if scenes.is_empty() {
+        return usage_error(
+            "--only names no benchmark scene (channel_2048, bifurcation_asym, box_560x160)",
+        );
+    }
+    if a.reps == 0 {
+        return usage_error("--reps must be at least 1");
+    }
+    let mut records = Vec::new();
+    if !a.json {
+        println!(
+            "{:<18} {:>10} {:>5} {:>7} {:>6} {:>10} {:>8} {:>11}",
+            "scene", "size", "prec", "threads", "steps", "median_s", "MLUPS", "fluid_MLUPS"
+        );
+    }
+    for s in &scenes {
+        let r = pool.install(|| rbcflow::bench::run_scene(s, a.reps));
+        if !a.json {
+            println!(
+                "{:<18} {:>10} {:>5} {:>7} {:>6} {:>10.4} {:>8.1} {:>11.1}",
+                r.name,
+                format!("{}x{}", r.nx, r.ny),
+                r.precision,
+                r.threads,
+                r.steps,
+                r.seconds,
+                r.mlups,
+                r.fluid_mlups
+            );
+        }
+        records.push(r);
+    }
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&records).expect("serialisable")
+        );
+    }
+    ExitCode::SUCCESS
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum CollisionArg {
+    Bgk,
+    Trt,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PrecisionArg {
+    F32,
+    F64,
+}
+
+/// Values that override the case file.
+#[derive(Args, Clone)]
+struct OverrideArgs {
+    /// Lattice spacing (m).
+    #[arg(long, value_name = "M")]
+    dx: Option<f64>,
+    /// Relaxation time (> 0.5).
+    #[arg(long, value_name = "T")]
+    tau: Option<f64>,
+    #[arg(long)]
+    collision: Option<CollisionArg>,
+    #[arg(long)]
+    precision: Option<PrecisionArg>,
+    /// Stop at this physical time (s) instead of the case's stop rule.
+    #[arg(long, value_name = "SECONDS")]
+    until: Option<f64>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
+}
+
+impl OverrideArgs {
+    fn overrides(&self) -> Overrides {
+        Overrides {
+            dx_m: self.dx,
+            tau: self.tau,
+            collision: self.collision.map(|c| match c {
+                CollisionArg::Bgk => CollisionKind::Bgk,
+                CollisionArg::Trt => CollisionKind::Trt,
+            }),
+            precision: self.precision.map(|p| match p {
+                PrecisionArg::F32 => Precision::F32,
+                PrecisionArg::F64 => Precision::F64,
+            }),
+            until_s: self.until,
+        }
+    }
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// Case file (RON).
+    case: PathBuf,
+    /// Output directory.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Write into a non-empty output directory.
+    #[arg(long)]
+    force: bool,
+    /// No progress bar and no parameter listing.
+    #[arg(long)]
+    quiet: bool,
+    #[command(flatten)]
+    over: OverrideArgs,
+}
+
+#[derive(Args)]
+struct InfoArgs {
+    /// Case file (RON).
+    case: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    over: OverrideArgs,
+}
+
+fn input_error(e: &InputError) -> ExitCode {
+    eprintln!("error: {e}");
+    ExitCode::from(EXIT_INPUT)
+}
+
+fn usage_error(msg: &str) -> ExitCode {
+    eprintln!("error: {msg}");
+    ExitCode::from(EXIT_INPUT)
+}
+
+fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, String> {
+    let n = match threads {
+        Some(0) => return Err("--threads must be at least 1".into()),
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .map_err(|e| format!("could not start {n} threads: {e}"))
+}
+
+/// The parameter listing shown before a run and by `info`.
+fn describe(scene: &Scene, est: &Estimate) -> String {
+    let g = scene.grid();
+    let u = scene.units;
+    let lat = &scene.case.lattice;
+    let stop = match scene.case.stop {
+        StopSpec::Time { end_s } => format!("at t = {end_s:e} s"),
+        StopSpec::SteadyState {
+            tolerance_per_s,
+            max_time_s,
+        } => format!(
+            "at steady state (change < {tolerance_per_s:e} /s), at most t = {max_time_s:e} s; expected near t = {:.3e} s",
+            est.end_s
+        ),
+    };
+    let mut s = String::new();
+    s += &format!("case        {}\n", scene.case.name);
+    s += &format!(
+        "lattice     {} x {} nodes ({} fluid, {:.1} %), dx = {:e} m\n",
+        g.nx,
+        g.ny,
+        est.fluid_nodes,
+        100.0 * est.fluid_nodes as f64 / est.box_nodes as f64,
+        u.dx_m
+    );
+    s += &format!(
+        "collision   {}{}, tau = {}, nu_lat = {:.5}, precision {}\n",
+        lat.collision.name(),
+        if lat.collision == CollisionKind::Trt {
+            format!(" (Lambda = {})", lat.trt_magic)
+        } else {
+            String::new()
+        },
+        lat.tau,
+        scene.nu_lat,
+        lat.precision.name()
+    );
+    s += &format!("time step   dt = {:.4e} s\n", u.dt_s);
+    s += &format!(
+        "drive       G = {:e} Pa/m = {:.4e} (lattice force density)\n",
+        scene.case.drive.pressure_gradient_pa_m, scene.force_lat
+    );
+    s += &format!(
+        "estimate    u_max = {:.4} m/s = {:.3e} lattice, Mach = {:.4}, Re = {:.3}\n",
+        est.u_max_m_s, est.u_max_lat, est.mach, est.reynolds
+    );
+    s += &format!("stop        {stop}\n");
+    s += &format!(
+        "cost        {} steps, {:.3e} fluid-node updates, {:.1} MiB, about {:.0} s at {} MLUPS\n",
+        est.steps,
+        est.fluid_updates,
+        est.memory_bytes as f64 / (1 << 20) as f64,
+        est.wall_s_at_nominal,
+        rbcflow::case::NOMINAL_MLUPS
+    );
+    for w in &scene.warnings {
+        s += &format!("warning     {w}\n");
+    }
+    s
+}
+
+fn cmd_info(a: InfoArgs) -> ExitCode {
+    let scene = match Scene::load(&a.case, &a.over.overrides()) {
+        Ok(s) => s,
+        Err(e) => return input_error(&e),
+    };
+    let est = scene.estimate();
+    if a.json {
+        let g = scene.grid();
+        let v = serde_json::json!({
+            "case": scene.case.name,
+            "nx": g.nx, "ny": g.ny, "dx_m": scene.units.dx_m, "dt_s": scene.units.dt_s,
+            "tau": scene.case.lattice.tau, "nu_lat": scene.nu_lat,
+            "collision": scene.case.lattice.collision.name(),
+            "trt_magic": scene.case.lattice.trt_magic,
+            "precision": scene.case.lattice.precision.name(),
+            "force_lat": scene.force_lat,
+            "estimate": est,
+            "warnings": scene.warnings,
+        });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&v).expect("serialisable")
+        );
+    } else {
+        print!("{}", describe(&scene, &est));
+    }
+    ExitCode::SUCCESS
+}
+
+/// An output directory is usable if it does not exist, is empty, or `force` is given.
+fn prepare_out_dir(dir: &Path, force: bool) -> Result<(), String> {
+    if dir.exists() {
+        if !dir.is_dir() {
+            return Err(format!("{} exists and is not a directory", dir.display()));
+        }
+        let non_empty = std::fs::read_dir(dir)
+            .map_err(|e| format!("cannot read {}: {e}", dir.display()))?
+            .next()
+            .is_some();
+        if non_empty && !force {
+            return Err(format!(
+                "{} is not empty; pass --force to write into it",
+                dir.display()
+            ));
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))
+}
+
+fn cmd_run(a: RunArgs) -> ExitCode {
+    let scene = match Scene::load(&a.case, &a.over.overrides()) {
+        Ok(s) => s,
+        Err(e) => return input_error(&e),
+    };
+    let pool = match thread_pool(a.over.threads) {
+        Ok(p) => p,
+        Err(e) => return usage_error(&e),
+    };
+    let est = scene.estimate();
+    if !a.quiet {
+        eprint!("{}", describe(&scene, &est));
+        eprintln!("threads     {}", pool.current_num_threads());
+    } else {
+        for w in &scene.warnings {
+            eprintln!("warning: {w}");
+        }
+    }
+    if let Err(e) = prepare_out_dir(&a.out, a.force) {
+        return usage_error(&e);
+    }
+    let opts = RunOptions {
+        out_dir: a.out.clone(),
+        progress: !a.quiet,
+        threads: pool.current_num_threads(),
+    };
+    let result = pool.install(|| sim::run(scene, &opts));
+    match result {
+        Err(e) => {
+            eprintln!("error: writing output in {}: {e}", a.out.display());
+            ExitCode::from(1)
+        }
+        Ok(s) => {
+            match s.status {
+                Status::Diverged => {
+                    let d = s.divergence.as_ref();
+                    eprintln!(
+                        "error: the run diverged at step {} (t = {:.6e} s) at (x, y) = ({:.3e}, {:.3e}) m: {}",
+                        s.steps,
+                        s.time_s,
+                        d.map_or(f64::NAN, |d| d.x_m),
+                        d.map_or(f64::NAN, |d| d.y_m),
+                        s.reason
+                    );
+                    eprintln!(
+                        "       outputs written before this step are intact; see {}/summary.json",
+                        a.out.display()
+                    );
+                    return ExitCode::from(EXIT_DIVERGED);
+                }
+                _ => {
+                    if !a.quiet {
+                        eprintln!(
+                            "done        {} ({}), t = {:.4e} s, {} steps in {:.1} s ({:.1} MLUPS fluid)",
+                            a.out.display(),
+                            s.reason,
+                            s.time_s,
+                            s.steps,
+                            s.wall_s,
+                            s.fluid_mlups
+                        );
+                        eprintln!(
+                            "flux        parent {:.4e}, upper {:.4e}, lower {:.4e} m^2/s; mass drift {:.2e}",
+                            s.flux_m2_s.parent,
+                            s.flux_m2_s.upper,
+                            s.flux_m2_s.lower,
+                            s.mass_drift_rel
+                        );
+                    }
+                }
+            }
+            ExitCode::SUCCESS
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { EXIT_INPUT } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    match cli.command {
+        Command::Run(a) => cmd_run(a),
+        Command::Info(a) => cmd_info(a),
+        Command::Bench(a) => cmd_bench(a),
+    }
+}

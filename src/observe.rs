@@ -1,0 +1,198 @@
+//! Observables computed from the fluid state: SI flow fields, fluxes, station profiles, and
+//! the checks that decide whether a run is steady or has gone unstable.
+//!
+//! Observers read the state; they never change it.
+
+use crate::case::{FluxSpec, Station};
+use crate::geometry::{Geometry, Grid};
+use crate::lattice::{Moments, stencil::CS2};
+use crate::units::Units;
+use serde::Serialize;
+
+/// The flow at one instant, in SI units, row-major (`j * nx + i`), zero on walls.
+#[derive(Clone, Debug)]
+pub struct FlowField {
+    pub grid: Grid,
+    pub time_s: f64,
+    pub ux_m_s: Vec<f64>,
+    pub uy_m_s: Vec<f64>,
+    /// Pressure relative to the mean over the fluid (Pa).
+    pub pressure_pa: Vec<f64>,
+    pub solid: Vec<bool>,
+}
+
+impl FlowField {
+    pub fn new(m: &Moments, units: &Units, geometry: &Geometry, time_s: f64) -> Self {
+        let solid = geometry.solid_slice().to_vec();
+        let v = units.velocity_scale();
+        let (mut sum, mut count) = (0.0, 0usize);
+        for (k, &s) in solid.iter().enumerate() {
+            if !s {
+                sum += m.drho[k];
+                count += 1;
+            }
+        }
+        let mean = sum / count.max(1) as f64;
+        let pressure_pa = m
+            .drho
+            .iter()
+            .zip(&solid)
+            .map(|(&d, &s)| {
+                if s {
+                    0.0
+                } else {
+                    units.drho_to_pressure_si(d - mean)
+                }
+            })
+            .collect();
+        FlowField {
+            grid: geometry.grid,
+            time_s,
+            ux_m_s: m.ux.iter().map(|u| u * v).collect(),
+            uy_m_s: m.uy.iter().map(|u| u * v).collect(),
+            pressure_pa,
+            solid,
+        }
+    }
+
+    /// `sum over fluid nodes of column i with y accepted by keep(y) of ux dx` (m^2/s).
+    pub fn column_flux(&self, i: usize, keep: impl Fn(f64) -> bool) -> f64 {
+        let g = &self.grid;
+        (0..g.ny)
+            .filter(|&j| !self.solid[j * g.nx + i] && keep(g.y_m(j)))
+            .map(|j| self.ux_m_s[j * g.nx + i] * g.dx_m)
+            .sum()
+    }
+
+    /// Flow rates per unit depth at the case's flux stations.
+    pub fn fluxes(&self, spec: &FluxSpec) -> Fluxes {
+        let ip = self.grid.column_nearest(spec.parent_x_m);
+        let ib = self.grid.column_nearest(spec.branch_x_m);
+        Fluxes {
+            parent: self.column_flux(ip, |_| true),
+            upper: self.column_flux(ib, |y| y > spec.split_y_m),
+            lower: self.column_flux(ib, |y| y < spec.split_y_m),
+        }
+    }
+
+    /// One row per fluid node on the column nearest each station.
+    pub fn profiles(&self, stations: &[Station]) -> Vec<ProfileRow> {
+        let g = &self.grid;
+        let mut rows = Vec::new();
+        for s in stations {
+            let i = g.column_nearest(s.x_m);
+            for j in 0..g.ny {
+                let k = j * g.nx + i;
+                if !self.solid[k] {
+                    rows.push(ProfileRow {
+                        time_s: self.time_s,
+                        station: s.name.clone(),
+                        x_m: g.x_m(i),
+                        y_m: g.y_m(j),
+                        ux_m_s: self.ux_m_s[k],
+                        uy_m_s: self.uy_m_s[k],
+                    });
+                }
+            }
+        }
+        rows
+    }
+}
+
+/// Flow rates per unit depth (m^2/s).
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct Fluxes {
+    pub parent: f64,
+    pub upper: f64,
+    pub lower: f64,
+}
+
+/// One line of `profiles.csv`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ProfileRow {
+    pub time_s: f64,
+    pub station: String,
+    pub x_m: f64,
+    pub y_m: f64,
+    pub ux_m_s: f64,
+    pub uy_m_s: f64,
+}
+
+/// Why a run was judged unstable, and where.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Divergence {
+    pub reason: String,
+    /// Node position (m) where it was found.
+    pub at_m: (f64, f64),
+}
+
+/// Largest lattice speed over the fluid.
+pub fn max_speed_lat(m: &Moments, geometry: &Geometry) -> f64 {
+    let solid = geometry.solid_slice();
+    let mut best = 0.0f64;
+    for (k, _) in solid.iter().enumerate().filter(|(_, s)| !**s) {
+        best = best.max((m.ux[k] * m.ux[k] + m.uy[k] * m.uy[k]).sqrt());
+    }
+    best
+}
+
+/// Check the moments for NaN or infinite values, non-positive density and excessive Mach.
+/// Returns the first problem found, scanning rows from the bottom.
+pub fn check_stability(m: &Moments, geometry: &Geometry, max_mach: f64) -> Option<Divergence> {
+    let solid = geometry.solid_slice();
+    let g = geometry.grid;
+    let cs = CS2.sqrt();
+    for (k, _) in solid.iter().enumerate().filter(|(_, s)| !**s) {
+        let at_m = (g.x_m(k % g.nx), g.y_m(k / g.nx));
+        let (d, ux, uy) = (m.drho[k], m.ux[k], m.uy[k]);
+        if !(d.is_finite() && ux.is_finite() && uy.is_finite()) {
+            return Some(Divergence {
+                reason: "NaN or infinite value in the density or velocity".into(),
+                at_m,
+            });
+        }
+        if 1.0 + d <= 0.0 {
+            return Some(Divergence {
+                reason: format!("non-positive density (rho_lat = {:.4})", 1.0 + d),
+                at_m,
+            });
+        }
+        let ma = (ux * ux + uy * uy).sqrt() / cs;
+        if ma > max_mach {
+            return Some(Divergence {
+                reason: format!("Mach number {ma:.3} above the limit {max_mach}"),
+                at_m,
+            });
+        }
+    }
+    None
+}
+
+/// Tracks the relative velocity change per unit physical time between two checks.
+#[derive(Clone, Debug, Default)]
+pub struct SteadyMonitor {
+    prev: Option<(Vec<f64>, Vec<f64>, f64)>,
+}
+
+impl SteadyMonitor {
+    /// Record the velocity at `time_s`; returns `|u - u_prev| / (|u| dt)` (1/s) once there is
+    /// a previous record.
+    pub fn update(&mut self, m: &Moments, time_s: f64) -> Option<f64> {
+        let r = self.prev.as_ref().map(|(px, py, pt)| {
+            let (mut num, mut den) = (0.0, 0.0);
+            for k in 0..m.ux.len() {
+                let (dx, dy) = (m.ux[k] - px[k], m.uy[k] - py[k]);
+                num += dx * dx + dy * dy;
+                den += m.ux[k] * m.ux[k] + m.uy[k] * m.uy[k];
+            }
+            let dt = time_s - pt;
+            if den == 0.0 || dt <= 0.0 {
+                f64::INFINITY
+            } else {
+                (num / den).sqrt() / dt
+            }
+        });
+        self.prev = Some((m.ux.clone(), m.uy.clone(), time_s));
+        r
+    }
+}

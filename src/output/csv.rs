@@ -1,0 +1,36 @@
+//! `profiles.csv`: velocity profiles at the stations, one row per fluid node per output time.
+
+use crate::observe::ProfileRow;
+use std::fmt::Write as _;
+use std::io;
+use std::path::{Path, PathBuf};
+
+pub const PROFILE_HEADER: &str = "time_s,station,x_m,y_m,ux_m_s,uy_m_s";
+
+/// Accumulates profile blocks and rewrites the file atomically after each block.
+pub struct ProfileCsv {
+    path: PathBuf,
+    text: String,
+}
+
+impl ProfileCsv {
+    pub fn new(path: &Path) -> Self {
+        ProfileCsv {
+            path: path.to_path_buf(),
+            text: format!("{PROFILE_HEADER}\n"),
+        }
+    }
+
+    /// Append rows and write the file.
+    pub fn append(&mut self, rows: &[ProfileRow]) -> io::Result<()> {
+        for r in rows {
+            // Rust's `{}` for f64 is the shortest string that reads back to the same value.
+            let _ = writeln!(
+                self.text,
+                "{:e},{},{:e},{:e},{:e},{:e}",
+                r.time_s, r.station, r.x_m, r.y_m, r.ux_m_s, r.uy_m_s
+            );
+        }
+        super::atomic_write(&self.path, self.text.as_bytes())
+    }
+}

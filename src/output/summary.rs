@@ -1,0 +1,62 @@
+//! `summary.json`: what a run did and what it measured.
+
+use crate::observe::Fluxes;
+use serde::Serialize;
+
+#[derive(Clone, Copy, Debug, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Status {
+    Completed,
+    Diverged,
+    Interrupted,
+}
+
+/// Derived lattice parameters and what the run reached.
+#[derive(Clone, Debug, Serialize)]
+pub struct LatticeSummary {
+    pub nx: usize,
+    pub ny: usize,
+    pub dx_m: f64,
+    pub dt_s: f64,
+    pub tau: f64,
+    pub collision: String,
+    pub precision: String,
+    /// Largest lattice speed at the end of the run.
+    pub u_max_lat: f64,
+    pub mach: f64,
+    /// `u_max w / nu`, with `w` the widest fluid cross-section of the geometry.
+    pub reynolds: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub status: Status,
+    /// Why the run stopped: `end_time`, `steady_state`, `max_time` or the divergence reason.
+    pub reason: String,
+    pub case: String,
+    pub time_s: f64,
+    pub steps: u64,
+    pub wall_s: f64,
+    /// Million box-node updates per second (lbmpy's convention).
+    pub mlups: f64,
+    /// Million fluid-node updates per second.
+    pub fluid_mlups: f64,
+    pub threads: usize,
+    pub lattice: LatticeSummary,
+    pub flux_m2_s: Fluxes,
+    /// `(M(t) - M(0)) / M(0)` over the fluid nodes.
+    pub mass_drift_rel: f64,
+    /// Last relative velocity change per unit time (1/s), when it was measured.
+    pub steady_residual_per_s: Option<f64>,
+    /// Where and when a divergence was detected.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub divergence: Option<DivergenceSummary>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct DivergenceSummary {
+    pub step: u64,
+    pub time_s: f64,
+    pub x_m: f64,
+    pub y_m: f64,
+}

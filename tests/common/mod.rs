@@ -1,0 +1,77 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use rbcflow::case::{Case, Overrides, Scene};
+use rbcflow::lattice::{CollisionKind, Storage};
+use rbcflow::sim::Simulation;
+use std::path::{Path, PathBuf};
+
+pub fn case_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("cases")
+        .join(name)
+}
+
+/// A shipped case with overrides, validated.
+pub fn scene(name: &str, over: Overrides) -> Scene {
+    Scene::load(&case_path(name), &over).expect("shipped case is valid")
+}
+
+pub fn case(name: &str) -> Case {
+    Case::load(&case_path(name)).expect("shipped case parses")
+}
+
+/// The Poiseuille case at spacing `dx_m`, relaxation time `tau` and collision `c`.
+pub fn poiseuille(dx_m: f64, tau: f64, c: CollisionKind) -> Scene {
+    scene(
+        "poiseuille.ron",
+        Overrides {
+            dx_m: Some(dx_m),
+            tau: Some(tau),
+            collision: Some(c),
+            ..Default::default()
+        },
+    )
+}
+
+/// Advance until no velocity component changes by more than `tol` (relative to the largest
+/// speed) over `chunk` steps, or `max_steps` pass. Returns the steps taken.
+pub fn settle<T: Storage>(sim: &mut Simulation<T>, chunk: u64, tol: f64, max_steps: u64) -> u64 {
+    let mut prev = sim.moments().ux.clone();
+    let mut taken = 0;
+    while taken < max_steps {
+        sim.advance(chunk);
+        taken += chunk;
+        let m = sim.moments();
+        let umax = m.ux.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
+        let change =
+            m.ux.iter()
+                .zip(&prev)
+                .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+        prev.clone_from(&m.ux);
+        if change <= tol * umax {
+            break;
+        }
+    }
+    taken
+}
+
+/// Lattice-unit Poiseuille solution at the fluid nodes of column 0: `(y_lat, u_lat)` pairs
+/// with y measured from the lower wall, and the numerical `u_lat` alongside.
+pub fn column_profile<T: Storage>(sim: &mut Simulation<T>) -> Vec<(f64, f64, f64)> {
+    let scene = sim.scene().clone();
+    let g = scene.grid();
+    let y_wall = 10e-6;
+    let h_lat = 20e-6 / g.dx_m;
+    let f = scene.force_lat;
+    let nu = scene.nu_lat;
+    let m = sim.moments();
+    (0..g.ny)
+        .filter(|&j| !scene.geometry.solid[[j, 0]])
+        .map(|j| {
+            let y = (g.y_m(j) - y_wall) / g.dx_m;
+            let exact = f / (2.0 * nu) * y * (h_lat - y);
+            (y, exact, m.ux[j * g.nx])
+        })
+        .collect()
+}
