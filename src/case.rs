@@ -250,7 +250,10 @@ impl Case {
 
     /// Parse RON text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Case, InputError> {
-        ron::from_str(text).map_err(|e: ron::error::SpannedError| InputError {
+        // implicit_some: optional fields are written as plain values (`vtk_every_s: 1e-4`).
+        let options =
+            ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+        options.from_str(text).map_err(|e: ron::error::SpannedError| InputError {
             origin: origin.into(),
             location: format!("line {}, column {}", e.span.start.line, e.span.start.col),
             message: e.code.to_string(),

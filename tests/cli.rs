@@ -1,0 +1,279 @@
+//! The command line end to end: outputs, refusals and exit codes.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn rbcflow(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rbcflow"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rbcflow_cli_{}_{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn write_case(dir: &Path, name: &str, text: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn poiseuille_text() -> String {
+    std::fs::read_to_string(common::case_path("poiseuille.ron")).unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn run_writes_summary_profiles_and_vtk() {
+    let out = tmp("run");
+    let case = common::case_path("poiseuille.ron");
+    let text = poiseuille_text().replace(
+        "stop: SteadyState(",
+        "output: (profile_times_s: [1.0e-4, 2.0e-4], vtk_times_s: [1.0e-4]),\n    stop: SteadyState(",
+    );
+    let case2 = write_case(&out.with_extension("in"), "p.ron", &text);
+    let o = rbcflow(&[
+        "run",
+        case2.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--dx",
+        "1e-6",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let _ = case;
+
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "completed");
+    assert_eq!(s["reason"], "steady_state");
+    assert_eq!(s["case"], "poiseuille");
+    for k in ["time_s", "steps", "wall_s", "mlups", "mass_drift_rel"] {
+        assert!(s[k].is_number(), "{k}");
+    }
+    for k in [
+        "nx",
+        "ny",
+        "dx_m",
+        "dt_s",
+        "tau",
+        "u_max_lat",
+        "mach",
+        "reynolds",
+    ] {
+        assert!(s["lattice"][k].is_number(), "lattice.{k}");
+    }
+    assert_eq!(s["lattice"]["collision"], "trt");
+    assert_eq!(s["lattice"]["precision"], "f64");
+    // Q = G H^3 / (12 mu) = 6.667e-7 m^2/s; the node sum of the exact parabola is higher by
+    // dx^2 / (2 H^2) = 1.25e-3 at dx = 1 um.
+    let q = s["flux_m2_s"]["parent"].as_f64().unwrap();
+    let exact = 1.2e6 * (20e-6f64).powi(3) / (12.0 * 1.2e-3);
+    assert!((q / exact - 1.0 - 1.25e-3).abs() < 1e-5, "flux {q}");
+
+    // profiles: header, blocks at the two listed times and at the end, 20 fluid rows each
+    let csv = std::fs::read_to_string(out.join("profiles.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next().unwrap(), "time_s,station,x_m,y_m,ux_m_s,uy_m_s");
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 3 * 20);
+    let times: std::collections::BTreeSet<&str> = rows.iter().map(|r| r[0]).collect();
+    assert_eq!(times.len(), 3);
+    for r in &rows {
+        assert_eq!(r[1], "parent");
+        for v in [r[0], r[2], r[3], r[4], r[5]] {
+            let x: f64 = v.parse().unwrap();
+            assert!(x.is_finite());
+        }
+    }
+
+    // VTK: one snapshot at 1e-4 s and one at the end, both in series.pvd
+    let pvd = std::fs::read_to_string(out.join("vtk/series.pvd")).unwrap();
+    assert!(pvd.contains("fluid_000000.vti") && pvd.contains("fluid_000001.vti"));
+    let first_t: f64 = pvd.split("timestep=\"").nth(1).unwrap().split('"').next().unwrap().parse().unwrap();
+    assert!((first_t - 1e-4).abs() < 1e-7, "first snapshot at {first_t}");
+    let vtk = vtkio::Vtk::import(out.join("vtk/fluid_000001.vti")).expect("vti reads back");
+    let vtkio::model::DataSet::ImageData {
+        pieces,
+        origin,
+        spacing,
+        ..
+    } = vtk.data
+    else {
+        panic!("not ImageData")
+    };
+    assert!((spacing[0] - 1e-6).abs() < 1e-12);
+    assert!((origin[1] - 9.5e-6).abs() < 1e-11);
+    let piece = match &pieces[0] {
+        vtkio::model::Piece::Inline(p) => p,
+        _ => panic!("inline piece expected"),
+    };
+    let names: Vec<&str> = piece.data.point.iter().map(|a| a.name()).collect();
+    assert_eq!(names, ["velocity", "pressure", "wall"]);
+    if let vtkio::model::Attribute::DataArray(a) = &piece.data.point[0] {
+        let v: Vec<f64> = a.data.clone().cast_into().unwrap();
+        assert_eq!(v.len(), 3 * 22);
+        assert!(v.iter().all(|x| x.is_finite()));
+        let umax = v.iter().step_by(3).fold(0.0f64, |m, &x| m.max(x));
+        assert!((umax - 0.05).abs() < 1e-3, "peak velocity {umax}");
+    }
+}
+
+#[test]
+fn a_non_empty_output_directory_needs_force() {
+    let out = tmp("force");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("keep.txt"), "precious").unwrap();
+    let case = common::case_path("poiseuille.ron");
+    let args = [
+        "run",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--dx",
+        "1e-6",
+        "--until",
+        "1e-5",
+    ];
+    let o = rbcflow(&args);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
+    assert!(!out.join("summary.json").exists());
+    let mut with_force = args.to_vec();
+    with_force.push("--force");
+    let o = rbcflow(&with_force);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("summary.json").exists());
+    assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "precious");
+}
+
+#[test]
+fn bad_input_is_refused_before_anything_is_written() {
+    let dir = tmp("bad");
+    let out = dir.join("out");
+    let cases = [
+        (
+            "tau.ron",
+            poiseuille_text().replace("tau: 1.0", "tau: 0.5"),
+            "lattice.tau",
+        ),
+        (
+            "unknown.ron",
+            poiseuille_text().replace("tau: 1.0,", "tau: 1.0, colour: 3,"),
+            "line",
+        ),
+        (
+            "dx.ron",
+            poiseuille_text().replace("dx_m: 0.25e-6", "dx_m: -1.0"),
+            "lattice.dx_m",
+        ),
+        (
+            "size.ron",
+            poiseuille_text().replace("size_m: (1.0e-6, 22.0e-6)", "size_m: (1.0e-6, 22.1e-6)"),
+            "domain.size_m.1",
+        ),
+        (
+            "missing.ron",
+            poiseuille_text().replace("density_kg_m3: 1000.0,", ""),
+            "density_kg_m3",
+        ),
+    ];
+    for (name, text, expect) in cases {
+        let p = write_case(&dir, name, &text);
+        let o = rbcflow(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(e.contains(expect), "{name}: {e}");
+        assert!(e.contains(name), "{name}: the message names the file: {e}");
+        assert!(!out.exists(), "{name}: output was created");
+    }
+    let o = rbcflow(&[
+        "run",
+        "/nonexistent/case.ron",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = rbcflow(&[
+        "run",
+        common::case_path("poiseuille.ron").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--tau",
+        "0.45",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("lattice.tau"));
+    assert!(!out.exists());
+}
+
+#[test]
+fn low_tau_warns() {
+    let case = common::case_path("poiseuille.ron");
+    let o = rbcflow(&["info", case.to_str().unwrap(), "--tau", "0.52"]);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("warning"));
+}
+
+#[test]
+fn info_json_reports_the_lattice() {
+    let case = common::case_path("empty_asymmetric.ron");
+    let o = rbcflow(&["info", case.to_str().unwrap(), "--json", "--dx", "0.5e-6"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["nx"], 280);
+    assert_eq!(v["ny"], 80);
+    assert!((v["dt_s"].as_f64().unwrap() - 3.4722e-8).abs() < 1e-11);
+    assert!(v["estimate"]["steps"].as_u64().unwrap() > 0);
+    assert!(v["estimate"]["memory_bytes"].as_u64().unwrap() > 0);
+}
+
+/// A drive far too strong for the lattice: the Mach check stops it with exit code 3, a
+/// "diverged" summary and no NaN anywhere in what was written.
+#[test]
+fn a_blow_up_stops_cleanly() {
+    let dir = tmp("diverge");
+    let out = dir.join("out");
+    let text = poiseuille_text()
+        .replace("pressure_gradient_pa_m: 1.2e6", "pressure_gradient_pa_m: 1.0e10")
+        .replace(
+            "stop: SteadyState(",
+            "output: (vtk_every_s: 1.0e-6),\n    stop: SteadyState(",
+        );
+    let p = write_case(&dir, "boom.ron", &text);
+    let o = rbcflow(&[
+        "run",
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--dx",
+        "1e-6",
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("diverged") && e.contains("step"), "{e}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "diverged");
+    assert!(s["reason"].as_str().unwrap().contains("Mach"));
+    assert!(s["divergence"]["step"].as_u64().unwrap() > 0);
+    for entry in std::fs::read_dir(out.join("vtk")).unwrap() {
+        let text = std::fs::read_to_string(entry.unwrap().path()).unwrap();
+        assert!(!text.contains("NaN"));
+    }
+    let csv = std::fs::read_to_string(out.join("profiles.csv")).unwrap_or_default();
+    assert!(!csv.to_lowercase().contains("nan"));
+}

@@ -1,0 +1,103 @@
+//! Conservation and determinism of the fluid kernel.
+
+mod common;
+
+use common::poiseuille;
+use rbcflow::case::Overrides;
+use rbcflow::lattice::{CollisionKind, Storage};
+use rbcflow::sim::Simulation;
+
+/// Deterministic pseudo-random numbers in [-1, 1) (a 64-bit LCG; no RNG crate needed here).
+fn noise(state: &mut u64) -> f64 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    ((*state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+}
+
+/// Fill every fluid node with a random density and velocity perturbation.
+fn perturb<T: Storage>(sim: &mut Simulation<T>, seed: u64) {
+    let mut s = seed;
+    let f = sim.force();
+    let solid = sim.scene().geometry.solid_slice().to_vec();
+    for (idx, _) in solid.iter().enumerate().filter(|(_, s)| !**s) {
+        let (d, ux, uy) = (1e-3 * noise(&mut s), 1e-2 * noise(&mut s), 1e-2 * noise(&mut s));
+        sim.fluid_mut().set_node(idx, d, ux, uy, f.fx, f.fy);
+    }
+}
+
+#[test]
+fn mass_is_conserved_in_a_periodic_box_with_walls() {
+    for c in [CollisionKind::Bgk, CollisionKind::Trt] {
+        let mut sim = Simulation::<f64>::new(poiseuille(0.5e-6, 0.7, c));
+        perturb(&mut sim, 7);
+        let m0 = sim.mass();
+        sim.advance(5000);
+        let drift = (sim.mass() - m0) / m0;
+        assert!(drift.abs() < 1e-13, "{c:?}: mass drift {drift:e}");
+    }
+}
+
+#[test]
+fn mass_is_conserved_in_the_bifurcation() {
+    let sc = common::scene(
+        "empty_asymmetric.ron",
+        Overrides {
+            dx_m: Some(1e-6),
+            ..Default::default()
+        },
+    );
+    let mut sim = Simulation::<f64>::new(sc);
+    perturb(&mut sim, 11);
+    let m0 = sim.mass();
+    sim.advance(3000);
+    let drift = (sim.mass() - m0) / m0;
+    assert!(drift.abs() < 1e-13, "mass drift {drift:e}");
+}
+
+/// The moments reproduce what `set_node` put in, force correction included.
+#[test]
+fn set_node_round_trips_through_the_moments() {
+    let mut sim = Simulation::<f64>::new(poiseuille(1e-6, 1.0, CollisionKind::Trt));
+    let f = sim.force();
+    let idx = 5 * sim.scene().grid().nx;
+    sim.fluid_mut().set_node(idx, 2e-3, 0.01, -0.02, f.fx, f.fy);
+    let m = sim.moments();
+    assert!((m.drho[idx] - 2e-3).abs() < 1e-15);
+    assert!((m.ux[idx] - 0.01).abs() < 1e-15);
+    assert!((m.uy[idx] + 0.02).abs() < 1e-15);
+}
+
+fn state_after<T: Storage>(threads: usize, steps: u64) -> Vec<T> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let sc = common::scene(
+            "empty_symmetric.ron",
+            Overrides {
+                dx_m: Some(1e-6),
+                ..Default::default()
+            },
+        );
+        let mut sim = Simulation::<T>::new(sc);
+        perturb(&mut sim, 3);
+        sim.advance(steps);
+        sim.fluid().populations().to_vec()
+    })
+}
+
+/// Rows are updated independently and reductions run in row order, so the state is
+/// bit-for-bit the same for any thread count.
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let a = state_after::<f64>(1, 400);
+    let b = state_after::<f64>(2, 400);
+    let c = state_after::<f64>(3, 400);
+    assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert!(a.iter().zip(&c).all(|(x, y)| x.to_bits() == y.to_bits()));
+    let a = state_after::<f32>(1, 400);
+    let b = state_after::<f32>(2, 400);
+    assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+}
