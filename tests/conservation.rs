@@ -21,7 +21,11 @@ fn perturb<T: Storage>(sim: &mut Simulation<T>, seed: u64) {
     let f = sim.force();
     let solid = sim.scene().geometry.solid_slice().to_vec();
     for (idx, _) in solid.iter().enumerate().filter(|(_, s)| !**s) {
-        let (d, ux, uy) = (1e-3 * noise(&mut s), 1e-2 * noise(&mut s), 1e-2 * noise(&mut s));
+        let (d, ux, uy) = (
+            1e-3 * noise(&mut s),
+            1e-2 * noise(&mut s),
+            1e-2 * noise(&mut s),
+        );
         sim.fluid_mut().set_node(idx, d, ux, uy, f.fx, f.fy);
     }
 }
@@ -100,4 +104,39 @@ fn results_do_not_depend_on_the_thread_count() {
     let a = state_after::<f32>(1, 400);
     let b = state_after::<f32>(2, 400);
     assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+}
+
+/// The velocity the kernel hands out during a step is the one the moments of the stored
+/// post-collision state give afterwards (both force-corrected with the same force).
+#[test]
+fn kernel_velocity_matches_the_moments() {
+    use rbcflow::lattice::{Fluid, StreamPlan, Trt, UniformForce, VelocityField};
+    let sc = common::scene(
+        "empty_asymmetric.ron",
+        Overrides {
+            dx_m: Some(1e-6),
+            ..Default::default()
+        },
+    );
+    let g = sc.grid();
+    let plan = StreamPlan::new(sc.geometry.solid_slice(), g.nx, g.ny);
+    let mut fluid = Fluid::<f64>::at_rest(plan);
+    let force = UniformForce {
+        fx: sc.force_lat,
+        fy: 0.0,
+    };
+    let coll = Trt::new(1.0, 3.0 / 16.0);
+    for _ in 0..200 {
+        fluid.step(&coll, &force);
+    }
+    let n = g.nodes();
+    let (mut ux, mut uy) = (vec![0.0; n], vec![0.0; n]);
+    fluid.step_with(&coll, &force, &VelocityField::new(&mut ux, &mut uy));
+    let mut m = rbcflow::lattice::Moments::zeros(n);
+    fluid.moments(&force, &mut m);
+    let umax = m.ux.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    for k in 0..n {
+        assert!((ux[k] - m.ux[k]).abs() <= 1e-14 * umax, "node {k}");
+        assert!((uy[k] - m.uy[k]).abs() <= 1e-14 * umax, "node {k}");
+    }
 }

@@ -72,6 +72,56 @@ impl Moments {
     }
 }
 
+/// Where the kernel puts the force-corrected velocity it computes for each fluid node.
+///
+/// The immersed boundary interpolates from this field; a cell-free scene uses
+/// [`NoVelocity`] and pays nothing.
+pub trait VelocitySink: Sync {
+    fn put(&self, idx: usize, ux: f64, uy: f64);
+}
+
+/// Discard the velocity.
+#[derive(Clone, Copy, Debug)]
+pub struct NoVelocity;
+
+impl VelocitySink for NoVelocity {
+    #[inline(always)]
+    fn put(&self, _idx: usize, _ux: f64, _uy: f64) {}
+}
+
+/// Write the velocity (lattice units) into two row-major fields.
+pub struct VelocityField<'a> {
+    ux: RowWriter<f64>,
+    uy: RowWriter<f64>,
+    len: usize,
+    _borrow: std::marker::PhantomData<&'a mut [f64]>,
+}
+
+impl<'a> VelocityField<'a> {
+    pub fn new(ux: &'a mut [f64], uy: &'a mut [f64]) -> Self {
+        assert_eq!(ux.len(), uy.len());
+        VelocityField {
+            len: ux.len(),
+            ux: RowWriter(ux.as_mut_ptr()),
+            uy: RowWriter(uy.as_mut_ptr()),
+            _borrow: std::marker::PhantomData,
+        }
+    }
+}
+
+impl VelocitySink for VelocityField<'_> {
+    #[inline(always)]
+    fn put(&self, idx: usize, ux: f64, uy: f64) {
+        assert!(idx < self.len);
+        // SAFETY: idx is in bounds, and each node is written by the one task that owns its
+        // row; the fields are exclusively borrowed for the sink's lifetime.
+        unsafe {
+            self.ux.ptr().add(idx).write(ux);
+            self.uy.ptr().add(idx).write(uy);
+        }
+    }
+}
+
 /// Raw pointer shared by row tasks that write disjoint indices.
 #[derive(Clone, Copy)]
 struct RowWriter<T>(*mut T);
@@ -94,8 +144,9 @@ pub struct Fluid<T: Storage> {
 }
 
 /// One node's collision: moments, force-corrected velocity, Guo source, relaxation.
+/// Returns the velocity.
 #[inline(always)]
-fn update_node<C: Collision>(g: &mut [f64; Q], coll: &C, fx: f64, fy: f64) {
+fn update_node<C: Collision>(g: &mut [f64; Q], coll: &C, fx: f64, fy: f64) -> (f64, f64) {
     let mut drho = 0.0;
     let mut jx = 0.0;
     let mut jy = 0.0;
@@ -107,19 +158,21 @@ fn update_node<C: Collision>(g: &mut [f64; Q], coll: &C, fx: f64, fy: f64) {
     let (ux, uy) = forcing::velocity(1.0 + drho, jx, jy, fx, fy);
     let src = forcing::source(ux, uy, fx, fy);
     coll.collide(g, drho, ux, uy, &src);
+    (ux, uy)
 }
 
 /// Stream and collide one bulk run: node k pulls direction q from `s[q][k]` and writes its
 /// post-collision populations to `d[q][k]`. No wall links and no wrap-around, so every access
 /// is unit-stride.
 #[inline(always)]
-fn stream_run<T: Storage, C: Collision, F: BodyForce>(
+fn stream_run<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
     s: &[&[T]; Q],
     d: [&mut [T]; Q],
     len: usize,
     start: usize,
     coll: &C,
     force: &F,
+    vel: &V,
 ) {
     for q in 0..Q {
         assert!(s[q].len() == len && d[q].len() == len);
@@ -128,7 +181,8 @@ fn stream_run<T: Storage, C: Collision, F: BodyForce>(
     for k in 0..len {
         let mut g: [f64; Q] = std::array::from_fn(|q| s[q][k].to_f64());
         let (fx, fy) = force.at(start + k);
-        update_node(&mut g, coll, fx, fy);
+        let (ux, uy) = update_node(&mut g, coll, fx, fy);
+        vel.put(start + k, ux, uy);
         d0[k] = T::from_f64(g[0]);
         d1[k] = T::from_f64(g[1]);
         d2[k] = T::from_f64(g[2]);
@@ -181,6 +235,17 @@ impl<T: Storage> Fluid<T> {
 
     /// Advance one time step.
     pub fn step<C: Collision, F: BodyForce>(&mut self, coll: &C, force: &F) {
+        self.step_with(coll, force, &NoVelocity);
+    }
+
+    /// Advance one time step and hand each fluid node's force-corrected velocity (the one
+    /// its collision used) to `vel`.
+    pub fn step_with<C: Collision, F: BodyForce, V: VelocitySink>(
+        &mut self,
+        coll: &C,
+        force: &F,
+        vel: &V,
+    ) {
         let (nx, ny, n) = (self.plan.nx, self.plan.ny, self.n);
         let src: &[T] = &self.src;
         let out = RowWriter(self.dst.as_mut_ptr());
@@ -207,7 +272,7 @@ impl<T: Storage> Fluid<T> {
                     let d: [&mut [T]; Q] = std::array::from_fn(|q| unsafe {
                         std::slice::from_raw_parts_mut(out.ptr().add(q * n + start), len)
                     });
-                    stream_run(&s, d, len, start, coll, force);
+                    stream_run(&s, d, len, start, coll, force, vel);
                 }
                 for e in &row.edge {
                     let i = e.i as usize;
@@ -223,7 +288,8 @@ impl<T: Storage> Fluid<T> {
                         };
                     }
                     let (fx, fy) = force.at(idx);
-                    update_node(&mut g, coll, fx, fy);
+                    let (ux, uy) = update_node(&mut g, coll, fx, fy);
+                    vel.put(idx, ux, uy);
                     for (q, &gq) in g.iter().enumerate() {
                         // SAFETY: as above.
                         unsafe { out.ptr().add(q * n + idx).write(T::from_f64(gq)) };

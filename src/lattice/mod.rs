@@ -19,6 +19,8 @@ pub mod precision;
 pub mod stencil;
 
 pub use collision::{Bgk, Collision, CollisionKind, Trt};
-pub use fluid::{BodyForce, FieldForce, Fluid, Moments, UniformForce};
+pub use fluid::{
+    BodyForce, FieldForce, Fluid, Moments, NoVelocity, UniformForce, VelocityField, VelocitySink,
+};
 pub use plan::StreamPlan;
 pub use precision::{Precision, Storage};
