@@ -66,6 +66,7 @@ fn base_case(name: &str, dx_m: f64, size_m: (f64, f64), geometry: Vec<Region>) -
             flux: Default::default(),
         },
         output: OutputSpec::default(),
+        cells: None,
     }
 }
 

@@ -32,6 +32,9 @@ pub struct Case {
     pub observe: ObserveSpec,
     #[serde(default)]
     pub output: OutputSpec,
+    /// Red blood cells; absent for a cell-free scene.
+    #[serde(default)]
+    pub cells: Option<crate::cells::CellsSpec>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -95,6 +98,9 @@ pub enum StopSpec {
         tolerance_per_s: f64,
         max_time_s: f64,
     },
+    /// Stop when every cell has made its first passage through the branch station, or at
+    /// `max_time_s`.
+    AllCellsPassed { max_time_s: f64 },
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -251,13 +257,15 @@ impl Case {
     /// Parse RON text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Case, InputError> {
         // implicit_some: optional fields are written as plain values (`vtk_every_s: 1e-4`).
-        let options =
-            ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-        options.from_str(text).map_err(|e: ron::error::SpannedError| InputError {
-            origin: origin.into(),
-            location: format!("line {}, column {}", e.span.start.line, e.span.start.col),
-            message: e.code.to_string(),
-        })
+        let options = ron::Options::default()
+            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+        options
+            .from_str(text)
+            .map_err(|e: ron::error::SpannedError| InputError {
+                origin: origin.into(),
+                location: format!("line {}, column {}", e.span.start.line, e.span.start.col),
+                message: e.code.to_string(),
+            })
     }
 }
 
@@ -273,6 +281,8 @@ pub struct Scene {
     pub force_lat: f64,
     /// Warnings to show the user before running (Mach, tau).
     pub warnings: Vec<String>,
+    /// The placed cells, if the case has any.
+    pub cells: Option<crate::cells::CellSystem>,
 }
 
 impl Scene {
@@ -350,6 +360,53 @@ impl Scene {
                 positive("stop.tolerance_per_s", tolerance_per_s)?;
                 positive("stop.max_time_s", max_time_s)?;
             }
+            StopSpec::AllCellsPassed { max_time_s } => {
+                positive("stop.max_time_s", max_time_s)?;
+                if case.cells.as_ref().is_none_or(|c| c.files.is_empty()) {
+                    return Err(err(
+                        "stop",
+                        "AllCellsPassed needs cells (a `cells` section with at least one file)"
+                            .into(),
+                    ));
+                }
+            }
+        }
+        if let Some(cells) = &case.cells {
+            let c = &cells.contact;
+            if c.enabled {
+                positive("cells.contact.range_m", c.range_m)?;
+                positive("cells.contact.strength_n_m", c.strength_n_m)?;
+            }
+            if !(cells.perturb.max_shift_m.is_finite() && cells.perturb.max_shift_m >= 0.0) {
+                return Err(err(
+                    "cells.perturb.max_shift_m",
+                    "must be finite and >= 0".into(),
+                ));
+            }
+            for (k, f) in cells.files.iter().enumerate() {
+                let at = |field: &str| format!("cells.files[{k}].{field}");
+                positive(&at("gap_m"), f.gap_m)?;
+                positive(&at("k_b"), f.k_b)?;
+                positive(&at("radius_m"), f.radius_m)?;
+                if !(f.reduced_area > 0.05 && f.reduced_area <= 1.0) {
+                    return Err(err(
+                        &at("reduced_area"),
+                        format!("must lie in (0.05, 1], got {}", f.reduced_area),
+                    ));
+                }
+                if f.nodes < 8 {
+                    return Err(err(
+                        &at("nodes"),
+                        format!("needs at least 8 nodes, got {}", f.nodes),
+                    ));
+                }
+                if f.count == 0 {
+                    return Err(err(&at("count"), "must be at least 1".into()));
+                }
+                if !f.first_x_m.is_finite() || !f.y_m.is_finite() {
+                    return Err(err(&at("first_x_m"), "positions must be finite".into()));
+                }
+            }
         }
         positive("monitor.interval_s", case.monitor.interval_s)?;
         positive("monitor.max_mach", case.monitor.max_mach)?;
@@ -400,6 +457,20 @@ impl Scene {
         let units = Units::diffusive(dx, tau, nu, case.fluid.density_kg_m3);
         let nu_lat = units::lattice_viscosity(tau);
         let force_lat = units.force_density_to_lat(case.drive.pressure_gradient_pa_m);
+        let cells = match &case.cells {
+            Some(spec) if !spec.files.is_empty() => {
+                let station = crate::cells::BranchStation {
+                    x_m: case.observe.flux.branch_x_m,
+                    split_y_m: case.observe.flux.split_y_m,
+                };
+                let mut shapes = crate::cells::ShapeCache::default();
+                Some(
+                    crate::cells::CellSystem::place(spec, &geometry, station, &mut shapes)
+                        .map_err(|m| err("cells", m))?,
+                )
+            }
+            _ => None,
+        };
         let mut scene = Scene {
             case,
             geometry,
@@ -407,6 +478,7 @@ impl Scene {
             nu_lat,
             force_lat,
             warnings: vec![],
+            cells,
         };
         let est = scene.estimate();
         if est.mach > 0.1 {
@@ -445,6 +517,7 @@ impl Scene {
         let u_lat = self.units.velocity_to_lat(u_max_m_s);
         let end_s = match self.case.stop {
             StopSpec::Time { end_s } => end_s,
+            StopSpec::AllCellsPassed { max_time_s } => max_time_s,
             StopSpec::SteadyState {
                 tolerance_per_s,
                 max_time_s,

@@ -314,3 +314,120 @@ mod tests {
         assert!(!g.has_through_path());
     }
 }
+
+/// Signed distance to the wall, sampled at the nodes and interpolated bilinearly.
+///
+/// The wall surface is taken half-way between a fluid node and its nearest solid node, as
+/// half-way bounce-back sees it: at a fluid node, `d = min |x - x_s| - dx/2` over solid nodes
+/// `x_s`; at a solid node, `d = -(min |x - x_f| - dx/2)` over fluid nodes. The y edges of the
+/// box count as walls (a row of solid nodes just outside). Distances are searched within a
+/// band of `band_nodes` spacings; farther away `d` saturates at the band width. This is exact
+/// for straight axis-aligned walls and within a fraction of `dx` of the staircased ellipses.
+#[derive(Clone, Debug)]
+pub struct WallDistance {
+    grid: Grid,
+    /// Row-major, metres.
+    d: Vec<f64>,
+    band_m: f64,
+}
+
+impl WallDistance {
+    pub fn new(geometry: &Geometry, band_nodes: usize) -> Self {
+        let g = geometry.grid;
+        let (nx, ny) = (g.nx as i64, g.ny as i64);
+        let r = band_nodes as i64;
+        let solid_at = |i: i64, j: i64| -> bool {
+            if j < 0 || j >= ny {
+                return true;
+            }
+            geometry.solid[[j as usize, i.rem_euclid(nx) as usize]]
+        };
+        let mut d = vec![0.0; g.nodes()];
+        for j in 0..ny {
+            for i in 0..nx {
+                let me = solid_at(i, j);
+                let mut best2 = i64::MAX;
+                for dj in -r..=r {
+                    for di in -r..=r {
+                        let q = di * di + dj * dj;
+                        if q < best2 && solid_at(i + di, j + dj) != me {
+                            best2 = q;
+                        }
+                    }
+                }
+                let dist = if best2 == i64::MAX {
+                    (r as f64 + 0.5) * g.dx_m
+                } else {
+                    (best2 as f64).sqrt() * g.dx_m
+                } - 0.5 * g.dx_m;
+                d[(j * nx + i) as usize] = if me { -dist } else { dist };
+            }
+        }
+        WallDistance {
+            grid: g,
+            d,
+            band_m: r as f64 * g.dx_m,
+        }
+    }
+
+    /// Distances beyond this are reported as this.
+    pub fn band_m(&self) -> f64 {
+        self.band_m
+    }
+
+    /// Signed distance (m, positive in the fluid) and its gradient (unit-ish outward normal
+    /// from the wall) at a point; x wraps periodically, y is clamped into the box.
+    pub fn at(&self, x_m: f64, y_m: f64) -> (f64, [f64; 2]) {
+        let g = &self.grid;
+        let fx = (x_m - g.origin_m.0) / g.dx_m - 0.5;
+        let fy = ((y_m - g.origin_m.1) / g.dx_m - 0.5).clamp(0.0, (g.ny - 1) as f64 - 1e-9);
+        let (i0, j0) = (fx.floor(), fy.floor());
+        let (tx, ty) = (fx - i0, fy - j0);
+        let nx = g.nx as i64;
+        let i0 = (i0 as i64).rem_euclid(nx) as usize;
+        let i1 = (i0 + 1) % g.nx;
+        let j0 = j0 as usize;
+        let j1 = (j0 + 1).min(g.ny - 1);
+        let v = |i: usize, j: usize| self.d[j * g.nx + i];
+        let (a, b, c, e) = (v(i0, j0), v(i1, j0), v(i0, j1), v(i1, j1));
+        let d =
+            a * (1.0 - tx) * (1.0 - ty) + b * tx * (1.0 - ty) + c * (1.0 - tx) * ty + e * tx * ty;
+        let gx = ((b - a) * (1.0 - ty) + (e - c) * ty) / g.dx_m;
+        let gy = ((c - a) * (1.0 - tx) + (e - b) * tx) / g.dx_m;
+        (d, [gx, gy])
+    }
+}
+
+#[cfg(test)]
+mod wall_distance_tests {
+    use super::*;
+
+    #[test]
+    fn straight_channel_distances_are_exact() {
+        let um = 1e-6;
+        let grid = Grid {
+            nx: 8,
+            ny: 40,
+            dx_m: 0.5 * um,
+            origin_m: (0.0, 0.0),
+        };
+        let g = Geometry::sample(
+            grid,
+            &[Region::Union(Shape::Strip {
+                y_min_m: 5.0 * um,
+                y_max_m: 15.0 * um,
+            })],
+        );
+        let w = WallDistance::new(&g, 6);
+        for y in [5.3, 6.0, 6.7, 7.2] {
+            let (d, n) = w.at(1.3 * um, y * um);
+            assert!((d - (y - 5.0) * um).abs() < 1e-12, "y = {y}: d = {d}");
+            assert!(n[0].abs() < 1e-9 && (n[1] - 1.0).abs() < 1e-9);
+        }
+        let (d, _) = w.at(1.3 * um, 14.0 * um);
+        assert!((d - 1.0 * um).abs() < 1e-12);
+        // inside the wall it is negative
+        let (d, _) = w.at(1.3 * um, 4.5 * um);
+        assert!(d < 0.0);
+    }
+}

@@ -7,8 +7,11 @@
 
 pub mod bench;
 pub mod case;
+pub mod cells;
 pub mod geometry;
+pub mod ib;
 pub mod lattice;
+pub mod membrane;
 pub mod observe;
 pub mod output;
 pub mod sim;

@@ -208,6 +208,10 @@ fn describe(scene: &Scene, est: &Estimate) -> String {
     let lat = &scene.case.lattice;
     let stop = match scene.case.stop {
         StopSpec::Time { end_s } => format!("at t = {end_s:e} s"),
+        StopSpec::AllCellsPassed { max_time_s } => format!(
+            "when every cell has passed x = {:e} m, at most t = {max_time_s:e} s",
+            scene.case.observe.flux.branch_x_m
+        ),
         StopSpec::SteadyState {
             tolerance_per_s,
             max_time_s,
@@ -256,6 +260,15 @@ fn describe(scene: &Scene, est: &Estimate) -> String {
         est.wall_s_at_nominal,
         rbcflow::case::NOMINAL_MLUPS
     );
+    if let Some(c) = &scene.cells {
+        s += &format!(
+            "cells       {} cells, {} membrane nodes, kernel {}, hematocrit {:.2} % (cell area / fluid area)\n",
+            c.cells.len(),
+            c.node_count(),
+            c.kernel.name(),
+            100.0 * c.cell_area_m2() / scene.geometry.fluid_area_m2()
+        );
+    }
     for w in &scene.warnings {
         s += &format!("warning     {w}\n");
     }
@@ -348,11 +361,13 @@ fn cmd_run(a: RunArgs) -> ExitCode {
                 Status::Diverged => {
                     let d = s.divergence.as_ref();
                     eprintln!(
-                        "error: the run diverged at step {} (t = {:.6e} s) at (x, y) = ({:.3e}, {:.3e}) m: {}",
+                        "error: the run diverged at step {} (t = {:.6e} s){}: {}",
                         s.steps,
                         s.time_s,
-                        d.map_or(f64::NAN, |d| d.x_m),
-                        d.map_or(f64::NAN, |d| d.y_m),
+                        match d.and_then(|d| d.x_m.zip(d.y_m)) {
+                            Some((x, y)) => format!(" at (x, y) = ({x:.3e}, {y:.3e}) m"),
+                            None => String::new(),
+                        },
                         s.reason
                     );
                     eprintln!(

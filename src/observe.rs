@@ -122,8 +122,8 @@ pub struct ProfileRow {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Divergence {
     pub reason: String,
-    /// Node position (m) where it was found.
-    pub at_m: (f64, f64),
+    /// Node position (m) where it was found, when it is a lattice node.
+    pub at_m: Option<(f64, f64)>,
 }
 
 /// Largest lattice speed over the fluid.
@@ -143,7 +143,7 @@ pub fn check_stability(m: &Moments, geometry: &Geometry, max_mach: f64) -> Optio
     let g = geometry.grid;
     let cs = CS2.sqrt();
     for (k, _) in solid.iter().enumerate().filter(|(_, s)| !**s) {
-        let at_m = (g.x_m(k % g.nx), g.y_m(k / g.nx));
+        let at_m = Some((g.x_m(k % g.nx), g.y_m(k / g.nx)));
         let (d, ux, uy) = (m.drho[k], m.ux[k], m.uy[k]);
         if !(d.is_finite() && ux.is_finite() && uy.is_finite()) {
             return Some(Divergence {
@@ -194,5 +194,106 @@ impl SteadyMonitor {
         });
         self.prev = Some((m.ux.clone(), m.uy.clone(), time_s));
         r
+    }
+}
+
+/// The straight parent channel: the columns whose fluid is one run with the same extent as
+/// the column at the parent station, and that run's wall positions.
+#[derive(Clone, Debug)]
+pub struct StraightSection {
+    /// Is column i straight parent channel?
+    pub columns: Vec<bool>,
+    /// Wall positions (m), half-way between the last fluid node and the first wall node.
+    pub y_low_m: f64,
+    pub y_high_m: f64,
+    pub grid: Grid,
+}
+
+impl StraightSection {
+    pub fn find(geometry: &Geometry, parent_x_m: f64) -> Option<Self> {
+        let g = geometry.grid;
+        let runs = |i: usize| -> Vec<(usize, usize)> {
+            let mut v = vec![];
+            let mut start = None;
+            for j in 0..g.ny {
+                match (geometry.solid[[j, i]], start) {
+                    (false, None) => start = Some(j),
+                    (true, Some(s)) => {
+                        v.push((s, j));
+                        start = None;
+                    }
+                    _ => {}
+                }
+            }
+            if let Some(s) = start {
+                v.push((s, g.ny));
+            }
+            v
+        };
+        let reference = runs(g.column_nearest(parent_x_m));
+        if reference.len() != 1 {
+            return None;
+        }
+        let columns = (0..g.nx).map(|i| runs(i) == reference).collect();
+        let (a, b) = reference[0];
+        Some(StraightSection {
+            columns,
+            y_low_m: g.origin_m.1 + a as f64 * g.dx_m,
+            y_high_m: g.origin_m.1 + b as f64 * g.dx_m,
+            grid: g,
+        })
+    }
+}
+
+/// Cell-free layer samples: at each monitor time, the mean wall-to-outermost-membrane
+/// distance over 1 um bins of the straight parent channel that hold membrane nodes (both
+/// walls of each bin count).
+#[derive(Clone, Debug, Default)]
+pub struct CflAccumulator {
+    samples: Vec<(f64, f64)>,
+}
+
+impl CflAccumulator {
+    pub const BIN_M: f64 = 1e-6;
+
+    pub fn sample(&mut self, t_s: f64, cells: &crate::cells::CellSystem, sec: &StraightSection) {
+        let g = &sec.grid;
+        let l = g.nx as f64 * g.dx_m;
+        let nbins = (l / Self::BIN_M).ceil() as usize;
+        let mut lo = vec![f64::INFINITY; nbins];
+        let mut hi = vec![f64::NEG_INFINITY; nbins];
+        for c in &cells.cells {
+            for p in &c.pos {
+                let x = (p[0] - g.origin_m.0).rem_euclid(l);
+                let i = ((x / g.dx_m) as usize).min(g.nx - 1);
+                if !sec.columns[i] {
+                    continue;
+                }
+                let b = ((x / Self::BIN_M) as usize).min(nbins - 1);
+                lo[b] = lo[b].min(p[1]);
+                hi[b] = hi[b].max(p[1]);
+            }
+        }
+        let (mut sum, mut n) = (0.0, 0usize);
+        for b in 0..nbins {
+            if lo[b].is_finite() {
+                sum += (lo[b] - sec.y_low_m) + (sec.y_high_m - hi[b]);
+                n += 2;
+            }
+        }
+        if n > 0 {
+            self.samples.push((t_s, sum / n as f64));
+        }
+    }
+
+    /// Mean over the samples taken in the second half of a run that ended at `t_end_s`.
+    pub fn mean_over_second_half(&self, t_end_s: f64) -> Option<f64> {
+        let v: Vec<f64> = self
+            .samples
+            .iter()
+            .filter(|(t, _)| *t >= 0.5 * t_end_s)
+            .map(|(_, d)| *d)
+            .collect();
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
     }
 }

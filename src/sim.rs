@@ -1,16 +1,26 @@
 //! The simulation: state, the time step, stop conditions and the run loop.
 //!
-//! One step, in one place ([`Simulation::advance`]):
-//! 1. collide and stream with Guo forcing (the uniform drive), half-way bounce-back at walls.
+//! One step, in one place ([`Simulation::advance_with`]), at time `t`:
+//! 1. membrane forces (stretch, bending, area penalty) and contact forces from the node
+//!    positions `X(t)`;
+//! 2. spread the node forces onto the lattice force field (IB kernel), converted to lattice
+//!    units;
+//! 3. stream and collide with Guo forcing (uniform drive + IB field), half-way bounce-back at
+//!    walls; the kernel hands out the force-corrected velocity `u(t)` of every fluid node;
+//! 4. interpolate `u(t)` at `X(t)` with the same kernel and move the nodes by explicit Euler,
+//!    `X(t + dt) = X(t) + dt U` (eq. 8); record branch passages.
 //!
-//! Later stages (membrane forces, spreading, interpolation, moving nodes) slot in before and
-//! after 1; scenes without cells skip them entirely.
+//! A scene without cells runs step 3 alone, with a uniform force and no velocity output.
 //!
 //! Observers and checks run between steps, when due: [`run`] advances straight to the next
 //! step at which something is due, so nothing is computed on the other steps.
 
 use crate::case::{Scene, StopSpec};
-use crate::lattice::{Bgk, CollisionKind, Fluid, Moments, Precision, Storage, Trt, UniformForce};
+use crate::cells::CellSystem;
+use crate::lattice::{
+    Bgk, Collision, CollisionKind, FieldForce, Fluid, Moments, Precision, Storage, Trt,
+    UniformForce, VelocityField,
+};
 use crate::observe::{self, Divergence, FlowField, SteadyMonitor};
 use crate::output::csv::ProfileCsv;
 use crate::output::summary::{DivergenceSummary, LatticeSummary, Status, Summary};
@@ -21,6 +31,9 @@ use std::io;
 use std::path::PathBuf;
 use std::time::Instant;
 
+/// A spring stretched beyond this many rest lengths means the membrane has failed.
+pub const MAX_STRETCH: f64 = 3.0;
+
 /// The state of one run: the scene, the populations and the step counter.
 pub struct Simulation<T: Storage> {
     scene: Scene,
@@ -29,6 +42,20 @@ pub struct Simulation<T: Storage> {
     step: u64,
     moments: Moments,
     mass0: f64,
+    /// Cells and the lattice fields the coupling needs; `None` for a cell-free scene.
+    ib: Option<IbState>,
+}
+
+/// Immersed-boundary state: the cells, the force field spread onto the lattice (lattice
+/// units) and the velocity field the kernel writes for interpolation (lattice units).
+struct IbState {
+    cells: CellSystem,
+    fx: Vec<f64>,
+    fy: Vec<f64>,
+    ux: Vec<f64>,
+    uy: Vec<f64>,
+    /// N/m^3 to lattice force density.
+    force_scale: f64,
 }
 
 impl<T: Storage> Simulation<T> {
@@ -46,6 +73,14 @@ impl<T: Storage> Simulation<T> {
         };
         let n = scene.grid().nodes();
         let mass0 = fluid.total_mass();
+        let ib = scene.cells.clone().map(|cells| IbState {
+            cells,
+            fx: vec![0.0; n],
+            fy: vec![0.0; n],
+            ux: vec![0.0; n],
+            uy: vec![0.0; n],
+            force_scale: scene.units.force_density_to_lat(1.0),
+        });
         Simulation {
             scene,
             fluid,
@@ -53,7 +88,17 @@ impl<T: Storage> Simulation<T> {
             step: 0,
             moments: Moments::zeros(n),
             mass0,
+            ib,
         }
+    }
+
+    /// The cells, if the scene has any.
+    pub fn cells(&self) -> Option<&CellSystem> {
+        self.ib.as_ref().map(|s| &s.cells)
+    }
+
+    pub fn cells_mut(&mut self) -> Option<&mut CellSystem> {
+        self.ib.as_mut().map(|s| &mut s.cells)
     }
 
     pub fn scene(&self) -> &Scene {
@@ -79,20 +124,50 @@ impl<T: Storage> Simulation<T> {
     pub fn advance(&mut self, n: u64) {
         let lat = &self.scene.case.lattice;
         match lat.collision {
-            CollisionKind::Bgk => {
-                let c = Bgk::new(lat.tau);
-                for _ in 0..n {
-                    self.fluid.step(&c, &self.force);
-                }
-            }
-            CollisionKind::Trt => {
-                let c = Trt::new(lat.tau, lat.trt_magic);
-                for _ in 0..n {
-                    self.fluid.step(&c, &self.force);
-                }
-            }
+            CollisionKind::Bgk => self.advance_with(&Bgk::new(lat.tau), n),
+            CollisionKind::Trt => self.advance_with(&Trt::new(lat.tau, lat.trt_magic), n),
         }
-        self.step += n;
+    }
+
+    /// The time step (see the module docs for the order), `n` times.
+    fn advance_with<C: Collision>(&mut self, coll: &C, n: u64) {
+        let Some(ib) = self.ib.as_mut() else {
+            for _ in 0..n {
+                self.fluid.step(coll, &self.force);
+            }
+            self.step += n;
+            return;
+        };
+        let grid = self.scene.geometry.grid;
+        let units = self.scene.units;
+        for _ in 0..n {
+            // 1. forces at X(t)
+            ib.cells.compute_forces();
+            // 2. spread
+            ib.fx.fill(0.0);
+            ib.fy.fill(0.0);
+            ib.cells
+                .spread(&grid, ib.force_scale, &mut ib.fx, &mut ib.fy);
+            // 3. stream and collide; u(t) comes back in ux, uy
+            let force = FieldForce {
+                uniform: self.force,
+                fx: &ib.fx,
+                fy: &ib.fy,
+            };
+            self.fluid
+                .step_with(coll, &force, &VelocityField::new(&mut ib.ux, &mut ib.uy));
+            // 4. interpolate and move
+            self.step += 1;
+            let t = self.step as f64 * units.dt_s;
+            ib.cells.interpolate_and_move(
+                &grid,
+                &ib.ux,
+                &ib.uy,
+                units.velocity_scale(),
+                units.dt_s,
+                t,
+            );
+        }
     }
 
     /// Recompute and return the moments (lattice units) of the current state.
@@ -102,8 +177,19 @@ impl<T: Storage> Simulation<T> {
     }
 
     /// Recompute the moments of the current state; read them with [`Self::last_moments`].
+    /// The velocity is force-corrected with the force of the last step, IB field included.
     pub fn update_moments(&mut self) {
-        self.fluid.moments(&self.force, &mut self.moments);
+        match &self.ib {
+            None => self.fluid.moments(&self.force, &mut self.moments),
+            Some(ib) => {
+                let force = FieldForce {
+                    uniform: self.force,
+                    fx: &ib.fx,
+                    fy: &ib.fy,
+                };
+                self.fluid.moments(&force, &mut self.moments)
+            }
+        }
     }
 
     /// The moments as last computed.
@@ -114,8 +200,25 @@ impl<T: Storage> Simulation<T> {
     /// The current flow in SI units.
     pub fn flow_field(&mut self) -> FlowField {
         let t = self.time_s();
-        self.fluid.moments(&self.force, &mut self.moments);
+        self.update_moments();
         FlowField::new(&self.moments, &self.scene.units, &self.scene.geometry, t)
+    }
+
+    /// Stability checks on the current state: the fluid (NaN, density, Mach) and the cells
+    /// (non-finite or in-wall nodes, overlapping cells, over-stretched springs). Recomputes
+    /// the moments.
+    pub fn check(&mut self) -> Option<Divergence> {
+        self.update_moments();
+        let max_mach = self.scene.case.monitor.max_mach;
+        if let Some(d) = observe::check_stability(&self.moments, &self.scene.geometry, max_mach) {
+            return Some(d);
+        }
+        let cells = self.cells()?;
+        let found = cells
+            .check_walls()
+            .or_else(|| cells.check_stretch(MAX_STRETCH))
+            .or_else(|| cells.check_overlap());
+        found.map(|reason| Divergence { reason, at_m: None })
     }
 
     pub fn mass(&self) -> f64 {
@@ -136,7 +239,7 @@ impl<T: Storage> Simulation<T> {
         while self.step < end {
             self.advance(every);
             let t = self.time_s();
-            self.fluid.moments(&self.force, &mut self.moments);
+            self.update_moments();
             if let Some(v) = mon.update(&self.moments, t) {
                 r = v;
                 if r < tol_per_s {
@@ -178,16 +281,30 @@ fn next_in(list: &[u64], after: u64) -> Option<u64> {
     list.iter().copied().find(|&s| s > after)
 }
 
+/// What ends a run, besides divergence.
+#[derive(Clone, Copy, Debug)]
+enum Goal {
+    EndTime,
+    Steady(f64),
+    AllCellsPassed,
+}
+
 fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> {
     let units = scene.units;
     let dt = units.dt_s;
     let monitor_every = units.steps_for(scene.case.monitor.interval_s).max(1);
-    let (end_step, tolerance) = match scene.case.stop {
-        StopSpec::Time { end_s } => (units.steps_for(end_s).max(1), None),
+    let (end_step, goal) = match scene.case.stop {
+        StopSpec::Time { end_s } => (units.steps_for(end_s).max(1), Goal::EndTime),
         StopSpec::SteadyState {
             tolerance_per_s,
             max_time_s,
-        } => (units.steps_for(max_time_s).max(1), Some(tolerance_per_s)),
+        } => (
+            units.steps_for(max_time_s).max(1),
+            Goal::Steady(tolerance_per_s),
+        ),
+        StopSpec::AllCellsPassed { max_time_s } => {
+            (units.steps_for(max_time_s).max(1), Goal::AllCellsPassed)
+        }
     };
     let profile_steps = steps_at(&scene.case.output.profile_times_s, dt);
     let mut vtk_steps = steps_at(&scene.case.output.vtk_times_s, dt);
@@ -201,7 +318,9 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     let mut profiles = ProfileCsv::new(&opts.out_dir.join("profiles.csv"));
     let mut vtk = VtkSeries::new(&opts.out_dir)?;
     let title = scene.case.name.clone();
-    let max_mach = scene.case.monitor.max_mach;
+    let cfl_section =
+        observe::StraightSection::find(&scene.geometry, scene.case.observe.flux.parent_x_m);
+    let mut cfl = observe::CflAccumulator::default();
     let mut sim = Simulation::<T>::new(scene);
     let mut monitor = SteadyMonitor::default();
     let mut residual: Option<f64> = None;
@@ -242,22 +361,29 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         let is_monitor = at.is_multiple_of(monitor_every) || at == end_step;
         let is_profile = profile_steps.binary_search(&at).is_ok();
         let is_vtk = vtk_steps.binary_search(&at).is_ok();
-        let mut converged = false;
+        let mut done = false;
         if is_monitor || is_profile || is_vtk {
             let t = sim.time_s();
-            sim.update_moments();
-            let m = sim.last_moments();
-            if let Some(d) = observe::check_stability(m, &sim.scene.geometry, max_mach) {
+            if let Some(d) = sim.check() {
                 status = Status::Diverged;
                 reason = d.reason.clone();
                 divergence = Some((d, at, t));
                 break;
             }
+            let m = sim.last_moments();
             if is_monitor {
                 residual = monitor.update(m, t).or(residual);
-                if let (Some(tol), Some(r)) = (tolerance, residual) {
-                    converged = r < tol;
+                if let Some(cells) = sim.cells_mut() {
+                    cells.observe_shapes();
                 }
+                if let (Some(cells), Some(sec)) = (sim.cells(), &cfl_section) {
+                    cfl.sample(t, cells, sec);
+                }
+                done = match goal {
+                    Goal::EndTime => false,
+                    Goal::Steady(tol) => residual.is_some_and(|r| r < tol),
+                    Goal::AllCellsPassed => sim.cells().is_some_and(|c| c.all_passed()),
+                };
             }
             if is_profile || is_vtk {
                 let field = sim.flow_field();
@@ -266,31 +392,41 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
                     last_profile_step = Some(at);
                 }
                 if is_vtk {
-                    vtk.write_fluid(&field, &title)?;
+                    vtk.write_snapshot(&field, sim.cells(), &title)?;
                     last_vtk_step = Some(at);
                 }
             }
         }
         let wall = start.elapsed().as_secs_f64().max(1e-9);
         bar.set_position(at);
+        let extra = match (goal, sim.cells()) {
+            (Goal::AllCellsPassed, Some(c)) => format!(
+                " | {}/{} cells through",
+                c.cells.iter().filter(|c| c.first_branch.is_some()).count(),
+                c.cells.len()
+            ),
+            _ => residual
+                .map(|r| format!(" | change {r:.2e}/s"))
+                .unwrap_or_default(),
+        };
         bar.set_message(format!(
-            "t = {:.4} ms | {:.0} steps/s | {:.1} MLUPS{}",
+            "t = {:.4} ms | {:.0} steps/s | {:.1} MLUPS{extra}",
             sim.time_s() * 1e3,
             at as f64 / wall,
             at as f64 * fluid_nodes / wall / 1e6,
-            residual
-                .map(|r| format!(" | change {r:.2e}/s"))
-                .unwrap_or_default()
         ));
-        if converged {
-            reason = "steady_state".into();
+        if done {
+            reason = match goal {
+                Goal::Steady(_) => "steady_state".into(),
+                Goal::AllCellsPassed => "all_cells_passed".into(),
+                Goal::EndTime => "end_time".into(),
+            };
             break;
         }
         if at >= end_step {
-            reason = if tolerance.is_some() {
-                "max_time".into()
-            } else {
-                "end_time".into()
+            reason = match goal {
+                Goal::EndTime => "end_time".into(),
+                _ => "max_time".into(),
             };
             break;
         }
@@ -307,7 +443,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             profiles.append(&f.profiles(&sim.scene.case.observe.stations))?;
         }
         if last_vtk_step != Some(at) {
-            vtk.write_fluid(&f, &title)?;
+            vtk.write_snapshot(&f, sim.cells(), &title)?;
         }
         Some(f)
     };
@@ -324,11 +460,27 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     let scene = sim.scene();
     let w = scene.geometry.widest_cross_section_m();
     let nu = scene.case.fluid.viscosity_pa_s / scene.case.fluid.density_kg_m3;
+    let time_s = sim.time_s();
+    let cells_summary = sim.cells().map(|c| {
+        let rows = crate::output::cells::rows(c);
+        let cfl_m = cfl.mean_over_second_half(time_s);
+        (
+            crate::output::cells::summarize(c, &rows, &scene.geometry, cfl_m),
+            rows,
+        )
+    });
+    if let Some((_, rows)) = &cells_summary {
+        crate::output::cells::write_csv(&opts.out_dir.join("cells.csv"), rows)?;
+    }
+    let (flow_ratio, separation_efficiency) = match &cells_summary {
+        Some((cs, _)) => crate::output::cells::partition_ratios(&fluxes, cs),
+        None => (None, None),
+    };
     let summary = Summary {
         status,
         reason,
         case: scene.case.name.clone(),
-        time_s: sim.time_s(),
+        time_s,
         steps: at,
         wall_s,
         mlups: at as f64 * box_nodes / wall_s.max(1e-9) / 1e6,
@@ -352,9 +504,12 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         divergence: divergence.map(|(d, step, time_s)| DivergenceSummary {
             step,
             time_s,
-            x_m: d.at_m.0,
-            y_m: d.at_m.1,
+            x_m: d.at_m.map(|p| p.0),
+            y_m: d.at_m.map(|p| p.1),
         }),
+        flow_ratio,
+        separation_efficiency,
+        cells: cells_summary.map(|(c, _)| c),
     };
     write_summary(&opts.out_dir, &summary)?;
     Ok(summary)

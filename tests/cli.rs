@@ -85,7 +85,10 @@ fn run_writes_summary_profiles_and_vtk() {
     // profiles: header, blocks at the two listed times and at the end, 20 fluid rows each
     let csv = std::fs::read_to_string(out.join("profiles.csv")).unwrap();
     let mut lines = csv.lines();
-    assert_eq!(lines.next().unwrap(), "time_s,station,x_m,y_m,ux_m_s,uy_m_s");
+    assert_eq!(
+        lines.next().unwrap(),
+        "time_s,station,x_m,y_m,ux_m_s,uy_m_s"
+    );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 3 * 20);
     let times: std::collections::BTreeSet<&str> = rows.iter().map(|r| r[0]).collect();
@@ -101,7 +104,15 @@ fn run_writes_summary_profiles_and_vtk() {
     // VTK: one snapshot at 1e-4 s and one at the end, both in series.pvd
     let pvd = std::fs::read_to_string(out.join("vtk/series.pvd")).unwrap();
     assert!(pvd.contains("fluid_000000.vti") && pvd.contains("fluid_000001.vti"));
-    let first_t: f64 = pvd.split("timestep=\"").nth(1).unwrap().split('"').next().unwrap().parse().unwrap();
+    let first_t: f64 = pvd
+        .split("timestep=\"")
+        .nth(1)
+        .unwrap()
+        .split('"')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
     assert!((first_t - 1e-4).abs() < 1e-7, "first snapshot at {first_t}");
     let vtk = vtkio::Vtk::import(out.join("vtk/fluid_000001.vti")).expect("vti reads back");
     let vtkio::model::DataSet::ImageData {
@@ -156,7 +167,10 @@ fn a_non_empty_output_directory_needs_force() {
     let o = rbcflow(&with_force);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(out.join("summary.json").exists());
-    assert_eq!(std::fs::read_to_string(out.join("keep.txt")).unwrap(), "precious");
+    assert_eq!(
+        std::fs::read_to_string(out.join("keep.txt")).unwrap(),
+        "precious"
+    );
 }
 
 #[test]
@@ -247,7 +261,10 @@ fn a_blow_up_stops_cleanly() {
     let dir = tmp("diverge");
     let out = dir.join("out");
     let text = poiseuille_text()
-        .replace("pressure_gradient_pa_m: 1.2e6", "pressure_gradient_pa_m: 1.0e10")
+        .replace(
+            "pressure_gradient_pa_m: 1.2e6",
+            "pressure_gradient_pa_m: 1.0e10",
+        )
         .replace(
             "stop: SteadyState(",
             "output: (vtk_every_s: 1.0e-6),\n    stop: SteadyState(",

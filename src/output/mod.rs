@@ -2,6 +2,7 @@
 //! they never recompute physics. Every file is written to a temporary name and renamed, so a
 //! crash never leaves a truncated file behind.
 
+pub mod cells;
 pub mod csv;
 pub mod summary;
 pub mod vtk;

@@ -51,12 +51,38 @@ pub struct Summary {
     /// Where and when a divergence was detected.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub divergence: Option<DivergenceSummary>,
+    /// Parent flux over the smaller branch's flux (the paper's flow ratio); cell runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flow_ratio: Option<f64>,
+    /// Share of the cells that took the branch with the larger flux; cell runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub separation_efficiency: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cells: Option<CellsSummary>,
+}
+
+/// The `cells` object of `summary.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct CellsSummary {
+    pub count: usize,
+    /// Cells whose first passage through the branch station was above the island centre.
+    pub upper: usize,
+    pub lower: usize,
+    /// Cells that have not passed yet.
+    pub pending: usize,
+    /// Cell area over fluid area (the paper's 2D hematocrit).
+    pub hematocrit: f64,
+    pub area_drift_max_rel: f64,
+    /// Mean over the cells that completed a transit of one box length.
+    pub mean_transit_velocity_m_s: Option<f64>,
+    /// Cell-free layer in the straight parent channel (see README), second half of the run.
+    pub cfl_thickness_m: Option<f64>,
 }
 
 #[derive(Clone, Debug, Serialize)]
 pub struct DivergenceSummary {
     pub step: u64,
     pub time_s: f64,
-    pub x_m: f64,
-    pub y_m: f64,
+    pub x_m: Option<f64>,
+    pub y_m: Option<f64>,
 }

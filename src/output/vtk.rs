@@ -1,13 +1,15 @@
 //! VTK output: one ImageData file (`.vti`) per snapshot, in SI coordinates, with point data
-//! only (vtkio drops cell data on 2D grids when reading back), and a ParaView collection
-//! (`series.pvd`) listing every file with its physical time.
+//! only (vtkio drops cell data on 2D grids when reading back); the membranes as PolyData
+//! (`.vtp`, closed polylines); and a ParaView collection (`series.pvd`) listing every file with
+//! its physical time.
 
+use crate::cells::CellSystem;
 use crate::observe::FlowField;
 use std::io;
 use std::path::{Path, PathBuf};
 use vtkio::model::{
-    Attribute, Attributes, ByteOrder, DataSet, Extent, ImageDataPiece, Piece, RangeExtent, Version,
-    Vtk,
+    Attribute, Attributes, ByteOrder, DataSet, Extent, ImageDataPiece, Piece, PolyDataPiece,
+    RangeExtent, Version, VertexNumbers, Vtk,
 };
 
 /// Build the ImageData model of a flow field: `velocity` (m/s, 3 components), `pressure`
@@ -52,6 +54,59 @@ pub fn flow_to_vtk(field: &FlowField, title: &str) -> Vtk {
     }
 }
 
+/// Build the PolyData model of the cells: one closed polyline per cell, positions wrapped into
+/// the box, point data `force` (N/m) and `velocity` (m/s), cell data `cell_id`.
+pub fn cells_to_vtk(cells: &CellSystem, title: &str) -> Vtk {
+    let (x0, l) = (cells.x0_m, cells.box_length_m);
+    let mut points = Vec::new();
+    let mut force = Vec::new();
+    let mut velocity = Vec::new();
+    let mut connectivity = Vec::new();
+    let mut offsets = Vec::new();
+    let mut ids = Vec::new();
+    let mut next = 0u64;
+    for c in &cells.cells {
+        // Shift the whole cell by whole box lengths so its centroid is inside the box; a cell
+        // straddling the seam is drawn in one piece, partly outside.
+        let shift = l * ((c.centroid()[0] - x0) / l).floor();
+        let first = next;
+        for ((p, f), v) in c.pos.iter().zip(&c.force).zip(&c.vel) {
+            points.extend_from_slice(&[p[0] - shift, p[1], 0.0]);
+            force.extend_from_slice(&[f[0], f[1], 0.0]);
+            velocity.extend_from_slice(&[v[0], v[1], 0.0]);
+            connectivity.push(next);
+            next += 1;
+        }
+        connectivity.push(first);
+        offsets.push(connectivity.len() as u64);
+        ids.push(c.id as i32);
+    }
+    Vtk {
+        version: Version::new_xml(1, 0),
+        title: title.to_string(),
+        byte_order: ByteOrder::LittleEndian,
+        file_path: None,
+        data: DataSet::PolyData {
+            meta: None,
+            pieces: vec![Piece::Inline(Box::new(PolyDataPiece {
+                points: points.into(),
+                lines: Some(VertexNumbers::XML {
+                    connectivity,
+                    offsets,
+                }),
+                data: Attributes {
+                    point: vec![
+                        Attribute::vectors("force").with_data(force),
+                        Attribute::vectors("velocity").with_data(velocity),
+                    ],
+                    cell: vec![Attribute::scalars("cell_id", 1).with_data(ids)],
+                },
+                ..Default::default()
+            }))],
+        },
+    }
+}
+
 /// Serialise a VTK model to XML bytes.
 pub fn to_xml_bytes(vtk: Vtk) -> io::Result<Vec<u8>> {
     let mut buf = Vec::new();
@@ -60,10 +115,13 @@ pub fn to_xml_bytes(vtk: Vtk) -> io::Result<Vec<u8>> {
     Ok(buf)
 }
 
-/// The snapshot series of a run: `DIR/vtk/fluid_NNNNNN.vti` plus `DIR/vtk/series.pvd`.
+/// The snapshot series of a run: `DIR/vtk/fluid_NNNNNN.vti` (part 0), `cells_NNNNNN.vtp`
+/// (part 1, when there are cells) and `DIR/vtk/series.pvd` listing them all.
 pub struct VtkSeries {
     dir: PathBuf,
-    entries: Vec<(f64, String)>,
+    /// (time, part, file name)
+    entries: Vec<(f64, u32, String)>,
+    snapshots: usize,
 }
 
 impl VtkSeries {
@@ -73,35 +131,48 @@ impl VtkSeries {
         Ok(VtkSeries {
             dir,
             entries: vec![],
+            snapshots: 0,
         })
     }
 
+    /// Snapshots written so far.
     pub fn len(&self) -> usize {
-        self.entries.len()
+        self.snapshots
     }
 
     pub fn is_empty(&self) -> bool {
-        self.entries.is_empty()
+        self.snapshots == 0
     }
 
-    /// Write one fluid snapshot and update the collection file.
-    pub fn write_fluid(&mut self, field: &FlowField, title: &str) -> io::Result<PathBuf> {
-        let name = format!("fluid_{:06}.vti", self.entries.len());
-        let path = self.dir.join(&name);
+    /// Write one snapshot (fluid, and cells if any) and update the collection file.
+    pub fn write_snapshot(
+        &mut self,
+        field: &FlowField,
+        cells: Option<&CellSystem>,
+        title: &str,
+    ) -> io::Result<()> {
+        let k = self.snapshots;
+        let name = format!("fluid_{k:06}.vti");
         let bytes = to_xml_bytes(flow_to_vtk(field, title))?;
-        super::atomic_write(&path, &bytes)?;
-        self.entries.push((field.time_s, name));
-        self.write_pvd()?;
-        Ok(path)
+        super::atomic_write(&self.dir.join(&name), &bytes)?;
+        self.entries.push((field.time_s, 0, name));
+        if let Some(c) = cells {
+            let name = format!("cells_{k:06}.vtp");
+            let bytes = to_xml_bytes(cells_to_vtk(c, title))?;
+            super::atomic_write(&self.dir.join(&name), &bytes)?;
+            self.entries.push((field.time_s, 1, name));
+        }
+        self.snapshots += 1;
+        self.write_pvd()
     }
 
     fn write_pvd(&self) -> io::Result<()> {
         let mut s = String::from(
             "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <Collection>\n",
         );
-        for (t, name) in &self.entries {
+        for (t, part, name) in &self.entries {
             s.push_str(&format!(
-                "    <DataSet timestep=\"{t:e}\" group=\"\" part=\"0\" file=\"{name}\"/>\n"
+                "    <DataSet timestep=\"{t:e}\" group=\"\" part=\"{part}\" file=\"{name}\"/>\n"
             ));
         }
         s.push_str("  </Collection>\n</VTKFile>\n");

@@ -1,0 +1,648 @@
+//! Red blood cells in a run: placement from files of cells, per-cell state with unwrapped
+//! positions, contact forces, and the per-cell observables (branch passages, transit, shape).
+//!
+//! Membrane mechanics live in [`crate::membrane`], the fluid coupling in [`crate::ib`]; this
+//! module owns what is specific to many cells in a box: where they start, how they push each
+//! other and the walls apart, and what is recorded about each.
+//!
+//! # Contact model
+//!
+//! The paper is silent on contact; without one, immersed-boundary cells overlap each other and
+//! cross walls. Every membrane node feels a short-range repulsion from every node of *another*
+//! cell and from the wall:
+//!
+//! `F(r) = k_c ((r_c / r) - 1)^2` for `r < r_c`, zero beyond,
+//!
+//! directed away from the other node (or along the wall normal), with `r` the node distance (or
+//! the signed wall distance from [`WallDistance`]) and `r` floored at `r_c / 10` so the force
+//! stays finite. Force and slope vanish at `r_c`, and the force grows as `1/r^2` inside, so a
+//! node is stopped before it reaches the other surface. `k_c` is in N/m (force per unit depth,
+//! like every node force), `r_c` in m; both are case parameters (`cells.contact`).
+//!
+//! # Placement
+//!
+//! A file of cells starts at `first_x_m` on the line `y = y_m` and steps by `gap_m` in +x,
+//! wrapping periodically. A candidate position whose cell would come within `r_c` of a wall or
+//! of an already placed cell is moved forward in x by `dx / 2` until it fits (one box length at
+//! most, else the case is refused). The scan is deterministic; the optional seeded perturbation
+//! (`cells.perturb`) then shifts every cell by a uniform random offset of at most
+//! `max_shift_m` in x and y. Files are placed in order.
+
+use crate::geometry::{Geometry, WallDistance};
+use crate::ib::{self, Kernel};
+use crate::membrane::{self, MembraneParams};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// How a cell's long axis points at the start.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Orientation {
+    /// Long axis along y, across the flow (the paper's).
+    #[default]
+    Upright,
+    /// Long axis along x.
+    Flat,
+}
+
+/// A file of identical cells.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CellFile {
+    pub count: usize,
+    /// Centre-to-centre distance along the file.
+    pub gap_m: f64,
+    /// Centre of the first cell.
+    #[serde(default = "default_first_x")]
+    pub first_x_m: f64,
+    pub y_m: f64,
+    /// s* = s_e / (pi r0^2).
+    pub reduced_area: f64,
+    /// Bending constant k_b (J/m, per unit depth); k_l = k_b and k_s = 1e4 k_b.
+    pub k_b: f64,
+    #[serde(default = "default_nodes")]
+    pub nodes: usize,
+    /// Radius of the circle the membrane is built from.
+    #[serde(default = "default_radius")]
+    pub radius_m: f64,
+    #[serde(default)]
+    pub orientation: Orientation,
+}
+
+fn default_first_x() -> f64 {
+    2.5e-6
+}
+fn default_nodes() -> usize {
+    76
+}
+fn default_radius() -> f64 {
+    2.8e-6
+}
+
+/// Contact repulsion (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactSpec {
+    pub enabled: bool,
+    /// Range r_c (m).
+    pub range_m: f64,
+    /// Strength k_c (N/m).
+    pub strength_n_m: f64,
+}
+
+impl Default for ContactSpec {
+    fn default() -> Self {
+        ContactSpec {
+            enabled: true,
+            range_m: 0.5e-6,
+            strength_n_m: 1.0e-5,
+        }
+    }
+}
+
+/// Seeded random shift of every initial position.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerturbSpec {
+    pub seed: u64,
+    pub max_shift_m: f64,
+}
+
+/// The `cells` section of a case.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CellsSpec {
+    #[serde(default)]
+    pub kernel: Kernel,
+    #[serde(default)]
+    pub contact: ContactSpec,
+    pub files: Vec<CellFile>,
+    #[serde(default)]
+    pub perturb: PerturbSpec,
+}
+
+/// Which daughter branch a cell took.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Branch {
+    Upper,
+    Lower,
+}
+
+/// One cell during a run.
+#[derive(Clone, Debug)]
+pub struct Cell {
+    pub id: usize,
+    pub params: MembraneParams,
+    /// s* the cell was built with.
+    pub reduced_area: f64,
+    /// Node positions (m), unwrapped in x: a cell that went round the box twice has x > 2 L.
+    pub pos: Vec<[f64; 2]>,
+    /// Node forces (N/m).
+    pub force: Vec<[f64; 2]>,
+    /// Node velocities (m/s).
+    pub vel: Vec<[f64; 2]>,
+    pub start_centroid: [f64; 2],
+    pub perimeter0_m: f64,
+    /// Times at which the centroid crossed the branch station (x = 70 um + k L).
+    pub passages_s: Vec<f64>,
+    pub first_branch: Option<Branch>,
+    /// Time at which the centroid had moved one box length.
+    pub transit_s: Option<f64>,
+    /// Largest length / thickness seen.
+    pub max_deformation: f64,
+    /// Largest |s - s_e| / s_e seen.
+    pub area_drift_max_rel: f64,
+    /// Number of branch stations crossed so far.
+    crossings: i64,
+}
+
+impl Cell {
+    pub fn centroid(&self) -> [f64; 2] {
+        membrane::centroid(&self.pos)
+    }
+    pub fn area_drift_rel(&self) -> f64 {
+        (membrane::area(&self.pos) - self.params.area_eq_m2) / self.params.area_eq_m2
+    }
+}
+
+/// Relaxed shapes, computed once per (nodes, radius, s*) and reused for every cell.
+#[derive(Default)]
+pub struct ShapeCache {
+    shapes: HashMap<(usize, u64, u64), membrane::RelaxedShape>,
+}
+
+impl ShapeCache {
+    pub fn get(
+        &mut self,
+        nodes: usize,
+        radius_m: f64,
+        reduced_area: f64,
+    ) -> &membrane::RelaxedShape {
+        self.shapes
+            .entry((nodes, radius_m.to_bits(), reduced_area.to_bits()))
+            .or_insert_with(|| {
+                // The equilibrium shape does not depend on k_b (only the time to reach it does).
+                membrane::equilibrium_shape(
+                    nodes,
+                    radius_m,
+                    reduced_area,
+                    3e-13,
+                    &membrane::RelaxOptions::default(),
+                )
+            })
+    }
+    pub fn len(&self) -> usize {
+        self.shapes.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.shapes.is_empty()
+    }
+}
+
+/// Where the branch decision is taken.
+#[derive(Clone, Copy, Debug)]
+pub struct BranchStation {
+    pub x_m: f64,
+    pub split_y_m: f64,
+}
+
+/// All cells of a run, with what they need to interact.
+#[derive(Clone, Debug)]
+pub struct CellSystem {
+    pub cells: Vec<Cell>,
+    pub kernel: Kernel,
+    pub contact: ContactSpec,
+    pub wall: WallDistance,
+    pub box_length_m: f64,
+    pub x0_m: f64,
+    pub station: BranchStation,
+    /// Scaled node forces of one cell (scratch for spreading).
+    scratch: Vec<[f64; 2]>,
+}
+
+/// Deterministic uniform numbers in [-1, 1) (64-bit LCG, Knuth's constants).
+#[derive(Clone, Copy, Debug)]
+pub struct Lcg(pub u64);
+
+impl Lcg {
+    pub fn next_sym(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+/// Minimal-image difference in x for a periodic box of length `l`.
+#[inline]
+fn wrap_dx(dx: f64, l: f64) -> f64 {
+    dx - l * (dx / l).round()
+}
+
+/// The contact force magnitude at distance `r`.
+#[inline]
+fn repulsion(c: &ContactSpec, r: f64) -> f64 {
+    if r >= c.range_m {
+        return 0.0;
+    }
+    let r = r.max(0.1 * c.range_m);
+    let s = c.range_m / r - 1.0;
+    c.strength_n_m * s * s
+}
+
+/// Axis-aligned bounding box (x unwrapped) of a node set.
+fn bbox(pos: &[[f64; 2]]) -> [f64; 4] {
+    let mut b = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for p in pos {
+        b[0] = b[0].min(p[0]);
+        b[1] = b[1].min(p[1]);
+        b[2] = b[2].max(p[0]);
+        b[3] = b[3].max(p[1]);
+    }
+    b
+}
+
+/// Whether two node sets come closer than `r` (minimal image in x).
+fn closer_than(a: &[[f64; 2]], b: &[[f64; 2]], r: f64, l: f64) -> bool {
+    let (ba, bb) = (bbox(a), bbox(b));
+    let ca = 0.5 * (ba[0] + ba[2]);
+    let cb = 0.5 * (bb[0] + bb[2]);
+    let shift = wrap_dx(ca - cb, l) - (ca - cb);
+    // boxes in the shifted frame
+    if ba[0] + shift > bb[2] + r
+        || bb[0] > ba[2] + shift + r
+        || ba[1] > bb[3] + r
+        || bb[1] > ba[3] + r
+    {
+        return false;
+    }
+    let r2 = r * r;
+    a.iter().any(|p| {
+        b.iter().any(|q| {
+            let dx = wrap_dx(p[0] - q[0], l);
+            let dy = p[1] - q[1];
+            dx * dx + dy * dy < r2
+        })
+    })
+}
+
+/// Whether point `p` is inside polygon `poly` (even-odd rule).
+fn inside_polygon(p: [f64; 2], poly: &[[f64; 2]]) -> bool {
+    let mut inside = false;
+    let n = poly.len();
+    let mut j = n - 1;
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[j]);
+        if (a[1] > p[1]) != (b[1] > p[1]) {
+            let x = a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]);
+            if p[0] < x {
+                inside = !inside;
+            }
+        }
+        j = i;
+    }
+    inside
+}
+
+impl CellSystem {
+    /// Place the cells of `spec` in `geometry`. Errors name the file, the cell and the
+    /// problem; nothing is partially built.
+    pub fn place(
+        spec: &CellsSpec,
+        geometry: &Geometry,
+        station: BranchStation,
+        shapes: &mut ShapeCache,
+    ) -> Result<CellSystem, String> {
+        let g = geometry.grid;
+        let l = g.nx as f64 * g.dx_m;
+        let band = ((spec.contact.range_m.max(2.0 * g.dx_m)) / g.dx_m).ceil() as usize + 3;
+        let wall = WallDistance::new(geometry, band);
+        let clearance = if spec.contact.enabled {
+            spec.contact.range_m
+        } else {
+            0.0
+        };
+        let mut cells: Vec<Cell> = Vec::new();
+        for (fi, f) in spec.files.iter().enumerate() {
+            let shape = shapes.get(f.nodes, f.radius_m, f.reduced_area).clone();
+            if !shape.converged {
+                return Err(format!(
+                    "cells.files[{fi}]: the equilibrium shape for s* = {} did not converge",
+                    f.reduced_area
+                ));
+            }
+            let template: Vec<[f64; 2]> = match f.orientation {
+                Orientation::Flat => shape.nodes.clone(),
+                // rotate by +90 degrees: (x, y) -> (-y, x)
+                Orientation::Upright => shape.nodes.iter().map(|p| [-p[1], p[0]]).collect(),
+            };
+            let params = MembraneParams::paper(f.k_b, f.reduced_area, f.radius_m, f.nodes);
+            let mut x = f.first_x_m;
+            for k in 0..f.count {
+                let id = cells.len();
+                let mut placed = None;
+                let mut tried = 0.0;
+                while tried <= l {
+                    let cx = g.origin_m.0 + (x - g.origin_m.0).rem_euclid(l);
+                    let pos: Vec<[f64; 2]> =
+                        template.iter().map(|p| [p[0] + cx, p[1] + f.y_m]).collect();
+                    let wall_ok = pos.iter().all(|p| wall.at(p[0], p[1]).0 > clearance);
+                    let cells_ok = cells
+                        .iter()
+                        .all(|c| !closer_than(&pos, &c.pos, clearance.max(g.dx_m), l));
+                    if wall_ok && cells_ok {
+                        placed = Some(pos);
+                        break;
+                    }
+                    x += 0.5 * g.dx_m;
+                    tried += 0.5 * g.dx_m;
+                }
+                let Some(pos) = placed else {
+                    return Err(format!(
+                        "cells.files[{fi}]: no room for cell {k} of the file (cell {id}) anywhere on y = {} m without touching a wall or another cell",
+                        f.y_m
+                    ));
+                };
+                x += f.gap_m;
+                let n = pos.len();
+                let c0 = membrane::centroid(&pos);
+                cells.push(Cell {
+                    id,
+                    params,
+                    reduced_area: f.reduced_area,
+                    perimeter0_m: membrane::perimeter(&pos),
+                    start_centroid: c0,
+                    pos,
+                    force: vec![[0.0; 2]; n],
+                    vel: vec![[0.0; 2]; n],
+                    passages_s: vec![],
+                    first_branch: None,
+                    transit_s: None,
+                    max_deformation: 0.0,
+                    area_drift_max_rel: 0.0,
+                    crossings: 0,
+                });
+            }
+        }
+        if spec.perturb.max_shift_m > 0.0 {
+            let mut rng = Lcg(spec.perturb.seed ^ 0x9E37_79B9_7F4A_7C15);
+            for c in &mut cells {
+                let (sx, sy) = (
+                    spec.perturb.max_shift_m * rng.next_sym(),
+                    spec.perturb.max_shift_m * rng.next_sym(),
+                );
+                for p in &mut c.pos {
+                    p[0] += sx;
+                    p[1] += sy;
+                }
+                c.start_centroid = c.centroid();
+            }
+        }
+        let mut sys = CellSystem {
+            cells,
+            kernel: spec.kernel,
+            contact: spec.contact,
+            wall,
+            box_length_m: l,
+            x0_m: g.origin_m.0,
+            station,
+            scratch: vec![],
+        };
+        for c in &mut sys.cells {
+            c.crossings = sys_crossings(c.centroid()[0], station.x_m, l);
+        }
+        if let Some(e) = sys.check_walls() {
+            return Err(format!("initial placement: {e}"));
+        }
+        if let Some(e) = sys.check_overlap() {
+            return Err(format!("initial placement: {e}"));
+        }
+        Ok(sys)
+    }
+
+    pub fn node_count(&self) -> usize {
+        self.cells.iter().map(|c| c.pos.len()).sum()
+    }
+
+    /// Sum of the cells' target areas (m^2).
+    pub fn cell_area_m2(&self) -> f64 {
+        self.cells.iter().map(|c| c.params.area_eq_m2).sum()
+    }
+
+    /// Membrane forces (eqs. 9-12) plus contact forces, into each cell's `force`.
+    pub fn compute_forces(&mut self) {
+        use rayon::prelude::*;
+        self.cells.par_iter_mut().for_each(|c| {
+            membrane::forces(&c.params, &c.pos, &mut c.force);
+        });
+        if !self.contact.enabled {
+            return;
+        }
+        let contact = self.contact;
+        let l = self.box_length_m;
+        let wall = &self.wall;
+        // Each cell gathers the forces it receives, so cells can be processed in parallel
+        // and the sums run in a fixed order.
+        let boxes: Vec<[f64; 4]> = self.cells.iter().map(|c| bbox(&c.pos)).collect();
+        let positions: Vec<Vec<[f64; 2]>> = self.cells.iter().map(|c| c.pos.clone()).collect();
+        self.cells.par_iter_mut().enumerate().for_each(|(ci, c)| {
+            let rc = contact.range_m;
+            for (k, p) in c.pos.iter().enumerate() {
+                let (d, n) = wall.at(p[0], p[1]);
+                if d < rc {
+                    let nn = (n[0] * n[0] + n[1] * n[1]).sqrt();
+                    if nn > 0.0 {
+                        let f = repulsion(&contact, d);
+                        c.force[k][0] += f * n[0] / nn;
+                        c.force[k][1] += f * n[1] / nn;
+                    }
+                }
+            }
+            let me = boxes[ci];
+            for (oj, other) in positions.iter().enumerate() {
+                if oj == ci {
+                    continue;
+                }
+                let ob = boxes[oj];
+                let cm = 0.5 * (me[0] + me[2]);
+                let co = 0.5 * (ob[0] + ob[2]);
+                let shift = wrap_dx(cm - co, l) - (cm - co);
+                if me[0] + shift > ob[2] + rc
+                    || ob[0] > me[2] + shift + rc
+                    || me[1] > ob[3] + rc
+                    || ob[1] > me[3] + rc
+                {
+                    continue;
+                }
+                for (k, p) in c.pos.iter().enumerate() {
+                    for q in other {
+                        let dx = wrap_dx(p[0] - q[0], l);
+                        let dy = p[1] - q[1];
+                        let r2 = dx * dx + dy * dy;
+                        if r2 < rc * rc {
+                            let r = r2.sqrt().max(1e-30);
+                            let f = repulsion(&contact, r);
+                            c.force[k][0] += f * dx / r;
+                            c.force[k][1] += f * dy / r;
+                        }
+                    }
+                }
+            }
+        });
+    }
+
+    /// Spread every node force, scaled by `scale` (N/m^3 -> lattice), onto `fx`, `fy`.
+    pub fn spread(
+        &mut self,
+        grid: &crate::geometry::Grid,
+        scale: f64,
+        fx: &mut [f64],
+        fy: &mut [f64],
+    ) {
+        for c in &self.cells {
+            self.scratch.clear();
+            self.scratch
+                .extend(c.force.iter().map(|f| [f[0] * scale, f[1] * scale]));
+            ib::spread(self.kernel, grid, &c.pos, &self.scratch, fx, fy);
+        }
+    }
+
+    /// Interpolate node velocities from `ux`, `uy` (lattice units, times `vel_scale` gives
+    /// m/s), move every node by explicit Euler over `dt_s` (eq. 8), and record branch
+    /// passages and transits that happened at time `t_s` (the new time).
+    pub fn interpolate_and_move(
+        &mut self,
+        grid: &crate::geometry::Grid,
+        ux: &[f64],
+        uy: &[f64],
+        vel_scale: f64,
+        dt_s: f64,
+        t_s: f64,
+    ) {
+        use rayon::prelude::*;
+        let kernel = self.kernel;
+        let l = self.box_length_m;
+        let station = self.station;
+        self.cells.par_iter_mut().for_each(|c| {
+            ib::interpolate(kernel, grid, ux, uy, &c.pos, &mut c.vel);
+            for (p, v) in c.pos.iter_mut().zip(c.vel.iter_mut()) {
+                v[0] *= vel_scale;
+                v[1] *= vel_scale;
+                p[0] += dt_s * v[0];
+                p[1] += dt_s * v[1];
+            }
+            let cen = c.centroid();
+            let k = sys_crossings(cen[0], station.x_m, l);
+            while c.crossings < k {
+                c.crossings += 1;
+                c.passages_s.push(t_s);
+                if c.first_branch.is_none() {
+                    c.first_branch = Some(if cen[1] > station.split_y_m {
+                        Branch::Upper
+                    } else {
+                        Branch::Lower
+                    });
+                }
+            }
+            if c.transit_s.is_none() && cen[0] - c.start_centroid[0] >= l {
+                c.transit_s = Some(t_s);
+            }
+        });
+    }
+
+    /// Update the shape observables (deformation, area drift); run when observers are due.
+    pub fn observe_shapes(&mut self) {
+        for c in &mut self.cells {
+            let (len, thick) = membrane::length_thickness(&c.pos);
+            if thick > 0.0 {
+                c.max_deformation = c.max_deformation.max(len / thick);
+            }
+            c.area_drift_max_rel = c.area_drift_max_rel.max(c.area_drift_rel().abs());
+        }
+    }
+
+    /// Whether every cell has made its first passage through the branch station.
+    pub fn all_passed(&self) -> bool {
+        self.cells.iter().all(|c| c.first_branch.is_some())
+    }
+
+    /// The first membrane node found inside a wall, as a message.
+    pub fn check_walls(&self) -> Option<String> {
+        for c in &self.cells {
+            for (k, p) in c.pos.iter().enumerate() {
+                if !(p[0].is_finite() && p[1].is_finite()) {
+                    return Some(format!("cell {} node {k} has a non-finite position", c.id));
+                }
+                let (d, _) = self.wall.at(p[0], p[1]);
+                if d <= 0.0 {
+                    return Some(format!(
+                        "cell {} node {k} at ({:.4e}, {:.4e}) m is inside a wall",
+                        c.id,
+                        self.x0_m + (p[0] - self.x0_m).rem_euclid(self.box_length_m),
+                        p[1]
+                    ));
+                }
+            }
+        }
+        None
+    }
+
+    /// Springs stretched beyond `factor` times their rest length, as a message.
+    pub fn check_stretch(&self, factor: f64) -> Option<String> {
+        for c in &self.cells {
+            let n = c.pos.len();
+            for i in 0..n {
+                let (a, b) = (c.pos[i], c.pos[(i + 1) % n]);
+                let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+                if len > factor * c.params.l0_m {
+                    return Some(format!(
+                        "cell {} spring {i} over-stretched: {:.2} x its rest length",
+                        c.id,
+                        len / c.params.l0_m
+                    ));
+                }
+            }
+        }
+        None
+    }
+
+    /// Two cells whose membranes overlap (a node of one inside the other), as a message.
+    pub fn check_overlap(&self) -> Option<String> {
+        let l = self.box_length_m;
+        for (i, a) in self.cells.iter().enumerate() {
+            let ba = bbox(&a.pos);
+            for b in &self.cells[i + 1..] {
+                let bb = bbox(&b.pos);
+                let ca = 0.5 * (ba[0] + ba[2]);
+                let cb = 0.5 * (bb[0] + bb[2]);
+                let shift = wrap_dx(ca - cb, l) - (ca - cb);
+                if ba[0] + shift > bb[2] || bb[0] > ba[2] + shift || ba[1] > bb[3] || bb[1] > ba[3]
+                {
+                    continue;
+                }
+                let overlap = a
+                    .pos
+                    .iter()
+                    .any(|p| inside_polygon([p[0] + shift, p[1]], &b.pos))
+                    || b.pos
+                        .iter()
+                        .any(|p| inside_polygon([p[0] - shift, p[1]], &a.pos));
+                if overlap {
+                    return Some(format!("cells {} and {} overlap", a.id, b.id));
+                }
+            }
+        }
+        None
+    }
+}
+
+/// Number of branch stations `x_b + k L` at or left of `x` (k >= 0 counted from x_b).
+fn sys_crossings(x: f64, xb: f64, l: f64) -> i64 {
+    ((x - xb) / l).floor() as i64 + 1
+}

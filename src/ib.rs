@@ -1,0 +1,674 @@
+//! Immersed-boundary coupling: spreading membrane forces onto the lattice and interpolating
+//! lattice velocities back onto the membrane (Wang, Rongin & Xing, Sci. Rep. 2016, eqs. 4-8).
+//!
+//! # Kernel
+//!
+//! Both operations use the same tensor-product kernel
+//! `D(X - x) = delta(X1 - x1) delta(X2 - x2)` with `delta(z) = phi(z / dx) / dx`, where `phi(r)`
+//! is a 1D kernel of the distance `r` measured in lattice spacings:
+//!
+//! | [`Kernel`] | `phi(r)` | support | sum | first moment | sum of squares |
+//! |---|---|---|---|---|---|
+//! | [`Kernel::Cosine`] (paper, eq. 6, the default) | `(1 + cos(pi r / 2)) / 4`, `abs(r) <= 2` | 4 | 1 | not zero, up to 0.0211 dx | 3/8 |
+//! | [`Kernel::Peskin4`] | Peskin's 4-point kernel | 4 | 1 | 0 | 3/8 |
+//! | [`Kernel::Roma3`] | Roma, Peskin & Berger 3-point kernel | 3 | 1 | 0 | 1/2 |
+//! | [`Kernel::Linear2`] | `1 - abs(r)`, `abs(r) <= 1` | 2 | 1 | 0 | 1/2 to 1 |
+//!
+//! The sums are over the nodes of the support, for any position of the point. The cosine
+//! kernel's discrete first moment `m1(r) = sum_k (k - r) phi(r - k)` is
+//! `1/2 - r - (cos(pi r / 2) - sin(pi r / 2)) / 2` for a fractional position `r` in `[0, 1)`:
+//! it vanishes at `r = 0`, `1/2` and `1` but reaches `-0.02109 dx` at `r = 0.213` and
+//! `+0.02109 dx` at `r = 0.787` (it is periodic in `r` with period one spacing). So the
+//! cosine kernel interpolates constants exactly but a linear velocity field only to within
+//! `|grad u| * 0.0211 dx` per axis, and the spread force has its centroid shifted by up to
+//! `0.0211 dx` from the membrane node (the total force is still exact). The other three kernels
+//! reproduce linear fields exactly (to round-off).
+//!
+//! # Support nodes
+//!
+//! Along each axis the point's position is written in lattice units relative to node 0's centre,
+//! `r = (X - x_0) / dx`. For an even support `s` the nodes are `floor(r) - s/2 + 1 ..= floor(r) +
+//! s/2` (two on each side for the 4-point kernels, the bracketing pair for the linear one); for
+//! Roma 3 they are the nearest node `floor(r + 1/2)` and its two neighbours. These are exactly
+//! the nodes the kernel can cover, so the weights sum to 1 wherever the point is.
+//!
+//! # Units
+//!
+//! A membrane node at `X` carrying a force `F` (N/m, i.e. per unit depth of the 2D problem)
+//! adds the force density `F phi(rx) phi(ry) / dx^2` (N/m^3) to every lattice node of its
+//! support ([`spread`], eq. 4), so that `sum_nodes f dx^2 = sum_points F`. Interpolation
+//! ([`interpolate`], eq. 7) is `U(X) = sum u(x) phi(rx) phi(ry)`: the `dx^2` of the quadrature
+//! cancels the `1 / dx^2` of the delta function, and `u` may be in any consistent units (SI or
+//! lattice), which `U` then shares. With the same kernel the two operators are adjoint:
+//! `sum_nodes u . f dx^2 = sum_points U . F`.
+//!
+//! # Boundaries
+//!
+//! * x is periodic: node indices are wrapped with `rem_euclid(nx)`, so points may lie anywhere
+//!   in x, including left of the origin or beyond `origin + nx dx` (cells that cross the seam).
+//! * y is not periodic: support nodes with `j` outside `[0, ny)` do not exist and are skipped.
+//!   Near the y edges the kernel is therefore truncated: part of a spread force is lost and the
+//!   interpolation weights sum to less than 1 (nothing is renormalised). In practice those edges
+//!   are walls, and contact forces keep cells more than two spacings away from them.
+//!
+//! Both functions loop over the points in order (serial, deterministic), compute the 1D weights
+//! once per point and per axis, and allocate nothing.
+
+use crate::geometry::Grid;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// A 1D immersed-boundary kernel `phi(r)`, `r` in lattice spacings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Kernel {
+    /// The paper's eq. 6: `(1 + cos(pi r / 2)) / 4` for `abs(r) <= 2`. Non-zero first moment.
+    Cosine,
+    /// Peskin's 4-point kernel (zero first moment, sum of squares 3/8).
+    Peskin4,
+    /// Roma, Peskin & Berger's 3-point kernel (zero first moment, sum of squares 1/2).
+    Roma3,
+    /// The 2-point hat `1 - abs(r)` (bilinear interpolation).
+    Linear2,
+}
+
+impl Default for Kernel {
+    /// The paper's cosine kernel.
+    fn default() -> Self {
+        Kernel::Cosine
+    }
+}
+
+impl Kernel {
+    /// The name used in case files and reports: "cosine", "peskin4", "roma3", "linear2".
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::Cosine => "cosine",
+            Kernel::Peskin4 => "peskin4",
+            Kernel::Roma3 => "roma3",
+            Kernel::Linear2 => "linear2",
+        }
+    }
+
+    /// The kernel called `s` (as [`Kernel::name`] writes it, ASCII case ignored).
+    pub fn from_name(s: &str) -> Option<Kernel> {
+        Kernel::all()
+            .into_iter()
+            .find(|k| k.name().eq_ignore_ascii_case(s.trim()))
+    }
+
+    /// Number of lattice nodes per dimension the kernel touches: 4, 4, 3, 2.
+    pub fn support(self) -> usize {
+        match self {
+            Kernel::Cosine | Kernel::Peskin4 => 4,
+            Kernel::Roma3 => 3,
+            Kernel::Linear2 => 2,
+        }
+    }
+
+    /// The 1D kernel `phi(r)`, `r` in lattice spacings; zero outside the support.
+    #[inline]
+    pub fn phi(self, r: f64) -> f64 {
+        let a = r.abs();
+        match self {
+            Kernel::Cosine => {
+                if a <= 2.0 {
+                    0.25 * (1.0 + (0.5 * PI * a).cos())
+                } else {
+                    0.0
+                }
+            }
+            Kernel::Peskin4 => {
+                if a <= 1.0 {
+                    (3.0 - 2.0 * a + (1.0 + 4.0 * a - 4.0 * a * a).max(0.0).sqrt()) * 0.125
+                } else if a <= 2.0 {
+                    (5.0 - 2.0 * a - (-7.0 + 12.0 * a - 4.0 * a * a).max(0.0).sqrt()) * 0.125
+                } else {
+                    0.0
+                }
+            }
+            Kernel::Roma3 => {
+                if a <= 0.5 {
+                    (1.0 + (1.0 - 3.0 * a * a).max(0.0).sqrt()) / 3.0
+                } else if a <= 1.5 {
+                    let b = 1.0 - a;
+                    (5.0 - 3.0 * a - (1.0 - 3.0 * b * b).max(0.0).sqrt()) / 6.0
+                } else {
+                    0.0
+                }
+            }
+            Kernel::Linear2 => {
+                if a <= 1.0 {
+                    1.0 - a
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// All kernels, the paper's first.
+    pub fn all() -> [Kernel; 4] {
+        [
+            Kernel::Cosine,
+            Kernel::Peskin4,
+            Kernel::Roma3,
+            Kernel::Linear2,
+        ]
+    }
+}
+
+/// The 1D weights of one coordinate: first node index (may be negative or >= n before wrapping)
+/// and up to 4 weights. Node `first + m` has weight `w[m]` for `m < len`; `w[len..]` are zero.
+#[derive(Clone, Copy, Debug)]
+pub struct Weights1D {
+    pub first: i64,
+    pub w: [f64; 4],
+    pub len: usize,
+}
+
+/// Weights for a point at `r` lattice spacings from node 0's centre.
+#[inline]
+fn weights_lattice(kernel: Kernel, r: f64) -> Weights1D {
+    let len = kernel.support();
+    let first = match kernel {
+        // Nearest node and its two neighbours.
+        Kernel::Roma3 => (r + 0.5).floor() as i64 - 1,
+        // Floor-based: len / 2 nodes on each side.
+        _ => r.floor() as i64 - (len as i64 / 2 - 1),
+    };
+    let mut w = [0.0; 4];
+    // Distance from the first node, in [0, len); phi is even, so the sign of (r - k) is moot.
+    let d0 = r - first as f64;
+    for (m, wm) in w.iter_mut().enumerate().take(len) {
+        *wm = kernel.phi(d0 - m as f64);
+    }
+    Weights1D { first, w, len }
+}
+
+/// Weights for a position along one axis, given the coordinate of node 0's centre and the
+/// spacing (all in metres, or any one length unit).
+pub fn weights_1d(kernel: Kernel, pos_m: f64, node0_m: f64, dx_m: f64) -> Weights1D {
+    weights_lattice(kernel, (pos_m - node0_m) / dx_m)
+}
+
+/// The x and y weights of `p` on `grid`, the x node indices wrapped into `[0, nx)`.
+#[inline]
+fn point_weights(kernel: Kernel, grid: &Grid, p: [f64; 2]) -> (Weights1D, [usize; 4], Weights1D) {
+    let dx = grid.dx_m;
+    let x0 = grid.origin_m.0 + 0.5 * dx;
+    let y0 = grid.origin_m.1 + 0.5 * dx;
+    let wx = weights_1d(kernel, p[0], x0, dx);
+    let wy = weights_1d(kernel, p[1], y0, dx);
+    let nx = grid.nx as i64;
+    let mut cols = [0usize; 4];
+    for (m, c) in cols.iter_mut().enumerate().take(wx.len) {
+        *c = (wx.first + m as i64).rem_euclid(nx) as usize;
+    }
+    (wx, cols, wy)
+}
+
+/// Add the force densities (N/m^3) of point forces `forces` (N/m) at `points` (m) to `fx`, `fy`
+/// (length `nx * ny`, row-major `j * nx + i`). Support nodes beyond the y edges are skipped.
+pub fn spread(
+    kernel: Kernel,
+    grid: &Grid,
+    points: &[[f64; 2]],
+    forces: &[[f64; 2]],
+    fx: &mut [f64],
+    fy: &mut [f64],
+) {
+    let (nx, ny) = (grid.nx, grid.ny);
+    assert_eq!(points.len(), forces.len(), "one force per point");
+    assert_eq!(fx.len(), nx * ny, "fx must have nx * ny entries");
+    assert_eq!(fy.len(), nx * ny, "fy must have nx * ny entries");
+    let inv_area = 1.0 / (grid.dx_m * grid.dx_m);
+    for (p, f) in points.iter().zip(forces) {
+        let (wx, cols, wy) = point_weights(kernel, grid, *p);
+        let (gx, gy) = (f[0] * inv_area, f[1] * inv_area);
+        for (n, &wyn) in wy.w[..wy.len].iter().enumerate() {
+            let j = wy.first + n as i64;
+            if j < 0 || j >= ny as i64 {
+                continue;
+            }
+            let row = j as usize * nx;
+            let (ax, ay) = (gx * wyn, gy * wyn);
+            for (&wxm, &i) in wx.w[..wx.len].iter().zip(&cols) {
+                let k = row + i;
+                fx[k] += ax * wxm;
+                fy[k] += ay * wxm;
+            }
+        }
+    }
+}
+
+/// Overwrite `out` with velocities interpolated from `ux`, `uy` (any consistent units; length
+/// `nx * ny`, row-major) at `points` (m). Support nodes beyond the y edges are skipped.
+pub fn interpolate(
+    kernel: Kernel,
+    grid: &Grid,
+    ux: &[f64],
+    uy: &[f64],
+    points: &[[f64; 2]],
+    out: &mut [[f64; 2]],
+) {
+    let (nx, ny) = (grid.nx, grid.ny);
+    assert_eq!(points.len(), out.len(), "one output per point");
+    assert_eq!(ux.len(), nx * ny, "ux must have nx * ny entries");
+    assert_eq!(uy.len(), nx * ny, "uy must have nx * ny entries");
+    for (p, o) in points.iter().zip(out.iter_mut()) {
+        let (wx, cols, wy) = point_weights(kernel, grid, *p);
+        let (mut sx, mut sy) = (0.0, 0.0);
+        for (n, &wyn) in wy.w[..wy.len].iter().enumerate() {
+            let j = wy.first + n as i64;
+            if j < 0 || j >= ny as i64 {
+                continue;
+            }
+            let row = j as usize * nx;
+            let (mut rx, mut ry) = (0.0, 0.0);
+            for (&wxm, &i) in wx.w[..wx.len].iter().zip(&cols) {
+                let k = row + i;
+                rx += ux[k] * wxm;
+                ry += uy[k] * wxm;
+            }
+            sx += rx * wyn;
+            sy += ry * wyn;
+        }
+        *o = [sx, sy];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small deterministic generator (xorshift64*), uniform in [0, 1).
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn range(&mut self, a: f64, b: f64) -> f64 {
+            a + (b - a) * self.next()
+        }
+    }
+
+    fn grid() -> Grid {
+        Grid {
+            nx: 24,
+            ny: 16,
+            dx_m: 0.5e-6,
+            origin_m: (-1.0e-6, 2.0e-6),
+        }
+    }
+
+    fn box_len(g: &Grid) -> f64 {
+        g.nx as f64 * g.dx_m
+    }
+
+    /// Sum, first moment `sum (x_k - X) phi` (in units of dx) and sum of squares of the weights.
+    fn moments(kernel: Kernel, r: f64) -> (f64, f64, f64) {
+        let w = weights_1d(kernel, r, 0.0, 1.0);
+        let (mut s0, mut s1, mut s2) = (0.0, 0.0, 0.0);
+        for m in 0..w.len {
+            let xk = (w.first + m as i64) as f64;
+            s0 += w.w[m];
+            s1 += (xk - r) * w.w[m];
+            s2 += w.w[m] * w.w[m];
+        }
+        for m in w.len..4 {
+            assert_eq!(w.w[m], 0.0);
+        }
+        (s0, s1, s2)
+    }
+
+    /// Fractional and integer positions, including the exact node and half-way points.
+    fn positions() -> Vec<f64> {
+        let mut v = Vec::new();
+        for base in [-3.0, 0.0, 7.0] {
+            for n in 0..=2000 {
+                v.push(base + n as f64 / 2000.0);
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn names_round_trip() {
+        for k in Kernel::all() {
+            assert_eq!(Kernel::from_name(k.name()), Some(k));
+        }
+        assert_eq!(Kernel::from_name("Cosine"), Some(Kernel::Cosine));
+        assert_eq!(Kernel::from_name("gauss"), None);
+        assert_eq!(Kernel::default(), Kernel::Cosine);
+        let supports: Vec<usize> = Kernel::all().iter().map(|k| k.support()).collect();
+        assert_eq!(supports, vec![4, 4, 3, 2]);
+    }
+
+    #[test]
+    fn phi_vanishes_outside_support_and_is_continuous() {
+        for k in Kernel::all() {
+            let half = k.support() as f64 / 2.0;
+            assert_eq!(k.phi(half + 1e-9), 0.0);
+            assert_eq!(k.phi(-half - 1e-9), 0.0);
+            assert!(k.phi(half).abs() < 1e-12, "{}: phi at edge", k.name());
+            for n in 0..4000 {
+                let r = -half + n as f64 * (2.0 * half) / 4000.0;
+                assert!(k.phi(r) >= -1e-15);
+                assert!((k.phi(r) - k.phi(-r)).abs() < 1e-15);
+                let jump = (k.phi(r + 1e-7) - k.phi(r)).abs();
+                assert!(jump < 1e-5, "{}: jump {jump} at {r}", k.name());
+            }
+        }
+    }
+
+    #[test]
+    fn weights_pick_the_nearest_nodes() {
+        let w = weights_1d(Kernel::Peskin4, 3.25, 0.0, 1.0);
+        assert_eq!((w.first, w.len), (2, 4));
+        let w = weights_1d(Kernel::Cosine, -0.25, 0.0, 1.0);
+        assert_eq!((w.first, w.len), (-2, 4));
+        let w = weights_1d(Kernel::Roma3, 3.4, 0.0, 1.0);
+        assert_eq!((w.first, w.len), (2, 3));
+        let w = weights_1d(Kernel::Roma3, 3.6, 0.0, 1.0);
+        assert_eq!((w.first, w.len), (3, 3));
+        let w = weights_1d(Kernel::Linear2, 3.6, 0.0, 1.0);
+        assert_eq!((w.first, w.len), (3, 2));
+        assert!((w.w[0] - 0.4).abs() < 1e-15 && (w.w[1] - 0.6).abs() < 1e-15);
+        // Metres and an offset node 0.
+        let w = weights_1d(Kernel::Linear2, 2.0e-6 + 1.3e-6, 2.0e-6, 0.5e-6);
+        assert_eq!(w.first, 2);
+        assert!((w.w[0] - 0.4).abs() < 1e-12);
+    }
+
+    #[test]
+    fn weight_moments() {
+        for k in Kernel::all() {
+            let mut max_m1: f64 = 0.0;
+            for r in positions() {
+                let (s0, s1, s2) = moments(k, r);
+                assert!((s0 - 1.0).abs() < 1e-14, "{}: sum {s0} at {r}", k.name());
+                max_m1 = max_m1.max(s1.abs());
+                match k {
+                    Kernel::Peskin4 | Kernel::Cosine => {
+                        assert!((s2 - 0.375).abs() < 1e-14, "{}: squares {s2}", k.name())
+                    }
+                    Kernel::Roma3 => assert!((s2 - 0.5).abs() < 1e-14, "roma3: squares {s2}"),
+                    Kernel::Linear2 => assert!((0.5 - 1e-14..=1.0 + 1e-14).contains(&s2)),
+                }
+                if k == Kernel::Cosine {
+                    // The closed form of the cosine kernel's first moment.
+                    let f = r - r.floor();
+                    let m = f - 0.5 + ((0.5 * PI * f).cos() - (0.5 * PI * f).sin()) / 2.0;
+                    assert!((s1 + m).abs() < 1e-14, "cosine m1 {s1} vs {m} at {r}");
+                }
+            }
+            if k == Kernel::Cosine {
+                assert!(
+                    (0.0210..0.0212).contains(&max_m1),
+                    "cosine first moment bound {max_m1}"
+                );
+            } else {
+                assert!(max_m1 < 1e-14, "{}: first moment {max_m1}", k.name());
+            }
+        }
+    }
+
+    #[test]
+    fn spreading_conserves_force() {
+        let g = grid();
+        let l = box_len(&g);
+        let (x_lo, y_lo) = g.origin_m;
+        let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+        // Points well inside in y, anywhere in x including across the seam and outside the box.
+        let mut points = vec![
+            [x_lo - 0.3 * g.dx_m, y_lo + 5.2 * g.dx_m],
+            [x_lo + 0.1 * g.dx_m, y_lo + 6.7 * g.dx_m],
+            [x_lo + l - 0.2 * g.dx_m, y_lo + 8.0 * g.dx_m],
+            [x_lo + l + 1.4 * g.dx_m, y_lo + 9.5 * g.dx_m],
+            [x_lo - 2.0 * l + 0.7 * g.dx_m, y_lo + 3.0 * g.dx_m],
+        ];
+        for _ in 0..200 {
+            points.push([
+                rng.range(x_lo - l, x_lo + 2.0 * l),
+                rng.range(y_lo + 2.0 * g.dx_m, y_lo + (g.ny as f64 - 2.0) * g.dx_m),
+            ]);
+        }
+        let forces: Vec<[f64; 2]> = points
+            .iter()
+            .map(|_| [rng.range(-1e-6, 1e-6), rng.range(-1e-6, 1e-6)])
+            .collect();
+        for k in Kernel::all() {
+            let mut fx = vec![0.0; g.nodes()];
+            let mut fy = vec![0.0; g.nodes()];
+            spread(k, &g, &points, &forces, &mut fx, &mut fy);
+            let area = g.dx_m * g.dx_m;
+            let tx: f64 = fx.iter().sum::<f64>() * area;
+            let ty: f64 = fy.iter().sum::<f64>() * area;
+            let ex: f64 = forces.iter().map(|f| f[0]).sum();
+            let ey: f64 = forces.iter().map(|f| f[1]).sum();
+            let scale: f64 = forces.iter().map(|f| f[0].abs() + f[1].abs()).sum();
+            assert!(
+                (tx - ex).abs() < 1e-12 * scale,
+                "{}: fx {tx} vs {ex}",
+                k.name()
+            );
+            assert!(
+                (ty - ey).abs() < 1e-12 * scale,
+                "{}: fy {ty} vs {ey}",
+                k.name()
+            );
+            // Each point on its own, near the seam.
+            for (p, f) in points.iter().zip(&forces).take(5) {
+                let mut fx = vec![0.0; g.nodes()];
+                let mut fy = vec![0.0; g.nodes()];
+                spread(k, &g, &[*p], &[*f], &mut fx, &mut fy);
+                let tx: f64 = fx.iter().sum::<f64>() * area;
+                let ty: f64 = fy.iter().sum::<f64>() * area;
+                assert!((tx - f[0]).abs() < 1e-12 * f[0].abs());
+                assert!((ty - f[1]).abs() < 1e-12 * f[1].abs());
+            }
+        }
+    }
+
+    #[test]
+    fn spreading_adds_to_existing_field() {
+        let g = grid();
+        let p = [[0.0, g.origin_m.1 + 5.0 * g.dx_m]];
+        let f = [[1.0, -2.0]];
+        let mut fx = vec![1.0; g.nodes()];
+        let mut fy = vec![0.0; g.nodes()];
+        spread(Kernel::Peskin4, &g, &p, &f, &mut fx, &mut fy);
+        let tx: f64 = fx.iter().map(|v| v - 1.0).sum::<f64>() * g.dx_m * g.dx_m;
+        assert!((tx - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn interpolation_reproduces_constant_and_linear_fields() {
+        let g = grid();
+        let l = box_len(&g);
+        let (x_lo, y_lo) = g.origin_m;
+        let mut rng = Rng(12345);
+        let (a, b, c) = (0.3, 2.0e5, -7.0e4);
+        let mut ux = vec![0.0; g.nodes()];
+        let mut uy = vec![0.0; g.nodes()];
+        for j in 0..g.ny {
+            for i in 0..g.nx {
+                let (x, y) = (g.x_m(i), g.y_m(j));
+                ux[j * g.nx + i] = a + b * x + c * y;
+                uy[j * g.nx + i] = -a;
+            }
+        }
+        let y_in = (y_lo + 2.0 * g.dx_m, y_lo + (g.ny as f64 - 2.0) * g.dx_m);
+        // Constant: anywhere in x (across the seam too), away from the y edges.
+        let const_pts: Vec<[f64; 2]> = (0..300)
+            .map(|_| {
+                [
+                    rng.range(x_lo - l, x_lo + 2.0 * l),
+                    rng.range(y_in.0, y_in.1),
+                ]
+            })
+            .collect();
+        // Linear: the support must not wrap, so keep away from the x seam too.
+        let lin_pts: Vec<[f64; 2]> = (0..300)
+            .map(|_| {
+                [
+                    rng.range(x_lo + 2.0 * g.dx_m, x_lo + l - 2.0 * g.dx_m),
+                    rng.range(y_in.0, y_in.1),
+                ]
+            })
+            .collect();
+        let mut out = vec![[0.0; 2]; 300];
+        for k in Kernel::all() {
+            interpolate(k, &g, &ux, &uy, &const_pts, &mut out);
+            for o in &out {
+                assert!((o[1] + a).abs() < 1e-14, "{}: constant {}", k.name(), o[1]);
+            }
+            interpolate(k, &g, &ux, &uy, &lin_pts, &mut out);
+            for (p, o) in lin_pts.iter().zip(&out) {
+                let exact = a + b * p[0] + c * p[1];
+                let err = (o[0] - exact).abs();
+                let x0 = g.origin_m.0 + 0.5 * g.dx_m;
+                let y0 = g.origin_m.1 + 0.5 * g.dx_m;
+                let m1 = |pos: f64, node0: f64| {
+                    let w = weights_1d(k, pos, node0, g.dx_m);
+                    (0..w.len)
+                        .map(|m| (node0 + (w.first + m as i64) as f64 * g.dx_m - pos) * w.w[m])
+                        .sum::<f64>()
+                };
+                let (m1x, m1y) = (m1(p[0], x0), m1(p[1], y0));
+                let scale = a.abs() + (b * p[0]).abs() + (c * p[1]).abs();
+                if k == Kernel::Cosine {
+                    let bound = b.abs() * m1x.abs() + c.abs() * m1y.abs();
+                    assert!(err <= bound + 1e-12 * scale, "cosine: {err} > {bound}");
+                    // The error is exactly the first-moment term.
+                    assert!((o[0] - exact - (b * m1x + c * m1y)).abs() < 1e-12 * scale);
+                    assert!(bound <= 0.0212 * g.dx_m * (b.abs() + c.abs()));
+                } else {
+                    assert!(err < 1e-12 * scale, "{}: linear error {err}", k.name());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn spread_and_interpolate_are_adjoint() {
+        let g = grid();
+        let l = box_len(&g);
+        let (x_lo, y_lo) = g.origin_m;
+        let h = g.ny as f64 * g.dx_m;
+        let mut rng = Rng(777);
+        let ux: Vec<f64> = (0..g.nodes()).map(|_| rng.range(-1.0, 1.0)).collect();
+        let uy: Vec<f64> = (0..g.nodes()).map(|_| rng.range(-1.0, 1.0)).collect();
+        // Anywhere, including across the seam and within the truncated y edges.
+        let points: Vec<[f64; 2]> = (0..150)
+            .map(|_| {
+                [
+                    rng.range(x_lo - l, x_lo + 2.0 * l),
+                    rng.range(y_lo - g.dx_m, y_lo + h + g.dx_m),
+                ]
+            })
+            .collect();
+        let forces: Vec<[f64; 2]> = (0..150)
+            .map(|_| [rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)])
+            .collect();
+        for k in Kernel::all() {
+            let mut fx = vec![0.0; g.nodes()];
+            let mut fy = vec![0.0; g.nodes()];
+            spread(k, &g, &points, &forces, &mut fx, &mut fy);
+            let mut out = vec![[0.0; 2]; points.len()];
+            interpolate(k, &g, &ux, &uy, &points, &mut out);
+            let area = g.dx_m * g.dx_m;
+            let lhs: f64 = (0..g.nodes())
+                .map(|n| (ux[n] * fx[n] + uy[n] * fy[n]) * area)
+                .sum();
+            let rhs: f64 = out
+                .iter()
+                .zip(&forces)
+                .map(|(u, f)| u[0] * f[0] + u[1] * f[1])
+                .sum();
+            let scale: f64 = out
+                .iter()
+                .zip(&forces)
+                .map(|(u, f)| (u[0] * f[0]).abs() + (u[1] * f[1]).abs())
+                .sum();
+            assert!(
+                (lhs - rhs).abs() < 1e-12 * scale,
+                "{}: {lhs} vs {rhs}",
+                k.name()
+            );
+        }
+    }
+
+    #[test]
+    fn y_edges_truncate_the_kernel() {
+        let g = grid();
+        // A point on the lowest node's centre: with 4-point support one row (j = -1) is cut.
+        let p = [[0.0, g.origin_m.1 + 0.5 * g.dx_m]];
+        let mut fx = vec![0.0; g.nodes()];
+        let mut fy = vec![0.0; g.nodes()];
+        spread(Kernel::Peskin4, &g, &p, &[[1.0, 0.0]], &mut fx, &mut fy);
+        let tx: f64 = fx.iter().sum::<f64>() * g.dx_m * g.dx_m;
+        let lost = Kernel::Peskin4.phi(1.0) + Kernel::Peskin4.phi(2.0);
+        assert!((tx - (1.0 - lost)).abs() < 1e-12);
+        // Far outside in y: nothing touched, interpolation gives zero.
+        let far = [[0.0, g.origin_m.1 - 10.0 * g.dx_m]];
+        let mut fx = vec![0.0; g.nodes()];
+        spread(Kernel::Cosine, &g, &far, &[[1.0, 1.0]], &mut fx, &mut fy);
+        assert!(fx.iter().all(|&v| v == 0.0));
+        let ones = vec![1.0; g.nodes()];
+        let mut out = [[9.0; 2]];
+        interpolate(Kernel::Cosine, &g, &ones, &ones, &far, &mut out);
+        assert_eq!(out, [[0.0, 0.0]]);
+    }
+
+    #[test]
+    fn positions_outside_the_box_wrap() {
+        let g = grid();
+        let l = box_len(&g);
+        let (x_lo, y_lo) = g.origin_m;
+        let y = y_lo + 7.3 * g.dx_m;
+        let mut rng = Rng(4242);
+        let ux: Vec<f64> = (0..g.nodes()).map(|_| rng.range(-1.0, 1.0)).collect();
+        let uy: Vec<f64> = (0..g.nodes()).map(|_| rng.range(-1.0, 1.0)).collect();
+        // (point outside the box, the same point shifted by whole box lengths into it)
+        let pairs = [
+            (x_lo - 0.3 * g.dx_m, x_lo - 0.3 * g.dx_m + l),
+            (x_lo - 1e-3 * g.dx_m, x_lo - 1e-3 * g.dx_m + l),
+            (x_lo + l + 0.6 * g.dx_m, x_lo + 0.6 * g.dx_m),
+            (x_lo + l + 2.2 * g.dx_m, x_lo + 2.2 * g.dx_m),
+            (x_lo + 3.0 * l + 5.1 * g.dx_m, x_lo + 5.1 * g.dx_m),
+        ];
+        for k in Kernel::all() {
+            for &(outside, inside) in &pairs {
+                let mut f_out = (vec![0.0; g.nodes()], vec![0.0; g.nodes()]);
+                let mut f_in = (vec![0.0; g.nodes()], vec![0.0; g.nodes()]);
+                let force = [[0.7, -0.4]];
+                spread(k, &g, &[[outside, y]], &force, &mut f_out.0, &mut f_out.1);
+                spread(k, &g, &[[inside, y]], &force, &mut f_in.0, &mut f_in.1);
+                let peak = f_in.0.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let mut touched = 0;
+                for n in 0..g.nodes() {
+                    assert_eq!(
+                        f_out.0[n] != 0.0,
+                        f_in.0[n] != 0.0,
+                        "{}: node {n}",
+                        k.name()
+                    );
+                    assert!((f_out.0[n] - f_in.0[n]).abs() < 1e-9 * peak);
+                    assert!((f_out.1[n] - f_in.1[n]).abs() < 1e-9 * peak);
+                    touched += (f_in.0[n] != 0.0) as usize;
+                }
+                assert!(touched > 0);
+                let mut u_out = [[0.0; 2]];
+                let mut u_in = [[0.0; 2]];
+                interpolate(k, &g, &ux, &uy, &[[outside, y]], &mut u_out);
+                interpolate(k, &g, &ux, &uy, &[[inside, y]], &mut u_in);
+                assert!((u_out[0][0] - u_in[0][0]).abs() < 1e-9);
+                assert!((u_out[0][1] - u_in[0][1]).abs() < 1e-9);
+            }
+        }
+    }
+}

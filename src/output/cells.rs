@@ -1,0 +1,120 @@
+//! `cells.csv` (one row per cell) and the `cells` object of `summary.json`.
+
+use crate::cells::{Branch, CellSystem};
+use crate::geometry::Geometry;
+use crate::observe::Fluxes;
+use crate::output::summary::CellsSummary;
+use std::io;
+use std::path::Path;
+
+/// One cell's record.
+#[derive(Clone, Debug)]
+pub struct CellRow {
+    pub id: usize,
+    pub reduced_area: f64,
+    pub k_b: f64,
+    pub start_x_m: f64,
+    pub start_y_m: f64,
+    pub branch: Option<Branch>,
+    pub passages_s: Vec<f64>,
+    /// One box length over the time its centroid took to travel it.
+    pub transit_velocity_m_s: Option<f64>,
+    pub max_deformation: f64,
+    pub area_drift_rel: f64,
+    pub area_drift_max_rel: f64,
+    pub perimeter_change_rel: f64,
+}
+
+pub fn rows(cells: &CellSystem) -> Vec<CellRow> {
+    cells
+        .cells
+        .iter()
+        .map(|c| {
+            let per = crate::membrane::perimeter(&c.pos);
+            CellRow {
+                id: c.id,
+                reduced_area: c.reduced_area,
+                k_b: c.params.k_b,
+                start_x_m: c.start_centroid[0],
+                start_y_m: c.start_centroid[1],
+                branch: c.first_branch,
+                passages_s: c.passages_s.clone(),
+                transit_velocity_m_s: c.transit_s.map(|t| cells.box_length_m / t),
+                max_deformation: c.max_deformation,
+                area_drift_rel: c.area_drift_rel(),
+                area_drift_max_rel: c.area_drift_max_rel.max(c.area_drift_rel().abs()),
+                perimeter_change_rel: per / c.perimeter0_m - 1.0,
+            }
+        })
+        .collect()
+}
+
+pub const CELLS_HEADER: &str = "cell_id,reduced_area,k_b_j_m,start_x_m,start_y_m,branch,first_passage_s,passages_s,transit_velocity_m_s,max_deformation,area_drift_rel,area_drift_max_rel,perimeter_change_rel";
+
+pub fn write_csv(path: &Path, rows: &[CellRow]) -> io::Result<()> {
+    let mut s = format!("{CELLS_HEADER}\n");
+    let opt = |v: Option<f64>| v.map(|x| format!("{x:e}")).unwrap_or_default();
+    for r in rows {
+        let branch = match r.branch {
+            Some(Branch::Upper) => "upper",
+            Some(Branch::Lower) => "lower",
+            None => "pending",
+        };
+        let passages: Vec<String> = r.passages_s.iter().map(|t| format!("{t:e}")).collect();
+        s.push_str(&format!(
+            "{},{},{:e},{:e},{:e},{},{},{},{},{},{:e},{:e},{:e}\n",
+            r.id,
+            r.reduced_area,
+            r.k_b,
+            r.start_x_m,
+            r.start_y_m,
+            branch,
+            opt(r.passages_s.first().copied()),
+            passages.join(";"),
+            opt(r.transit_velocity_m_s),
+            r.max_deformation,
+            r.area_drift_rel,
+            r.area_drift_max_rel,
+            r.perimeter_change_rel,
+        ));
+    }
+    super::atomic_write(path, s.as_bytes())
+}
+
+pub fn summarize(
+    cells: &CellSystem,
+    rows: &[CellRow],
+    geometry: &Geometry,
+    cfl_thickness_m: Option<f64>,
+) -> CellsSummary {
+    let upper = rows
+        .iter()
+        .filter(|r| r.branch == Some(Branch::Upper))
+        .count();
+    let lower = rows
+        .iter()
+        .filter(|r| r.branch == Some(Branch::Lower))
+        .count();
+    let transits: Vec<f64> = rows.iter().filter_map(|r| r.transit_velocity_m_s).collect();
+    CellsSummary {
+        count: rows.len(),
+        upper,
+        lower,
+        pending: rows.len() - upper - lower,
+        hematocrit: cells.cell_area_m2() / geometry.fluid_area_m2(),
+        area_drift_max_rel: rows.iter().fold(0.0, |m, r| m.max(r.area_drift_max_rel)),
+        mean_transit_velocity_m_s: (!transits.is_empty())
+            .then(|| transits.iter().sum::<f64>() / transits.len() as f64),
+        cfl_thickness_m,
+    }
+}
+
+/// The paper's flow ratio (parent flux over the smaller branch's) and separation efficiency
+/// (share of all cells that took the branch with the larger flux).
+pub fn partition_ratios(f: &Fluxes, c: &CellsSummary) -> (Option<f64>, Option<f64>) {
+    let small = f.upper.min(f.lower);
+    let ratio = (small > 0.0).then(|| f.parent / small);
+    let big_count = if f.lower >= f.upper { c.lower } else { c.upper };
+    let eff = (c.count > 0).then(|| big_count as f64 / c.count as f64);
+    (ratio, eff)
+}
