@@ -187,6 +187,8 @@ pub struct OutputSpec {
     pub vtk_times_s: Vec<f64>,
     /// Also write a VTK snapshot every this much physical time.
     pub vtk_every_s: Option<f64>,
+    /// Times at which a PNG picture goes into `snapshots/` (speed, walls, cell outlines).
+    pub snapshot_times_s: Vec<f64>,
 }
 
 /// Command-line overrides of case values.
@@ -198,6 +200,8 @@ pub struct Overrides {
     pub precision: Option<Precision>,
     /// Replace the stop rule by a fixed end time.
     pub until_s: Option<f64>,
+    /// IB kernel (cells only).
+    pub kernel: Option<crate::ib::Kernel>,
 }
 
 impl Overrides {
@@ -216,6 +220,9 @@ impl Overrides {
         }
         if let Some(v) = self.until_s {
             case.stop = StopSpec::Time { end_s: v };
+        }
+        if let (Some(k), Some(cells)) = (self.kernel, case.cells.as_mut()) {
+            cells.kernel = k;
         }
     }
 }
@@ -432,6 +439,9 @@ impl Scene {
         }
         for (k, t) in case.output.vtk_times_s.iter().enumerate() {
             positive(&format!("output.vtk_times_s[{k}]"), *t)?;
+        }
+        for (k, t) in case.output.snapshot_times_s.iter().enumerate() {
+            positive(&format!("output.snapshot_times_s[{k}]"), *t)?;
         }
         if let Some(v) = case.output.vtk_every_s {
             positive("output.vtk_every_s", v)?;

@@ -23,8 +23,11 @@
 //!
 //! A file of cells starts at `first_x_m` on the line `y = y_m` and steps by `gap_m` in +x,
 //! wrapping periodically. A candidate position whose cell would come within `r_c` of a wall or
-//! of an already placed cell is moved forward in x by `dx / 2` until it fits (one box length at
-//! most, else the case is refused). The scan is deterministic; the optional seeded perturbation
+//! of an already placed cell is first tried at vertical offsets of 0.5, 1, ..., 5 um (up, then
+//! down), then moved forward in x by `dx / 2`, until it fits (one box length at most, else the
+//! case is refused). Files whose cells fit on their line (8, 16 and 44 cells of the paper's
+//! cases) are therefore exactly the paper's files wherever the inlet has room; 80 cells need
+//! the offsets. The scan is deterministic; the optional seeded perturbation
 //! (`cells.perturb`) then shifts every cell by a uniform random offset of at most
 //! `max_shift_m` in x and y. Files are placed in order.
 
@@ -119,6 +122,12 @@ pub struct CellsSpec {
     #[serde(default)]
     pub perturb: PerturbSpec,
 }
+
+/// Vertical offsets (um) tried, in this order, at each candidate x before the scan moves on.
+const PLACEMENT_Y_OFFSETS_UM: [f64; 21] = [
+    0.0, 0.5, -0.5, 1.0, -1.0, 1.5, -1.5, 2.0, -2.0, 2.5, -2.5, 3.0, -3.0, 3.5, -3.5, 4.0, -4.0,
+    4.5, -4.5, 5.0, -5.0,
+];
 
 /// Which daughter branch a cell took.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -218,6 +227,9 @@ pub struct CellSystem {
     pub station: BranchStation,
     /// Scaled node forces of one cell (scratch for spreading).
     scratch: Vec<[f64; 2]>,
+    /// Per-cell contact forces and bounding boxes (scratch, reused every step).
+    contact_force: Vec<Vec<[f64; 2]>>,
+    boxes: Vec<[f64; 4]>,
 }
 
 /// Deterministic uniform numbers in [-1, 1) (64-bit LCG, Knuth's constants).
@@ -348,17 +360,20 @@ impl CellSystem {
                 let id = cells.len();
                 let mut placed = None;
                 let mut tried = 0.0;
-                while tried <= l {
+                'scan: while tried <= l {
                     let cx = g.origin_m.0 + (x - g.origin_m.0).rem_euclid(l);
-                    let pos: Vec<[f64; 2]> =
-                        template.iter().map(|p| [p[0] + cx, p[1] + f.y_m]).collect();
-                    let wall_ok = pos.iter().all(|p| wall.at(p[0], p[1]).0 > clearance);
-                    let cells_ok = cells
-                        .iter()
-                        .all(|c| !closer_than(&pos, &c.pos, clearance.max(g.dx_m), l));
-                    if wall_ok && cells_ok {
-                        placed = Some(pos);
-                        break;
+                    for dy in PLACEMENT_Y_OFFSETS_UM {
+                        let cy = f.y_m + dy * 1e-6;
+                        let pos: Vec<[f64; 2]> =
+                            template.iter().map(|p| [p[0] + cx, p[1] + cy]).collect();
+                        let wall_ok = pos.iter().all(|p| wall.at(p[0], p[1]).0 > clearance);
+                        let cells_ok = cells
+                            .iter()
+                            .all(|c| !closer_than(&pos, &c.pos, clearance.max(g.dx_m), l));
+                        if wall_ok && cells_ok {
+                            placed = Some(pos);
+                            break 'scan;
+                        }
                     }
                     x += 0.5 * g.dx_m;
                     tried += 0.5 * g.dx_m;
@@ -413,6 +428,8 @@ impl CellSystem {
             x0_m: g.origin_m.0,
             station,
             scratch: vec![],
+            contact_force: vec![],
+            boxes: vec![],
         };
         for c in &mut sys.cells {
             c.crossings = sys_crossings(c.centroid()[0], station.x_m, l);
@@ -436,22 +453,29 @@ impl CellSystem {
     }
 
     /// Membrane forces (eqs. 9-12) plus contact forces, into each cell's `force`.
+    ///
+    /// Each cell's forces depend only on positions, and each cell sums what it receives in a
+    /// fixed order, so running cells in parallel changes nothing in the result.
     pub fn compute_forces(&mut self) {
-        use rayon::prelude::*;
-        self.cells.par_iter_mut().for_each(|c| {
+        let parallel = self.node_count() >= PARALLEL_NODES;
+        for_each_cell(&mut self.cells, parallel, |c| {
             membrane::forces(&c.params, &c.pos, &mut c.force);
         });
         if !self.contact.enabled {
             return;
         }
+        self.boxes.clear();
+        self.boxes.extend(self.cells.iter().map(|c| bbox(&c.pos)));
+        self.contact_force.resize_with(self.cells.len(), Vec::new);
         let contact = self.contact;
         let l = self.box_length_m;
         let wall = &self.wall;
-        // Each cell gathers the forces it receives, so cells can be processed in parallel
-        // and the sums run in a fixed order.
-        let boxes: Vec<[f64; 4]> = self.cells.iter().map(|c| bbox(&c.pos)).collect();
-        let positions: Vec<Vec<[f64; 2]>> = self.cells.iter().map(|c| c.pos.clone()).collect();
-        self.cells.par_iter_mut().enumerate().for_each(|(ci, c)| {
+        let cells = &self.cells;
+        let boxes = &self.boxes;
+        let gather = |ci: usize, out: &mut Vec<[f64; 2]>| {
+            let c = &cells[ci];
+            out.clear();
+            out.resize(c.pos.len(), [0.0; 2]);
             let rc = contact.range_m;
             for (k, p) in c.pos.iter().enumerate() {
                 let (d, n) = wall.at(p[0], p[1]);
@@ -459,13 +483,13 @@ impl CellSystem {
                     let nn = (n[0] * n[0] + n[1] * n[1]).sqrt();
                     if nn > 0.0 {
                         let f = repulsion(&contact, d);
-                        c.force[k][0] += f * n[0] / nn;
-                        c.force[k][1] += f * n[1] / nn;
+                        out[k][0] += f * n[0] / nn;
+                        out[k][1] += f * n[1] / nn;
                     }
                 }
             }
             let me = boxes[ci];
-            for (oj, other) in positions.iter().enumerate() {
+            for (oj, other) in cells.iter().enumerate() {
                 if oj == ci {
                     continue;
                 }
@@ -481,20 +505,37 @@ impl CellSystem {
                     continue;
                 }
                 for (k, p) in c.pos.iter().enumerate() {
-                    for q in other {
+                    for q in &other.pos {
                         let dx = wrap_dx(p[0] - q[0], l);
                         let dy = p[1] - q[1];
                         let r2 = dx * dx + dy * dy;
                         if r2 < rc * rc {
                             let r = r2.sqrt().max(1e-30);
                             let f = repulsion(&contact, r);
-                            c.force[k][0] += f * dx / r;
-                            c.force[k][1] += f * dy / r;
+                            out[k][0] += f * dx / r;
+                            out[k][1] += f * dy / r;
                         }
                     }
                 }
             }
-        });
+        };
+        if parallel {
+            use rayon::prelude::*;
+            self.contact_force
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(ci, out)| gather(ci, out));
+        } else {
+            for (ci, out) in self.contact_force.iter_mut().enumerate() {
+                gather(ci, out);
+            }
+        }
+        for (c, extra) in self.cells.iter_mut().zip(&self.contact_force) {
+            for (f, e) in c.force.iter_mut().zip(extra) {
+                f[0] += e[0];
+                f[1] += e[1];
+            }
+        }
     }
 
     /// Spread every node force, scaled by `scale` (N/m^3 -> lattice), onto `fx`, `fy`.
@@ -525,11 +566,11 @@ impl CellSystem {
         dt_s: f64,
         t_s: f64,
     ) {
-        use rayon::prelude::*;
         let kernel = self.kernel;
         let l = self.box_length_m;
         let station = self.station;
-        self.cells.par_iter_mut().for_each(|c| {
+        let parallel = self.node_count() >= PARALLEL_NODES;
+        for_each_cell(&mut self.cells, parallel, |c| {
             ib::interpolate(kernel, grid, ux, uy, &c.pos, &mut c.vel);
             for (p, v) in c.pos.iter_mut().zip(c.vel.iter_mut()) {
                 v[0] *= vel_scale;
@@ -639,6 +680,19 @@ impl CellSystem {
             }
         }
         None
+    }
+}
+
+/// Below this many membrane nodes, per-cell work runs serially: a rayon dispatch costs more
+/// than it saves. The result is the same either way.
+const PARALLEL_NODES: usize = 2048;
+
+fn for_each_cell(cells: &mut [Cell], parallel: bool, f: impl Fn(&mut Cell) + Sync + Send) {
+    if parallel {
+        use rayon::prelude::*;
+        cells.par_iter_mut().for_each(f);
+    } else {
+        cells.iter_mut().for_each(f);
     }
 }
 

@@ -57,3 +57,128 @@ fn penalty_pressure_appears_in_the_fluid() {
         "jump {jump} vs {expected}"
     );
 }
+
+/// The single-cell channel case at dx = 0.5 um with a stiffer membrane (see the README's
+/// "Membrane stiffness": at the paper's k_b = 3e-13 J/m the Hookean membrane is torn apart by
+/// the channel shear).
+fn single_cell(k_b: f64, y_m: f64) -> Simulation<f64> {
+    let mut case = common::case("single_cell_channel.ron");
+    case.lattice.dx_m = 0.5e-6;
+    let cells = case.cells.as_mut().unwrap();
+    cells.files[0].k_b = k_b;
+    cells.files[0].y_m = y_m;
+    Simulation::new(Scene::new(case, "single_cell_channel").unwrap())
+}
+
+/// An off-centre deformable cell drifts towards the centreline of Poiseuille flow, keeps its
+/// area (penalty) and a bounded perimeter, crosses the periodic seam and completes a transit.
+#[test]
+fn off_centre_cell_migrates_and_keeps_its_shape() {
+    let mut sim = single_cell(3e-11, 16e-6);
+    let y0 = sim.cells().unwrap().cells[0].centroid()[1];
+    let dt = sim.scene().units.dt_s;
+    let mut worst_area = 0.0f64;
+    let mut worst_perimeter = 0.0f64;
+    for _ in 0..30 {
+        sim.advance((5e-5 / dt) as u64);
+        let c = &sim.cells().unwrap().cells[0];
+        worst_area = worst_area.max(c.area_drift_rel().abs());
+        let per = rbcflow::membrane::perimeter(&c.pos) / c.perimeter0_m - 1.0;
+        worst_perimeter = worst_perimeter.max(per.abs());
+        assert!(sim.check().is_none(), "{:?}", sim.check());
+    }
+    let c = &sim.cells().unwrap().cells[0];
+    let y1 = c.centroid()[1];
+    println!(
+        "centroid y {:.3} -> {:.3} um, area drift <= {worst_area:.2e}, perimeter change <= {worst_perimeter:.3}",
+        y0 * 1e6,
+        y1 * 1e6
+    );
+    assert!(
+        (20e-6 - y1) < (20e-6 - y0) - 0.2e-6,
+        "no migration: {y0} -> {y1}"
+    );
+    assert!(worst_area < 5e-3, "area drift {worst_area}");
+    assert!(worst_perimeter < 0.35, "perimeter change {worst_perimeter}");
+    // 1.5 ms at a few cm/s: the cell has gone round the 40 um box at least once
+    assert!(c.centroid()[0] > 40e-6, "unwrapped x {}", c.centroid()[0]);
+    assert!(c.transit_s.is_some());
+}
+
+/// A node pushed into the wall is reported, naming the cell; it is never clamped.
+#[test]
+fn a_node_inside_a_wall_is_an_error() {
+    let mut sim = single_cell(3e-11, 20e-6);
+    assert!(sim.check().is_none());
+    sim.cells_mut().unwrap().cells[0].pos[5][1] = 9.0e-6;
+    let d = sim.check().expect("detected");
+    assert!(
+        d.reason.contains("cell 0") && d.reason.contains("inside a wall"),
+        "{}",
+        d.reason
+    );
+    assert_eq!(sim.cells().unwrap().cells[0].pos[5][1], 9.0e-6);
+}
+
+/// Placement refuses cells that overlap a wall, naming the file and the cell.
+#[test]
+fn cells_overlapping_walls_are_refused() {
+    let mut case = common::case("single_cell_channel.ron");
+    case.lattice.dx_m = 0.5e-6;
+    // a 7.6 um tall upright cell centred 2 um from the wall cannot be placed anywhere on that
+    // line (the scan tries vertical offsets of up to 5 um, so move the line out of reach)
+    case.domain.size_m.1 = 22.0e-6;
+    let cells = case.cells.as_mut().unwrap();
+    cells.files[0].y_m = 3.0e-6;
+    cells.files[0].count = 1;
+    let err = Scene::new(case, "wall.ron").unwrap_err().to_string();
+    assert!(
+        err.contains("cells.files[0]") && err.contains("cell 0"),
+        "{err}"
+    );
+}
+
+/// Cells crowd the parent channel (44 cells, Hct 17.8 %): the membrane work runs in parallel,
+/// and the positions after some steps are bit-for-bit the same with 1 and 2 threads.
+#[test]
+fn cell_results_do_not_depend_on_the_thread_count() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut case = common::case("paper/sym_hct44.ron");
+            case.lattice.dx_m = 0.5e-6;
+            let mut sim = Simulation::<f64>::new(Scene::new(case, "hct44").unwrap());
+            sim.advance(60);
+            sim.cells()
+                .unwrap()
+                .cells
+                .iter()
+                .flat_map(|c| c.pos.iter().flat_map(|p| [p[0].to_bits(), p[1].to_bits()]))
+                .collect::<Vec<u64>>()
+        })
+    };
+    assert_eq!(run(1), run(2));
+}
+
+/// The paper's hematocrits: cell area over fluid area, about 3.2 / 6.4 / 17.6 / 32 %.
+#[test]
+fn hematocrit_series_matches_the_paper() {
+    for (name, expect) in [
+        ("paper/sym_hct8.ron", 3.23),
+        ("paper/sym_hct16.ron", 6.46),
+        ("paper/asym_hct44.ron", 17.77),
+        ("paper/asym_hct80.ron", 32.31),
+    ] {
+        let mut case = common::case(name);
+        case.lattice.dx_m = 0.5e-6;
+        let sc = Scene::new(case, name).unwrap();
+        let c = sc.cells.as_ref().unwrap();
+        let hct = 100.0 * c.cell_area_m2()
+            / rbcflow::geometry::Geometry::sample(sc.grid(), &sc.case.geometry).fluid_area_m2();
+        assert!((hct - expect).abs() < 0.15, "{name}: {hct:.2} %");
+        assert!(c.check_overlap().is_none() && c.check_walls().is_none());
+    }
+}
