@@ -315,6 +315,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         vtk_steps.dedup();
     }
 
+    let snapshot_steps = steps_at(&scene.case.output.snapshot_times_s, dt);
     let mut profiles = ProfileCsv::new(&opts.out_dir.join("profiles.csv"));
     let mut vtk = VtkSeries::new(&opts.out_dir)?;
     let title = scene.case.name.clone();
@@ -355,14 +356,18 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         if let Some(s) = next_in(&vtk_steps, now) {
             next = next.min(s);
         }
+        if let Some(s) = next_in(&snapshot_steps, now) {
+            next = next.min(s);
+        }
         sim.advance(next - now);
         let at = sim.steps();
 
         let is_monitor = at.is_multiple_of(monitor_every) || at == end_step;
         let is_profile = profile_steps.binary_search(&at).is_ok();
         let is_vtk = vtk_steps.binary_search(&at).is_ok();
+        let is_snapshot = snapshot_steps.binary_search(&at).is_ok();
         let mut done = false;
-        if is_monitor || is_profile || is_vtk {
+        if is_monitor || is_profile || is_vtk || is_snapshot {
             let t = sim.time_s();
             if let Some(d) = sim.check() {
                 status = Status::Diverged;
@@ -385,8 +390,11 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
                     Goal::AllCellsPassed => sim.cells().is_some_and(|c| c.all_passed()),
                 };
             }
-            if is_profile || is_vtk {
+            if is_profile || is_vtk || is_snapshot {
                 let field = sim.flow_field();
+                if is_snapshot {
+                    write_picture(&opts.out_dir, &field, sim.cells(), &title)?;
+                }
                 if is_profile {
                     profiles.append(&field.profiles(&sim.scene.case.observe.stations))?;
                     last_profile_step = Some(at);
@@ -513,6 +521,22 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     };
     write_summary(&opts.out_dir, &summary)?;
     Ok(summary)
+}
+
+/// `DIR/snapshots/t_<time in ms>ms.png`: speed, walls and cell outlines.
+fn write_picture(
+    dir: &std::path::Path,
+    field: &FlowField,
+    cells: Option<&CellSystem>,
+    title: &str,
+) -> io::Result<()> {
+    let sub = dir.join("snapshots");
+    std::fs::create_dir_all(&sub)?;
+    let bytes = crate::output::png::render_snapshot(field, cells, title)?;
+    crate::output::atomic_write(
+        &sub.join(format!("t_{:08.4}ms.png", field.time_s * 1e3)),
+        &bytes,
+    )
 }
 
 /// JSON has no NaN: values that are not finite are written as 0 and flagged by the status.

@@ -182,3 +182,42 @@ fn hematocrit_series_matches_the_paper() {
         assert!(c.check_overlap().is_none() && c.check_walls().is_none());
     }
 }
+
+/// The all-or-nothing entries of the paper's tables, at the CI resolution dx = 0.5 um and with
+/// the 100-fold stiffer membrane (k_b = 3e-11 J/m) that keeps cells intact (README, "Membrane
+/// stiffness"): symmetric h_off = 5 um sends all 8 cells up (paper 8/0); asymmetric h_off = 0
+/// sends all 8 into the bigger lower branch (paper 0/8).
+fn partition(case_name: &str) -> (usize, usize) {
+    let mut case = common::case(case_name);
+    case.lattice.dx_m = 0.5e-6;
+    case.output = Default::default();
+    for f in &mut case.cells.as_mut().unwrap().files {
+        f.k_b = 3e-11;
+    }
+    let mut sim = Simulation::<f64>::new(Scene::new(case, case_name).unwrap());
+    let dt = sim.scene().units.dt_s;
+    let mut t = 0.0;
+    while !sim.cells().unwrap().all_passed() {
+        sim.advance((1e-5 / dt) as u64);
+        t += 1e-5;
+        assert!(sim.check().is_none(), "{case_name}: {:?}", sim.check());
+        assert!(t < 5e-3, "{case_name}: not all cells passed by 5 ms");
+    }
+    let c = sim.cells().unwrap();
+    let up = c
+        .cells
+        .iter()
+        .filter(|c| c.first_branch == Some(rbcflow::cells::Branch::Upper))
+        .count();
+    (up, c.cells.len() - up)
+}
+
+#[test]
+fn symmetric_h5_sends_every_cell_up() {
+    assert_eq!(partition("paper/sym_s0.481_h5.ron"), (8, 0));
+}
+
+#[test]
+fn asymmetric_h0_sends_every_cell_into_the_bigger_branch() {
+    assert_eq!(partition("paper/asym_s0.481_h0.ron"), (0, 8));
+}

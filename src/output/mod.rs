@@ -4,6 +4,7 @@
 
 pub mod cells;
 pub mod csv;
+pub mod png;
 pub mod summary;
 pub mod vtk;
 
