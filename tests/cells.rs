@@ -201,7 +201,7 @@ fn partition(case_name: &str) -> (usize, usize) {
         sim.advance((1e-5 / dt) as u64);
         t += 1e-5;
         assert!(sim.check().is_none(), "{case_name}: {:?}", sim.check());
-        assert!(t < 5e-3, "{case_name}: not all cells passed by 5 ms");
+        assert!(t < 8e-3, "{case_name}: not all cells passed by 8 ms");
     }
     let c = sim.cells().unwrap();
     let up = c

@@ -294,3 +294,40 @@ fn a_blow_up_stops_cleanly() {
     let csv = std::fs::read_to_string(out.join("profiles.csv")).unwrap_or_default();
     assert!(!csv.to_lowercase().contains("nan"));
 }
+
+#[test]
+fn shape_writes_the_relaxed_nodes() {
+    let dir = tmp("shape");
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("rbc.csv");
+    let o = rbcflow(&[
+        "shape",
+        "--reduced-area",
+        "0.481",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("length") && text.contains("7.6"), "{text}");
+    let csv = std::fs::read_to_string(&out).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("x_m,y_m"));
+    let pts: Vec<(f64, f64)> = lines
+        .map(|l| {
+            let (a, b) = l.split_once(',').unwrap();
+            (a.parse().unwrap(), b.parse().unwrap())
+        })
+        .collect();
+    assert_eq!(pts.len(), 76);
+    let (cx, cy) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    assert!(cx.abs() / 76.0 < 1e-8 && cy.abs() / 76.0 < 1e-8, "centred");
+    let o = rbcflow(&[
+        "shape",
+        "--reduced-area",
+        "1.5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -30,6 +30,22 @@ def main():
     last = None
     for ds in sets:
         path = os.path.join(vdir, ds.get("file"))
+        if path.endswith(".vtp"):
+            r = vtk.vtkXMLPolyDataReader()
+            r.SetFileName(path)
+            r.Update()
+            if r.GetErrorCode() != 0:
+                sys.exit(f"{path}: VTK could not read it")
+            poly = r.GetOutput()
+            pd = poly.GetPointData()
+            names = {pd.GetArrayName(i) for i in range(pd.GetNumberOfArrays())}
+            assert names == {"force", "velocity"}, names
+            ids = vtk_to_numpy(poly.GetCellData().GetArray("cell_id"))
+            pts = vtk_to_numpy(poly.GetPoints().GetData())
+            assert np.all(np.isfinite(pts))
+            print(f"{ds.get('file')}: t = {float(ds.get('timestep')):.4e} s, {poly.GetNumberOfCells()} cells "
+                  f"(ids {ids.min()}..{ids.max()}), {poly.GetNumberOfPoints()} membrane nodes")
+            continue
         r = vtk.vtkXMLImageDataReader()
         r.SetFileName(path)
         r.Update()

@@ -110,11 +110,14 @@ pub fn summarize(
 }
 
 /// The paper's flow ratio (parent flux over the smaller branch's) and separation efficiency
-/// (share of all cells that took the branch with the larger flux).
+/// (share of all cells that took the branch with the larger flux). The efficiency is left out
+/// when the branch fluxes differ by less than 10 % of the parent flux: then neither branch is
+/// "the bigger" (the symmetric geometry).
 pub fn partition_ratios(f: &Fluxes, c: &CellsSummary) -> (Option<f64>, Option<f64>) {
     let small = f.upper.min(f.lower);
     let ratio = (small > 0.0).then(|| f.parent / small);
+    let distinct = (f.lower - f.upper).abs() >= 0.1 * f.parent.abs();
     let big_count = if f.lower >= f.upper { c.lower } else { c.upper };
-    let eff = (c.count > 0).then(|| big_count as f64 / c.count as f64);
+    let eff = (c.count > 0 && distinct).then(|| big_count as f64 / c.count as f64);
     (ratio, eff)
 }
