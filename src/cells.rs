@@ -280,18 +280,20 @@ fn bbox(pos: &[[f64; 2]]) -> [f64; 4] {
     b
 }
 
+/// Whether bounding boxes `a` and `b` come within `r` of each other, taking the periodic image
+/// of `a` nearest to `b`; returns the x shift that moves `a` to that image.
+fn boxes_within(a: [f64; 4], b: [f64; 4], r: f64, l: f64) -> Option<f64> {
+    let ca = 0.5 * (a[0] + a[2]);
+    let cb = 0.5 * (b[0] + b[2]);
+    let shift = wrap_dx(ca - cb, l) - (ca - cb);
+    let apart =
+        a[0] + shift > b[2] + r || b[0] > a[2] + shift + r || a[1] > b[3] + r || b[1] > a[3] + r;
+    (!apart).then_some(shift)
+}
+
 /// Whether two node sets come closer than `r` (minimal image in x).
 fn closer_than(a: &[[f64; 2]], b: &[[f64; 2]], r: f64, l: f64) -> bool {
-    let (ba, bb) = (bbox(a), bbox(b));
-    let ca = 0.5 * (ba[0] + ba[2]);
-    let cb = 0.5 * (bb[0] + bb[2]);
-    let shift = wrap_dx(ca - cb, l) - (ca - cb);
-    // boxes in the shifted frame
-    if ba[0] + shift > bb[2] + r
-        || bb[0] > ba[2] + shift + r
-        || ba[1] > bb[3] + r
-        || bb[1] > ba[3] + r
-    {
+    if boxes_within(bbox(a), bbox(b), r, l).is_none() {
         return false;
     }
     let r2 = r * r;
@@ -493,15 +495,7 @@ impl CellSystem {
                 if oj == ci {
                     continue;
                 }
-                let ob = boxes[oj];
-                let cm = 0.5 * (me[0] + me[2]);
-                let co = 0.5 * (ob[0] + ob[2]);
-                let shift = wrap_dx(cm - co, l) - (cm - co);
-                if me[0] + shift > ob[2] + rc
-                    || ob[0] > me[2] + shift + rc
-                    || me[1] > ob[3] + rc
-                    || ob[1] > me[3] + rc
-                {
+                if boxes_within(me, boxes[oj], rc, l).is_none() {
                     continue;
                 }
                 for (k, p) in c.pos.iter().enumerate() {
@@ -659,14 +653,9 @@ impl CellSystem {
         for (i, a) in self.cells.iter().enumerate() {
             let ba = bbox(&a.pos);
             for b in &self.cells[i + 1..] {
-                let bb = bbox(&b.pos);
-                let ca = 0.5 * (ba[0] + ba[2]);
-                let cb = 0.5 * (bb[0] + bb[2]);
-                let shift = wrap_dx(ca - cb, l) - (ca - cb);
-                if ba[0] + shift > bb[2] || bb[0] > ba[2] + shift || ba[1] > bb[3] || bb[1] > ba[3]
-                {
+                let Some(shift) = boxes_within(ba, bbox(&b.pos), 0.0, l) else {
                     continue;
-                }
+                };
                 let overlap = a
                     .pos
                     .iter()

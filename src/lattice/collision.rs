@@ -6,6 +6,7 @@
 
 use super::equilibrium;
 use super::forcing::GuoSource;
+use super::real::Real;
 use super::stencil::{HALF, OPP, Q};
 use serde::{Deserialize, Serialize};
 
@@ -32,7 +33,8 @@ impl CollisionKind {
 pub trait Collision: Copy + Send + Sync {
     /// `g`: pre-collision shifted populations; on return, post-collision.
     /// `drho`, `(ux, uy)`: the node's density deviation and force-corrected velocity.
-    fn collide(&self, g: &mut [f64; Q], drho: f64, ux: f64, uy: f64, src: &GuoSource);
+    /// Generic over [`Real`]: one node (`f64`) or a pack of nodes ([`super::real::Lanes`]).
+    fn collide<R: Real>(&self, g: &mut [R; Q], drho: R, ux: R, uy: R, src: &GuoSource<R>);
 }
 
 /// BGK: `f* = f - omega (f - f^eq) + (1 - omega/2) S`.
@@ -49,10 +51,10 @@ impl Bgk {
 
 impl Collision for Bgk {
     #[inline(always)]
-    fn collide(&self, g: &mut [f64; Q], drho: f64, ux: f64, uy: f64, src: &GuoSource) {
+    fn collide<R: Real>(&self, g: &mut [R; Q], drho: R, ux: R, uy: R, src: &GuoSource<R>) {
         let eq = equilibrium::shifted(drho, ux, uy);
-        let w = self.omega;
-        let fs = 1.0 - 0.5 * w;
+        let w = R::splat(self.omega);
+        let fs = R::splat(1.0 - 0.5 * self.omega);
         for q in 0..Q {
             g[q] += -w * (g[q] - eq[q]) + fs * (src.even[q] + src.odd[q]);
         }
@@ -79,15 +81,17 @@ impl Trt {
 
 impl Collision for Trt {
     #[inline(always)]
-    fn collide(&self, g: &mut [f64; Q], drho: f64, ux: f64, uy: f64, src: &GuoSource) {
+    fn collide<R: Real>(&self, g: &mut [R; Q], drho: R, ux: R, uy: R, src: &GuoSource<R>) {
         let eq = equilibrium::shifted(drho, ux, uy);
-        let (wp, wm) = (self.omega_plus, self.omega_minus);
-        let (sp, sm) = (1.0 - 0.5 * wp, 1.0 - 0.5 * wm);
+        let (wp, wm) = (R::splat(self.omega_plus), R::splat(self.omega_minus));
+        let sp = R::splat(1.0 - 0.5 * self.omega_plus);
+        let sm = R::splat(1.0 - 0.5 * self.omega_minus);
+        let half = R::splat(0.5);
         g[0] += -wp * (g[0] - eq[0]) + sp * src.even[0];
         for &q in &HALF {
             let o = OPP[q];
-            let np = 0.5 * ((g[q] + g[o]) - (eq[q] + eq[o]));
-            let nm = 0.5 * ((g[q] - g[o]) - (eq[q] - eq[o]));
+            let np = half * ((g[q] + g[o]) - (eq[q] + eq[o]));
+            let nm = half * ((g[q] - g[o]) - (eq[q] - eq[o]));
             let even = sp * src.even[q];
             let odd = sm * src.odd[q];
             g[q] += -wp * np - wm * nm + even + odd;

@@ -4,19 +4,35 @@
 //! density). This keeps the stored numbers small, so f32 storage resolves the low-Mach velocity
 //! signal; the arithmetic itself is always f64.
 
+use super::real::Real;
 use super::stencil::{CX, CY, Q, W};
+
+/// `c_q . u` without multiplying by the lattice velocity components (they are -1, 0 or 1), so
+/// that the scalar and the lane code compute the same thing in the same order.
+#[inline(always)]
+pub fn c_dot<R: Real>(q: usize, x: R, y: R) -> R {
+    let z = R::splat(0.0);
+    let a = match CX[q] {
+        1 => x,
+        -1 => -x,
+        _ => z,
+    };
+    match CY[q] {
+        1 => a + y,
+        -1 => a - y,
+        _ => a,
+    }
+}
 
 /// Shifted equilibrium `f_i^eq - w_i` for density `1 + drho` and velocity `(ux, uy)`.
 #[inline(always)]
-pub fn shifted(drho: f64, ux: f64, uy: f64) -> [f64; Q] {
-    let rho = 1.0 + drho;
-    let usq = 1.5 * (ux * ux + uy * uy);
-    let mut eq = [0.0; Q];
-    for q in 0..Q {
-        let cu = CX[q] as f64 * ux + CY[q] as f64 * uy;
-        eq[q] = W[q] * (drho + rho * (3.0 * cu + 4.5 * cu * cu - usq));
-    }
-    eq
+pub fn shifted<R: Real>(drho: R, ux: R, uy: R) -> [R; Q] {
+    let rho = R::splat(1.0) + drho;
+    let usq = R::splat(1.5) * (ux * ux + uy * uy);
+    std::array::from_fn(|q| {
+        let cu = c_dot(q, ux, uy);
+        R::splat(W[q]) * (drho + rho * (R::splat(3.0) * cu + R::splat(4.5) * cu * cu - usq))
+    })
 }
 
 #[cfg(test)]

@@ -12,6 +12,7 @@ use super::collision::Collision;
 use super::forcing;
 use super::plan::StreamPlan;
 use super::precision::Storage;
+use super::real::{LANES, Lanes, Real};
 use super::stencil::{CX, CY, OPP, Q, W};
 use rayon::prelude::*;
 
@@ -143,19 +144,26 @@ pub struct Fluid<T: Storage> {
     dst: Vec<T>,
 }
 
-/// One node's collision: moments, force-corrected velocity, Guo source, relaxation.
-/// Returns the velocity.
+/// One node's (or one pack of nodes') collision: moments, force-corrected velocity, Guo
+/// source, relaxation. Returns the velocity.
 #[inline(always)]
-fn update_node<C: Collision>(g: &mut [f64; Q], coll: &C, fx: f64, fy: f64) -> (f64, f64) {
-    let mut drho = 0.0;
-    let mut jx = 0.0;
-    let mut jy = 0.0;
+fn update_node<R: Real, C: Collision>(g: &mut [R; Q], coll: &C, fx: R, fy: R) -> (R, R) {
+    let zero = R::splat(0.0);
+    let (mut drho, mut jx, mut jy) = (zero, zero, zero);
     for q in 0..Q {
         drho += g[q];
-        jx += CX[q] as f64 * g[q];
-        jy += CY[q] as f64 * g[q];
+        match CX[q] {
+            1 => jx += g[q],
+            -1 => jx = jx - g[q],
+            _ => {}
+        }
+        match CY[q] {
+            1 => jy += g[q],
+            -1 => jy = jy - g[q],
+            _ => {}
+        }
     }
-    let (ux, uy) = forcing::velocity(1.0 + drho, jx, jy, fx, fy);
+    let (ux, uy) = forcing::velocity(R::splat(1.0) + drho, jx, jy, fx, fy);
     let src = forcing::source(ux, uy, fx, fy);
     coll.collide(g, drho, ux, uy, &src);
     (ux, uy)
@@ -178,7 +186,30 @@ fn stream_run<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
         assert!(s[q].len() == len && d[q].len() == len);
     }
     let [d0, d1, d2, d3, d4, d5, d6, d7, d8] = d;
-    for k in 0..len {
+    // Packs of LANES nodes; the arithmetic is element-wise, so the compiler vectorises it.
+    let packed = len - len % LANES;
+    for k0 in (0..packed).step_by(LANES) {
+        let mut g: [Lanes; Q] =
+            std::array::from_fn(|q| Lanes(std::array::from_fn(|l| s[q][k0 + l].to_f64())));
+        let f: [(f64, f64); LANES] = std::array::from_fn(|l| force.at(start + k0 + l));
+        let fx = Lanes(std::array::from_fn(|l| f[l].0));
+        let fy = Lanes(std::array::from_fn(|l| f[l].1));
+        let (ux, uy) = update_node(&mut g, coll, fx, fy);
+        for l in 0..LANES {
+            let k = k0 + l;
+            vel.put(start + k, ux.0[l], uy.0[l]);
+            d0[k] = T::from_f64(g[0].0[l]);
+            d1[k] = T::from_f64(g[1].0[l]);
+            d2[k] = T::from_f64(g[2].0[l]);
+            d3[k] = T::from_f64(g[3].0[l]);
+            d4[k] = T::from_f64(g[4].0[l]);
+            d5[k] = T::from_f64(g[5].0[l]);
+            d6[k] = T::from_f64(g[6].0[l]);
+            d7[k] = T::from_f64(g[7].0[l]);
+            d8[k] = T::from_f64(g[8].0[l]);
+        }
+    }
+    for k in packed..len {
         let mut g: [f64; Q] = std::array::from_fn(|q| s[q][k].to_f64());
         let (fx, fy) = force.at(start + k);
         let (ux, uy) = update_node(&mut g, coll, fx, fy);

@@ -4,42 +4,43 @@
 //! The source is split into the parts even and odd under `c -> -c`, because TRT relaxes them
 //! with different rates. BGK applies `(1 - omega/2)` to their sum.
 
-use super::stencil::{CX, CY, Q, W};
+use super::equilibrium::c_dot;
+use super::real::Real;
+use super::stencil::{Q, W};
 
 /// The Guo source `S_i = w_i [3 (c_i - u) + 9 (c_i . u) c_i] . F`, split by parity.
 #[derive(Clone, Copy, Debug)]
-pub struct GuoSource {
+pub struct GuoSource<R = f64> {
     /// `w_i [9 (c_i . u)(c_i . F) - 3 u . F]`, even in `c_i`.
-    pub even: [f64; Q],
+    pub even: [R; Q],
     /// `3 w_i c_i . F`, odd in `c_i`.
-    pub odd: [f64; Q],
+    pub odd: [R; Q],
 }
 
 /// Source terms for lattice velocity `(ux, uy)` and lattice force density `(fx, fy)`.
 #[inline(always)]
-pub fn source(ux: f64, uy: f64, fx: f64, fy: f64) -> GuoSource {
+pub fn source<R: Real>(ux: R, uy: R, fx: R, fy: R) -> GuoSource<R> {
     let uf = ux * fx + uy * fy;
-    let mut even = [0.0; Q];
-    let mut odd = [0.0; Q];
-    for q in 0..Q {
-        let (cx, cy) = (CX[q] as f64, CY[q] as f64);
-        let cu = cx * ux + cy * uy;
-        let cf = cx * fx + cy * fy;
-        even[q] = W[q] * (9.0 * cu * cf - 3.0 * uf);
-        odd[q] = W[q] * 3.0 * cf;
-    }
+    let even = std::array::from_fn(|q| {
+        let cu = c_dot(q, ux, uy);
+        let cf = c_dot(q, fx, fy);
+        R::splat(W[q]) * (R::splat(9.0) * cu * cf - R::splat(3.0) * uf)
+    });
+    let odd = std::array::from_fn(|q| R::splat(W[q] * 3.0) * c_dot(q, fx, fy));
     GuoSource { even, odd }
 }
 
 /// The velocity consistent with Guo forcing: `u = (sum_i f_i c_i + F/2) / rho`.
 #[inline(always)]
-pub fn velocity(rho: f64, jx: f64, jy: f64, fx: f64, fy: f64) -> (f64, f64) {
-    let inv = 1.0 / rho;
-    ((jx + 0.5 * fx) * inv, (jy + 0.5 * fy) * inv)
+pub fn velocity<R: Real>(rho: R, jx: R, jy: R, fx: R, fy: R) -> (R, R) {
+    let inv = R::splat(1.0) / rho;
+    let half = R::splat(0.5);
+    ((jx + half * fx) * inv, (jy + half * fy) * inv)
 }
 
 #[cfg(test)]
 mod tests {
+    use super::super::stencil::{CX, CY};
     use super::*;
 
     #[test]

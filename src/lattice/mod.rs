@@ -7,6 +7,7 @@
 //! - [`boundary`]: half-way bounce-back
 //! - [`plan`]: which nodes are streamed and how (fluid runs, wall links)
 //! - [`precision`]: f32 or f64 population storage
+//! - [`real`]: the arithmetic type (one node, or four at once)
 //! - [`fluid`]: the populations and the fused stream-collide kernel
 
 pub mod boundary;
@@ -16,6 +17,7 @@ pub mod fluid;
 pub mod forcing;
 pub mod plan;
 pub mod precision;
+pub mod real;
 pub mod stencil;
 
 pub use collision::{Bgk, Collision, CollisionKind, Trt};
