@@ -10,7 +10,7 @@
 
 use super::collision::Collision;
 use super::forcing;
-use super::plan::StreamPlan;
+use super::plan::{RowPlan, StreamPlan};
 use super::precision::Storage;
 use super::real::{LANES, Lanes, Real};
 use super::stencil::{CX, CY, OPP, Q, W};
@@ -226,6 +226,81 @@ fn stream_run<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
     }
 }
 
+/// What one row's update needs besides the operators.
+#[derive(Clone, Copy)]
+struct RowArgs<'a, T> {
+    j: usize,
+    nx: usize,
+    n: usize,
+    src: &'a [T],
+    out: RowWriter<T>,
+}
+
+/// Stream and collide the fluid nodes of row `j`: bulk runs with fixed offsets, then the
+/// wall-adjacent and seam nodes with their link masks.
+#[inline(always)]
+fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
+    row: &RowPlan,
+    a: &RowArgs<'_, T>,
+    coll: &C,
+    force: &F,
+    vel: &V,
+) {
+    let RowArgs { j, nx, n, src, out } = *a;
+    let row_base = j * nx;
+    for run in &row.bulk {
+        let start = row_base + run.start as usize;
+        let len = (run.end - run.start) as usize;
+        // Source slices: direction q at node idx pulls from idx - c_q.
+        let s: [&[T]; Q] = std::array::from_fn(|q| {
+            let off = CY[q] as isize * nx as isize + CX[q] as isize;
+            let at = ((q * n + start) as isize - off) as usize;
+            &src[at..at + len]
+        });
+        // SAFETY: the nodes start..start + len belong to row j alone, so these
+        // nine destination ranges are disjoint from every other task's, and they
+        // lie inside the Q * n buffer, which `src` does not alias.
+        let d: [&mut [T]; Q] = std::array::from_fn(|q| unsafe {
+            std::slice::from_raw_parts_mut(out.ptr().add(q * n + start), len)
+        });
+        stream_run(&s, d, len, start, coll, force, vel);
+    }
+    for e in &row.edge {
+        let i = e.i as usize;
+        let idx = row_base + i;
+        let mut g = [0.0f64; Q];
+        for q in 0..Q {
+            g[q] = if e.walls & (1 << q) != 0 {
+                src[OPP[q] * n + idx].to_f64()
+            } else {
+                let si = (i as isize - CX[q] as isize).rem_euclid(nx as isize);
+                let sj = j as isize - CY[q] as isize;
+                src[q * n + sj as usize * nx + si as usize].to_f64()
+            };
+        }
+        let (fx, fy) = force.at(idx);
+        let (ux, uy) = update_node(&mut g, coll, fx, fy);
+        vel.put(idx, ux, uy);
+        for (q, &gq) in g.iter().enumerate() {
+            // SAFETY: as above.
+            unsafe { out.ptr().add(q * n + idx).write(T::from_f64(gq)) };
+        }
+    }
+}
+
+/// [`stream_row`] compiled for AVX2: the same operations in the same order, on wider registers.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn stream_row_avx2<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
+    row: &RowPlan,
+    a: &RowArgs<'_, T>,
+    coll: &C,
+    force: &F,
+    vel: &V,
+) {
+    stream_row(row, a, coll, force, vel)
+}
+
 impl<T: Storage> Fluid<T> {
     /// A fluid at rest with unit density on every fluid node.
     pub fn at_rest(plan: StreamPlan) -> Self {
@@ -287,45 +362,14 @@ impl<T: Storage> Fluid<T> {
             .enumerate()
             .with_min_len(min_rows)
             .for_each(|(j, row)| {
-                let row_base = j * nx;
-                for run in &row.bulk {
-                    let start = row_base + run.start as usize;
-                    let len = (run.end - run.start) as usize;
-                    // Source slices: direction q at node idx pulls from idx - c_q.
-                    let s: [&[T]; Q] = std::array::from_fn(|q| {
-                        let off = CY[q] as isize * nx as isize + CX[q] as isize;
-                        let at = ((q * n + start) as isize - off) as usize;
-                        &src[at..at + len]
-                    });
-                    // SAFETY: the nodes start..start + len belong to row j alone, so these
-                    // nine destination ranges are disjoint from every other task's, and they
-                    // lie inside the Q * n buffer, which `src` does not alias.
-                    let d: [&mut [T]; Q] = std::array::from_fn(|q| unsafe {
-                        std::slice::from_raw_parts_mut(out.ptr().add(q * n + start), len)
-                    });
-                    stream_run(&s, d, len, start, coll, force, vel);
+                let args = RowArgs { j, nx, n, src, out };
+                #[cfg(target_arch = "x86_64")]
+                if std::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has AVX2, checked just above.
+                    unsafe { stream_row_avx2(row, &args, coll, force, vel) };
+                    return;
                 }
-                for e in &row.edge {
-                    let i = e.i as usize;
-                    let idx = row_base + i;
-                    let mut g = [0.0f64; Q];
-                    for q in 0..Q {
-                        g[q] = if e.walls & (1 << q) != 0 {
-                            src[OPP[q] * n + idx].to_f64()
-                        } else {
-                            let si = (i as isize - CX[q] as isize).rem_euclid(nx as isize);
-                            let sj = j as isize - CY[q] as isize;
-                            src[q * n + sj as usize * nx + si as usize].to_f64()
-                        };
-                    }
-                    let (fx, fy) = force.at(idx);
-                    let (ux, uy) = update_node(&mut g, coll, fx, fy);
-                    vel.put(idx, ux, uy);
-                    for (q, &gq) in g.iter().enumerate() {
-                        // SAFETY: as above.
-                        unsafe { out.ptr().add(q * n + idx).write(T::from_f64(gq)) };
-                    }
-                }
+                stream_row(row, &args, coll, force, vel);
             });
         std::mem::swap(&mut self.src, &mut self.dst);
     }
