@@ -110,6 +110,10 @@ pub struct MonitorSpec {
     pub interval_s: f64,
     /// The run stops as diverged when the largest velocity exceeds this Mach number.
     pub max_mach: f64,
+    /// The run stops as diverged when a membrane spring exceeds this many rest lengths (the
+    /// Hookean membrane never tears; beyond a few rest lengths its nodes are too far apart
+    /// for the IB kernel to hold the fluid back).
+    pub max_stretch: f64,
 }
 
 impl Default for MonitorSpec {
@@ -117,6 +121,7 @@ impl Default for MonitorSpec {
         MonitorSpec {
             interval_s: 1e-5,
             max_mach: 0.3,
+            max_stretch: 3.0,
         }
     }
 }
@@ -417,6 +422,12 @@ impl Scene {
         }
         positive("monitor.interval_s", case.monitor.interval_s)?;
         positive("monitor.max_mach", case.monitor.max_mach)?;
+        if !(case.monitor.max_stretch.is_finite() && case.monitor.max_stretch > 1.0) {
+            return Err(err(
+                "monitor.max_stretch",
+                format!("must be a number > 1, got {}", case.monitor.max_stretch),
+            ));
+        }
         let in_x = |v: f64| v >= ox && v <= ox + case.domain.size_m.0;
         for (k, s) in case.observe.stations.iter().enumerate() {
             if !s.x_m.is_finite() || !in_x(s.x_m) {

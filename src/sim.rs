@@ -31,9 +31,6 @@ use std::io;
 use std::path::PathBuf;
 use std::time::Instant;
 
-/// A spring stretched beyond this many rest lengths means the membrane has failed.
-pub const MAX_STRETCH: f64 = 3.0;
-
 /// The state of one run: the scene, the populations and the step counter.
 pub struct Simulation<T: Storage> {
     scene: Scene,
@@ -216,7 +213,7 @@ impl<T: Storage> Simulation<T> {
         let cells = self.cells()?;
         let found = cells
             .check_walls()
-            .or_else(|| cells.check_stretch(MAX_STRETCH))
+            .or_else(|| cells.check_stretch(self.scene.case.monitor.max_stretch))
             .or_else(|| cells.check_overlap());
         found.map(|reason| Divergence { reason, at_m: None })
     }
