@@ -199,6 +199,14 @@ fn bad_input_is_refused_before_anything_is_written() {
             "domain.size_m.1",
         ),
         (
+            "stretch.ron",
+            poiseuille_text().replace(
+                "stop: SteadyState(",
+                "monitor: (max_stretch: 0.5),\n    stop: SteadyState(",
+            ),
+            "monitor.max_stretch",
+        ),
+        (
             "missing.ron",
             poiseuille_text().replace("density_kg_m3: 1000.0,", ""),
             "density_kg_m3",
