@@ -849,6 +849,14 @@ mod tests {
         }
     }
 
+    /// Largest distance between corresponding nodes of two rings.
+    fn max_node_distance(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(p, q)| dot(sub(*p, *q), sub(*p, *q)).sqrt())
+            .fold(0.0, f64::max)
+    }
+
     #[test]
     fn membrane_shape_independent_of_k_b() {
         let opts = RelaxOptions::default();
@@ -857,12 +865,7 @@ mod tests {
         assert!(a.converged && b.converged);
         let dl = (a.length_m / b.length_m - 1.0).abs();
         let dt = (a.thickness_m / b.thickness_m - 1.0).abs();
-        let dn = a
-            .nodes
-            .iter()
-            .zip(&b.nodes)
-            .map(|(p, q)| dot(sub(*p, *q), sub(*p, *q)).sqrt())
-            .fold(0.0, f64::max);
+        let dn = max_node_distance(&a.nodes, &b.nodes);
         println!("k_b 3e-13 vs 3e-12: length {dl:.2e}, thickness {dt:.2e}, node-wise {dn:.2e} m");
         assert!(dl < 1e-3 && dt < 1e-3);
         assert!(dn < 1e-4 * R0, "node-wise difference {dn:e} m");
@@ -880,12 +883,7 @@ mod tests {
             };
             let b = equilibrium_shape(N, R0, 0.481, 3e-13, &opts);
             assert!(b.converged);
-            let dn = a
-                .nodes
-                .iter()
-                .zip(&b.nodes)
-                .map(|(p, q)| dot(sub(*p, *q), sub(*p, *q)).sqrt())
-                .fold(0.0, f64::max);
+            let dn = max_node_distance(&a.nodes, &b.nodes);
             println!(
                 "m x{mf}, gamma x{gf}: {} steps, node-wise {dn:.2e} m",
                 b.steps

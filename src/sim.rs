@@ -196,9 +196,19 @@ impl<T: Storage> Simulation<T> {
 
     /// The current flow in SI units.
     pub fn flow_field(&mut self) -> FlowField {
-        let t = self.time_s();
         self.update_moments();
-        FlowField::new(&self.moments, &self.scene.units, &self.scene.geometry, t)
+        self.last_flow_field()
+    }
+
+    /// The flow in SI units from the moments as last computed (by [`Self::check`] or
+    /// [`Self::update_moments`]), without another pass over the populations.
+    pub fn last_flow_field(&self) -> FlowField {
+        FlowField::new(
+            &self.moments,
+            &self.scene.units,
+            &self.scene.geometry,
+            self.time_s(),
+        )
     }
 
     /// Stability checks on the current state: the fluid (NaN, density, Mach) and the cells
@@ -388,7 +398,8 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
                 };
             }
             if is_profile || is_vtk || is_snapshot {
-                let field = sim.flow_field();
+                // check() above has just computed the moments of this step.
+                let field = sim.last_flow_field();
                 if is_snapshot {
                     write_picture(&opts.out_dir, &field, sim.cells(), &title)?;
                 }
