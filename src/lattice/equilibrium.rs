@@ -5,7 +5,7 @@
 //! signal; the arithmetic itself is always f64.
 
 use super::real::Real;
-use super::stencil::{CX, CY, Q, W};
+use super::stencil::{CX, CY, Q, W, map_q};
 
 /// `c_q . u` without multiplying by the lattice velocity components (they are -1, 0 or 1), so
 /// that the scalar and the lane code compute the same thing in the same order.
@@ -29,7 +29,7 @@ pub fn c_dot<R: Real>(q: usize, x: R, y: R) -> R {
 pub fn shifted<R: Real>(drho: R, ux: R, uy: R) -> [R; Q] {
     let rho = R::splat(1.0) + drho;
     let usq = R::splat(1.5) * (ux * ux + uy * uy);
-    std::array::from_fn(|q| {
+    map_q(|q| {
         let cu = c_dot(q, ux, uy);
         R::splat(W[q]) * (drho + rho * (R::splat(3.0) * cu + R::splat(4.5) * cu * cu - usq))
     })

@@ -12,8 +12,8 @@ use super::collision::Collision;
 use super::forcing;
 use super::plan::{RowPlan, StreamPlan};
 use super::precision::Storage;
-use super::real::{LANES, Lanes, Real};
-use super::stencil::{CX, CY, OPP, Q, W};
+use super::real::{LANES, Lanes, Real, map_lanes};
+use super::stencil::{CX, CY, OPP, Q, W, map_q};
 use rayon::prelude::*;
 
 /// Body force density on the lattice (lattice units), looked up per node.
@@ -79,6 +79,13 @@ impl Moments {
 /// [`NoVelocity`] and pays nothing.
 pub trait VelocitySink: Sync {
     fn put(&self, idx: usize, ux: f64, uy: f64);
+    /// Nodes `idx .. idx + LANES` at once.
+    #[inline(always)]
+    fn put_lanes(&self, idx: usize, ux: &[f64; LANES], uy: &[f64; LANES]) {
+        for l in 0..LANES {
+            self.put(idx + l, ux[l], uy[l]);
+        }
+    }
 }
 
 /// Discard the velocity.
@@ -88,6 +95,8 @@ pub struct NoVelocity;
 impl VelocitySink for NoVelocity {
     #[inline(always)]
     fn put(&self, _idx: usize, _ux: f64, _uy: f64) {}
+    #[inline(always)]
+    fn put_lanes(&self, _idx: usize, _ux: &[f64; LANES], _uy: &[f64; LANES]) {}
 }
 
 /// Write the velocity (lattice units) into two row-major fields.
@@ -121,6 +130,23 @@ impl VelocitySink for VelocityField<'_> {
             self.uy.ptr().add(idx).write(uy);
         }
     }
+    #[inline(always)]
+    fn put_lanes(&self, idx: usize, ux: &[f64; LANES], uy: &[f64; LANES]) {
+        assert!(idx + LANES <= self.len);
+        // SAFETY: as in `put`, for the LANES nodes from idx, all in bounds.
+        unsafe {
+            self.ux
+                .ptr()
+                .add(idx)
+                .cast::<[f64; LANES]>()
+                .write_unaligned(*ux);
+            self.uy
+                .ptr()
+                .add(idx)
+                .cast::<[f64; LANES]>()
+                .write_unaligned(*uy);
+        }
+    }
 }
 
 /// Raw pointer shared by row tasks that write disjoint indices.
@@ -142,6 +168,17 @@ pub struct Fluid<T: Storage> {
     n: usize,
     src: Vec<T>,
     dst: Vec<T>,
+}
+
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
 }
 
 /// One node's (or one pack of nodes') collision: moments, force-corrected velocity, Guo
@@ -185,44 +222,33 @@ fn stream_run<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
     for q in 0..Q {
         assert!(s[q].len() == len && d[q].len() == len);
     }
-    let [d0, d1, d2, d3, d4, d5, d6, d7, d8] = d;
     // Packs of LANES nodes; the arithmetic is element-wise, so the compiler vectorises it.
-    let packed = len - len % LANES;
+    // Each direction is loaded and stored as one LANES-wide array (one bounds check, one
+    // contiguous access) rather than lane by lane.
+    let packed = len / LANES * LANES;
     for k0 in (0..packed).step_by(LANES) {
-        let mut g: [Lanes; Q] =
-            std::array::from_fn(|q| Lanes(std::array::from_fn(|l| s[q][k0 + l].to_f64())));
-        let f: [(f64, f64); LANES] = std::array::from_fn(|l| force.at(start + k0 + l));
-        let fx = Lanes(std::array::from_fn(|l| f[l].0));
-        let fy = Lanes(std::array::from_fn(|l| f[l].1));
+        let mut g: [Lanes; Q] = map_q(|q| {
+            let v: &[T; LANES] = s[q][k0..k0 + LANES].try_into().unwrap();
+            Lanes(map_lanes(|l| v[l].to_f64()))
+        });
+        let f: [(f64, f64); LANES] = map_lanes(|l| force.at(start + k0 + l));
+        let fx = Lanes(map_lanes(|l| f[l].0));
+        let fy = Lanes(map_lanes(|l| f[l].1));
         let (ux, uy) = update_node(&mut g, coll, fx, fy);
-        for l in 0..LANES {
-            let k = k0 + l;
-            vel.put(start + k, ux.0[l], uy.0[l]);
-            d0[k] = T::from_f64(g[0].0[l]);
-            d1[k] = T::from_f64(g[1].0[l]);
-            d2[k] = T::from_f64(g[2].0[l]);
-            d3[k] = T::from_f64(g[3].0[l]);
-            d4[k] = T::from_f64(g[4].0[l]);
-            d5[k] = T::from_f64(g[5].0[l]);
-            d6[k] = T::from_f64(g[6].0[l]);
-            d7[k] = T::from_f64(g[7].0[l]);
-            d8[k] = T::from_f64(g[8].0[l]);
+        vel.put_lanes(start + k0, &ux.0, &uy.0);
+        for q in 0..Q {
+            let out: &mut [T; LANES] = (&mut d[q][k0..k0 + LANES]).try_into().unwrap();
+            *out = map_lanes(|l| T::from_f64(g[q].0[l]));
         }
     }
     for k in packed..len {
-        let mut g: [f64; Q] = std::array::from_fn(|q| s[q][k].to_f64());
+        let mut g: [f64; Q] = map_q(|q| s[q][k].to_f64());
         let (fx, fy) = force.at(start + k);
         let (ux, uy) = update_node(&mut g, coll, fx, fy);
         vel.put(start + k, ux, uy);
-        d0[k] = T::from_f64(g[0]);
-        d1[k] = T::from_f64(g[1]);
-        d2[k] = T::from_f64(g[2]);
-        d3[k] = T::from_f64(g[3]);
-        d4[k] = T::from_f64(g[4]);
-        d5[k] = T::from_f64(g[5]);
-        d6[k] = T::from_f64(g[6]);
-        d7[k] = T::from_f64(g[7]);
-        d8[k] = T::from_f64(g[8]);
+        for q in 0..Q {
+            d[q][k] = T::from_f64(g[q]);
+        }
     }
 }
 
@@ -356,6 +382,7 @@ impl<T: Storage> Fluid<T> {
         let src: &[T] = &self.src;
         let out = RowWriter(self.dst.as_mut_ptr());
         let min_rows = (ny / (8 * rayon::current_num_threads().max(1))).max(1);
+        let avx2 = has_avx2();
         self.plan
             .rows
             .par_iter()
@@ -364,8 +391,8 @@ impl<T: Storage> Fluid<T> {
             .for_each(|(j, row)| {
                 let args = RowArgs { j, nx, n, src, out };
                 #[cfg(target_arch = "x86_64")]
-                if std::is_x86_feature_detected!("avx2") {
-                    // SAFETY: the CPU has AVX2, checked just above.
+                if avx2 {
+                    // SAFETY: `has_avx2` checked that the CPU has AVX2.
                     unsafe { stream_row_avx2(row, &args, coll, force, vel) };
                     return;
                 }

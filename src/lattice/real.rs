@@ -33,6 +33,13 @@ impl Real for f64 {
 /// Number of nodes in a [`Lanes`] pack.
 pub const LANES: usize = 4;
 
+/// `[f(0), f(1), f(2), f(3)]`, spelled out: `std::array::from_fn` is not always inlined in
+/// the hot loop, and a call per lane there costs a quarter of the step.
+#[inline(always)]
+pub fn map_lanes<T>(mut f: impl FnMut(usize) -> T) -> [T; LANES] {
+    [f(0), f(1), f(2), f(3)]
+}
+
 /// Four f64 values operated on lane by lane.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(align(32))]
@@ -44,7 +51,8 @@ macro_rules! lanewise {
             type Output = Lanes;
             #[inline(always)]
             fn $f(self, o: Lanes) -> Lanes {
-                Lanes(std::array::from_fn(|l| self.0[l] $op o.0[l]))
+                let (a, b) = (self.0, o.0);
+                Lanes([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
             }
         }
     };
@@ -58,7 +66,8 @@ impl Neg for Lanes {
     type Output = Lanes;
     #[inline(always)]
     fn neg(self) -> Lanes {
-        Lanes(std::array::from_fn(|l| -self.0[l]))
+        let a = self.0;
+        Lanes([-a[0], -a[1], -a[2], -a[3]])
     }
 }
 

@@ -27,6 +27,12 @@ pub const W: [f64; Q] = [
 pub const OPP: [usize; Q] = [0, 3, 4, 1, 2, 7, 8, 5, 6];
 
 /// Squared lattice speed of sound, c_s^2 = 1/3.
+/// `[f(0), ..., f(8)]`, spelled out so that it always inlines (see `real::map_lanes`).
+#[inline(always)]
+pub fn map_q<T>(mut f: impl FnMut(usize) -> T) -> [T; Q] {
+    [f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7), f(8)]
+}
+
 pub const CS2: f64 = 1.0 / 3.0;
 
 /// The directions whose opposite has a larger index: one representative of each +/- pair.
