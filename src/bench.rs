@@ -138,6 +138,17 @@ pub fn scenes() -> Vec<BenchScene> {
             case: c,
             steps: 400,
         });
+        // The hematocrit-32 % asymmetric case (80 cells) as shipped, at its default dx.
+        let mut c = Case::parse(include_str!("../cases/paper/asym_hct80.ron"), "asym_hct80")
+            .expect("the shipped asym_hct80 case parses");
+        c.name = "hct32_asym".into();
+        c.lattice.precision = p;
+        c.output = OutputSpec::default();
+        v.push(BenchScene {
+            name: "hct32_asym",
+            case: c,
+            steps: 200,
+        });
     }
     v
 }
@@ -152,18 +163,24 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-fn time_scene<T: Storage>(scene: Scene, steps: u64, reps: usize) -> (usize, usize, f64) {
+/// Median wall time of `reps` repetitions of `steps` steps, and the IB share of the
+/// repetition that took that median time (the mean share if `reps` is even).
+fn time_scene<T: Storage>(scene: Scene, steps: u64, reps: usize) -> (usize, usize, f64, f64) {
     let (nx, ny) = (scene.grid().nx, scene.grid().ny);
     let mut sim = Simulation::<T>::new(scene);
     sim.advance((steps / 4).max(2));
-    let times: Vec<f64> = (0..reps)
+    let runs: Vec<(f64, f64)> = (0..reps)
         .map(|_| {
+            let ib0 = sim.ib_seconds();
             let t0 = Instant::now();
             sim.advance(steps);
-            t0.elapsed().as_secs_f64()
+            let t = t0.elapsed().as_secs_f64();
+            (t, (sim.ib_seconds() - ib0) / t)
         })
         .collect();
-    (nx, ny, median(times))
+    let seconds = median(runs.iter().map(|r| r.0).collect());
+    let ib_fraction = median(runs.iter().map(|r| r.1).collect());
+    (nx, ny, seconds, ib_fraction)
 }
 
 /// Run one scene `reps` times in the current rayon pool.
@@ -171,7 +188,7 @@ pub fn run_scene(b: &BenchScene, reps: usize) -> BenchRecord {
     let scene = Scene::new(b.case.clone(), "bench").expect("benchmark scenes are valid");
     let fluid = scene.geometry.fluid_nodes() as f64;
     let precision = scene.case.lattice.precision;
-    let (nx, ny, seconds) = match precision {
+    let (nx, ny, seconds, ib_fraction) = match precision {
         Precision::F32 => time_scene::<f32>(scene, b.steps, reps),
         Precision::F64 => time_scene::<f64>(scene, b.steps, reps),
     };
@@ -186,6 +203,6 @@ pub fn run_scene(b: &BenchScene, reps: usize) -> BenchRecord {
         seconds,
         mlups: updates * (nx * ny) as f64,
         fluid_mlups: updates * fluid,
-        ib_fraction: 0.0,
+        ib_fraction,
     }
 }

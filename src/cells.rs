@@ -163,6 +163,10 @@ pub struct Cell {
     pub area_drift_max_rel: f64,
     /// Number of branch stations crossed so far.
     crossings: i64,
+    /// Kernel stencils of `pos`, computed when spreading and reused to interpolate.
+    stencils: Vec<ib::Stencil>,
+    /// This cell's spread force density (scratch, reused every step).
+    patch: ib::Patch,
 }
 
 impl Cell {
@@ -225,8 +229,8 @@ pub struct CellSystem {
     pub box_length_m: f64,
     pub x0_m: f64,
     pub station: BranchStation,
-    /// Scaled node forces of one cell (scratch for spreading).
-    scratch: Vec<[f64; 2]>,
+    /// Whether every cell's `stencils` match its current positions.
+    stencils_fresh: bool,
     /// Per-cell contact forces and bounding boxes (scratch, reused every step).
     contact_force: Vec<Vec<[f64; 2]>>,
     boxes: Vec<[f64; 4]>,
@@ -404,6 +408,8 @@ impl CellSystem {
                     max_deformation: 0.0,
                     area_drift_max_rel: 0.0,
                     crossings: 0,
+                    stencils: Vec::new(),
+                    patch: ib::Patch::default(),
                 });
             }
         }
@@ -429,7 +435,7 @@ impl CellSystem {
             box_length_m: l,
             x0_m: g.origin_m.0,
             station,
-            scratch: vec![],
+            stencils_fresh: false,
             contact_force: vec![],
             boxes: vec![],
         };
@@ -479,26 +485,42 @@ impl CellSystem {
             out.clear();
             out.resize(c.pos.len(), [0.0; 2]);
             let rc = contact.range_m;
-            for (k, p) in c.pos.iter().enumerate() {
-                let (d, n) = wall.at(p[0], p[1]);
-                if d < rc {
-                    let nn = (n[0] * n[0] + n[1] * n[1]).sqrt();
-                    if nn > 0.0 {
-                        let f = repulsion(&contact, d);
-                        out[k][0] += f * n[0] / nn;
-                        out[k][1] += f * n[1] / nn;
+            // The wall distance changes by at most one metre per metre (and the bilinear
+            // lookup adds at most a spacing of error), so a cell whose centroid is further
+            // from the walls than its radius plus the range plus a margin has no node in
+            // range, and its nodes are not looked up.
+            let me = boxes[ci];
+            let cen = [0.5 * (me[0] + me[2]), 0.5 * (me[1] + me[3])];
+            let radius = 0.5 * (me[2] - me[0]).hypot(me[3] - me[1]);
+            let (dc, _) = wall.at(cen[0], cen[1]);
+            if dc <= radius + rc + 2.0 * wall.spacing_m() {
+                for (k, p) in c.pos.iter().enumerate() {
+                    let (d, n) = wall.at(p[0], p[1]);
+                    if d < rc {
+                        let nn = (n[0] * n[0] + n[1] * n[1]).sqrt();
+                        if nn > 0.0 {
+                            let f = repulsion(&contact, d);
+                            out[k][0] += f * n[0] / nn;
+                            out[k][1] += f * n[1] / nn;
+                        }
                     }
                 }
             }
-            let me = boxes[ci];
             for (oj, other) in cells.iter().enumerate() {
                 if oj == ci {
                     continue;
                 }
-                if boxes_within(me, boxes[oj], rc, l).is_none() {
+                let ob = boxes[oj];
+                let Some(shift) = boxes_within(me, ob, rc, l) else {
                     continue;
-                }
+                };
                 for (k, p) in c.pos.iter().enumerate() {
+                    // Only nodes within range of the other cell's box can feel it.
+                    let px = p[0] + shift;
+                    if px < ob[0] - rc || px > ob[2] + rc || p[1] < ob[1] - rc || p[1] > ob[3] + rc
+                    {
+                        continue;
+                    }
                     for q in &other.pos {
                         let dx = wrap_dx(p[0] - q[0], l);
                         let dy = p[1] - q[1];
@@ -532,20 +554,29 @@ impl CellSystem {
         }
     }
 
-    /// Spread every node force, scaled by `scale` (N/m^3 -> lattice), onto `fx`, `fy`.
+    /// Set `fx`, `fy` to the spread of every node force, scaled by `scale` (N/m^3 ->
+    /// lattice). Each cell spreads onto its own patch (in parallel when there are many
+    /// nodes), and the patches are summed onto the lattice row by row in cell order, so the
+    /// result does not depend on the number of threads. `dirty` flags the rows the previous
+    /// call wrote: only those and the rows the cells cover are touched. The fields must be
+    /// zero wherever `dirty` is false.
     pub fn spread(
         &mut self,
         grid: &crate::geometry::Grid,
         scale: f64,
         fx: &mut [f64],
         fy: &mut [f64],
+        dirty: &mut [bool],
     ) {
-        for c in &self.cells {
-            self.scratch.clear();
-            self.scratch
-                .extend(c.force.iter().map(|f| [f[0] * scale, f[1] * scale]));
-            ib::spread(self.kernel, grid, &c.pos, &self.scratch, fx, fy);
-        }
+        let kernel = self.kernel;
+        let parallel = self.node_count() >= PARALLEL_NODES;
+        for_each_cell(&mut self.cells, parallel, |c| {
+            ib::stencils(kernel, grid, &c.pos, &mut c.stencils);
+            c.patch.spread(grid, &c.stencils, &c.force, scale);
+        });
+        self.stencils_fresh = true;
+        let patches: Vec<&ib::Patch> = self.cells.iter().map(|c| &c.patch).collect();
+        ib::add_patches(grid, &patches, fx, fy, dirty);
     }
 
     /// Interpolate node velocities from `ux`, `uy` (lattice units, times `vel_scale` gives
@@ -564,8 +595,13 @@ impl CellSystem {
         let l = self.box_length_m;
         let station = self.station;
         let parallel = self.node_count() >= PARALLEL_NODES;
+        let fresh = self.stencils_fresh;
+        self.stencils_fresh = false;
         for_each_cell(&mut self.cells, parallel, |c| {
-            ib::interpolate(kernel, grid, ux, uy, &c.pos, &mut c.vel);
+            if !fresh {
+                ib::stencils(kernel, grid, &c.pos, &mut c.stencils);
+            }
+            ib::interpolate_stencils(grid, ux, uy, &c.stencils, &mut c.vel);
             for (p, v) in c.pos.iter_mut().zip(c.vel.iter_mut()) {
                 v[0] *= vel_scale;
                 v[1] *= vel_scale;

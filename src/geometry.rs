@@ -375,6 +375,11 @@ impl WallDistance {
         self.band_m
     }
 
+    /// The lattice spacing the field is sampled on (m).
+    pub fn spacing_m(&self) -> f64 {
+        self.grid.dx_m
+    }
+
     /// Signed distance (m, positive in the fluid) and its gradient (unit-ish outward normal
     /// from the wall) at a point; x wraps periodically, y is clamped into the box.
     pub fn at(&self, x_m: f64, y_m: f64) -> (f64, [f64; 2]) {

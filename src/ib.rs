@@ -177,6 +177,19 @@ fn weights_lattice(kernel: Kernel, r: f64) -> Weights1D {
         _ => r.floor() as i64 - (len as i64 / 2 - 1),
     };
     let mut w = [0.0; 4];
+    if kernel == Kernel::Cosine {
+        // The four distances are 1 + f, f, 1 - f, 2 - f with f = r - floor(r), and
+        // cos(pi (d - m) / 2) cycles through cos, sin, -cos, -sin of one angle: one sin_cos
+        // call instead of four cos calls, and the weights sum to 1 by construction.
+        let (sn, cs) = (0.5 * PI * (r - r.floor())).sin_cos();
+        w = [
+            0.25 * (1.0 - sn),
+            0.25 * (1.0 + cs),
+            0.25 * (1.0 + sn),
+            0.25 * (1.0 - cs),
+        ];
+        return Weights1D { first, w, len };
+    }
     // Distance from the first node, in [0, len); phi is even, so the sign of (r - k) is moot.
     let d0 = r - first as f64;
     for (m, wm) in w.iter_mut().enumerate().take(len) {
@@ -275,6 +288,181 @@ pub fn interpolate(
         }
         *o = [sx, sy];
     }
+}
+
+/// One point's kernel support on a grid: the x weights with their (wrapped) columns and the
+/// y weights with their first row. Computed once per point and step, then used by both
+/// spreading ([`Patch::spread`]) and interpolation ([`interpolate_stencils`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Stencil {
+    pub wx: Weights1D,
+    pub cols: [usize; 4],
+    pub wy: Weights1D,
+}
+
+impl Stencil {
+    pub fn new(kernel: Kernel, grid: &Grid, p: [f64; 2]) -> Stencil {
+        let (wx, cols, wy) = point_weights(kernel, grid, p);
+        Stencil { wx, cols, wy }
+    }
+}
+
+/// Overwrite `out` with the kernel stencils of `points`.
+pub fn stencils(kernel: Kernel, grid: &Grid, points: &[[f64; 2]], out: &mut Vec<Stencil>) {
+    out.clear();
+    out.extend(points.iter().map(|p| Stencil::new(kernel, grid, *p)));
+}
+
+/// [`interpolate`] from precomputed stencils.
+pub fn interpolate_stencils(
+    grid: &Grid,
+    ux: &[f64],
+    uy: &[f64],
+    stencils: &[Stencil],
+    out: &mut [[f64; 2]],
+) {
+    let (nx, ny) = (grid.nx, grid.ny);
+    assert_eq!(stencils.len(), out.len(), "one output per point");
+    assert_eq!(ux.len(), nx * ny, "ux must have nx * ny entries");
+    assert_eq!(uy.len(), nx * ny, "uy must have nx * ny entries");
+    for (st, o) in stencils.iter().zip(out.iter_mut()) {
+        let (mut sx, mut sy) = (0.0, 0.0);
+        for (n, &wyn) in st.wy.w[..st.wy.len].iter().enumerate() {
+            let j = st.wy.first + n as i64;
+            if j < 0 || j >= ny as i64 {
+                continue;
+            }
+            let row = &ux[j as usize * nx..(j as usize + 1) * nx];
+            let rowy = &uy[j as usize * nx..(j as usize + 1) * nx];
+            let (mut rx, mut ry) = (0.0, 0.0);
+            for (&wxm, &i) in st.wx.w[..st.wx.len].iter().zip(&st.cols) {
+                rx += row[i] * wxm;
+                ry += rowy[i] * wxm;
+            }
+            sx += rx * wyn;
+            sy += ry * wyn;
+        }
+        *o = [sx, sy];
+    }
+}
+
+/// The force density one cell spreads, on the smallest rectangle of rows and (unwrapped)
+/// columns that holds its nodes' supports. Built per cell, independently (so cells can be
+/// spread in parallel), then summed onto the lattice in a fixed cell order by
+/// [`add_patches`], which makes the result independent of the number of threads.
+#[derive(Clone, Debug, Default)]
+pub struct Patch {
+    /// First (unwrapped) column and first row; rows are clipped to the grid.
+    pub i0: i64,
+    pub j0: usize,
+    pub width: usize,
+    pub height: usize,
+    /// Force density, row-major over the patch, `(j - j0) * width + (i - i0)`.
+    pub fx: Vec<f64>,
+    pub fy: Vec<f64>,
+}
+
+impl Patch {
+    /// Rows `j0 .. j0 + height` as a range.
+    pub fn rows(&self) -> std::ops::Range<usize> {
+        self.j0..self.j0 + self.height
+    }
+
+    /// Replace the patch with the spread of point forces `forces` (N/m, times `scale`) at the
+    /// points whose stencils are `stencils`: the same sums as [`spread`], per cell.
+    pub fn spread(&mut self, grid: &Grid, stencils: &[Stencil], forces: &[[f64; 2]], scale: f64) {
+        assert_eq!(stencils.len(), forces.len(), "one force per point");
+        let ny = grid.ny as i64;
+        let (mut i_lo, mut i_hi, mut j_lo, mut j_hi) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
+        for st in stencils {
+            i_lo = i_lo.min(st.wx.first);
+            i_hi = i_hi.max(st.wx.first + st.wx.len as i64);
+            j_lo = j_lo.min(st.wy.first.max(0));
+            j_hi = j_hi.max((st.wy.first + st.wy.len as i64).min(ny));
+        }
+        if stencils.is_empty() || j_hi <= j_lo {
+            self.width = 0;
+            self.height = 0;
+            return;
+        }
+        // A cell wider than the box would fold onto itself; the columns then wrap in
+        // `add_patches` like any other.
+        self.i0 = i_lo;
+        self.j0 = j_lo as usize;
+        self.width = (i_hi - i_lo) as usize;
+        self.height = (j_hi - j_lo) as usize;
+        let len = self.width * self.height;
+        self.fx.clear();
+        self.fx.resize(len, 0.0);
+        self.fy.clear();
+        self.fy.resize(len, 0.0);
+        let inv_area = scale / (grid.dx_m * grid.dx_m);
+        for (st, f) in stencils.iter().zip(forces) {
+            let (gx, gy) = (f[0] * inv_area, f[1] * inv_area);
+            let col0 = (st.wx.first - self.i0) as usize;
+            for (n, &wyn) in st.wy.w[..st.wy.len].iter().enumerate() {
+                let j = st.wy.first + n as i64;
+                if j < 0 || j >= ny {
+                    continue;
+                }
+                let at = (j as usize - self.j0) * self.width + col0;
+                let (ax, ay) = (gx * wyn, gy * wyn);
+                let (px, py) = (
+                    &mut self.fx[at..at + st.wx.len],
+                    &mut self.fy[at..at + st.wx.len],
+                );
+                for m in 0..st.wx.len {
+                    px[m] += ax * st.wx.w[m];
+                    py[m] += ay * st.wx.w[m];
+                }
+            }
+        }
+    }
+}
+
+/// Set `fx`, `fy` (row-major, `nx * ny`) to the sum of `patches`, added in the order given.
+/// Rows run in parallel; each row is written by one task and sums the patches in order, so the
+/// result does not depend on the number of threads. `dirty` (one flag per row) says which
+/// rows hold anything from the previous call: only those, and the rows the patches cover, are
+/// touched, so the cost follows the cells, not the lattice.
+pub fn add_patches(
+    grid: &Grid,
+    patches: &[&Patch],
+    fx: &mut [f64],
+    fy: &mut [f64],
+    dirty: &mut [bool],
+) {
+    use rayon::prelude::*;
+    let (nx, ny) = (grid.nx, grid.ny);
+    assert_eq!(fx.len(), nx * ny, "fx must have nx * ny entries");
+    assert_eq!(fy.len(), nx * ny, "fy must have nx * ny entries");
+    assert_eq!(dirty.len(), ny, "one dirty flag per row");
+    fx.par_chunks_mut(nx)
+        .zip(fy.par_chunks_mut(nx))
+        .zip(dirty.par_iter_mut())
+        .enumerate()
+        .with_min_len(8)
+        .for_each(|(j, ((rx, ry), d))| {
+            if *d {
+                rx.fill(0.0);
+                ry.fill(0.0);
+            }
+            *d = false;
+            for p in patches.iter().filter(|p| p.rows().contains(&j)) {
+                *d = true;
+                let at = (j - p.j0) * p.width;
+                let (sx, sy) = (&p.fx[at..at + p.width], &p.fy[at..at + p.width]);
+                let mut i = p.i0.rem_euclid(nx as i64) as usize;
+                for m in 0..p.width {
+                    rx[i] += sx[m];
+                    ry[i] += sy[m];
+                    i += 1;
+                    if i == nx {
+                        i = 0;
+                    }
+                }
+            }
+        });
 }
 
 #[cfg(test)]

@@ -140,7 +140,8 @@ fn cmd_bench(a: BenchArgs) -> ExitCode {
         .collect();
     if scenes.is_empty() {
         return usage_error(
-            "--only names no benchmark scene (channel_2048, bifurcation_asym, box_560x160)",
+            "--only names no benchmark scene (channel_2048, bifurcation_asym, box_560x160, \
+             hct32_asym)",
         );
     }
     if a.reps == 0 {
@@ -149,15 +150,23 @@ fn cmd_bench(a: BenchArgs) -> ExitCode {
     let mut records = Vec::new();
     if !a.json {
         println!(
-            "{:<18} {:>10} {:>5} {:>7} {:>6} {:>10} {:>8} {:>11}",
-            "scene", "size", "prec", "threads", "steps", "median_s", "MLUPS", "fluid_MLUPS"
+            "{:<18} {:>10} {:>5} {:>7} {:>6} {:>10} {:>8} {:>11} {:>11}",
+            "scene",
+            "size",
+            "prec",
+            "threads",
+            "steps",
+            "median_s",
+            "MLUPS",
+            "fluid_MLUPS",
+            "ib_fraction"
         );
     }
     for s in &scenes {
         let r = pool.install(|| rbcflow::bench::run_scene(s, a.reps));
         if !a.json {
             println!(
-                "{:<18} {:>10} {:>5} {:>7} {:>6} {:>10.4} {:>8.1} {:>11.1}",
+                "{:<18} {:>10} {:>5} {:>7} {:>6} {:>10.4} {:>8.1} {:>11.1} {:>11.3}",
                 r.name,
                 format!("{}x{}", r.nx, r.ny),
                 r.precision,
@@ -165,7 +174,8 @@ fn cmd_bench(a: BenchArgs) -> ExitCode {
                 r.steps,
                 r.seconds,
                 r.mlups,
-                r.fluid_mlups
+                r.fluid_mlups,
+                r.ib_fraction
             );
         }
         records.push(r);

@@ -53,6 +53,10 @@ struct IbState {
     uy: Vec<f64>,
     /// N/m^3 to lattice force density.
     force_scale: f64,
+    /// Rows of `fx`, `fy` that the last spreading wrote (the rest are zero).
+    dirty_rows: Vec<bool>,
+    /// Wall time spent so far in membrane forces, spreading, interpolation and moving.
+    seconds: f64,
 }
 
 impl<T: Storage> Simulation<T> {
@@ -77,6 +81,8 @@ impl<T: Storage> Simulation<T> {
             ux: vec![0.0; n],
             uy: vec![0.0; n],
             force_scale: scene.units.force_density_to_lat(1.0),
+            seconds: 0.0,
+            dirty_rows: vec![false; scene.grid().ny],
         });
         Simulation {
             scene,
@@ -138,13 +144,18 @@ impl<T: Storage> Simulation<T> {
         let grid = self.scene.geometry.grid;
         let units = self.scene.units;
         for _ in 0..n {
+            let t0 = Instant::now();
             // 1. forces at X(t)
             ib.cells.compute_forces();
-            // 2. spread
-            ib.fx.fill(0.0);
-            ib.fy.fill(0.0);
-            ib.cells
-                .spread(&grid, ib.force_scale, &mut ib.fx, &mut ib.fy);
+            // 2. spread (this sets the whole field: rows without cells end up zero)
+            ib.cells.spread(
+                &grid,
+                ib.force_scale,
+                &mut ib.fx,
+                &mut ib.fy,
+                &mut ib.dirty_rows,
+            );
+            let t1 = Instant::now();
             // 3. stream and collide; u(t) comes back in ux, uy
             let force = FieldForce {
                 uniform: self.force,
@@ -154,6 +165,7 @@ impl<T: Storage> Simulation<T> {
             self.fluid
                 .step_with(coll, &force, &VelocityField::new(&mut ib.ux, &mut ib.uy));
             // 4. interpolate and move
+            let t2 = Instant::now();
             self.step += 1;
             let t = self.step as f64 * units.dt_s;
             ib.cells.interpolate_and_move(
@@ -164,7 +176,15 @@ impl<T: Storage> Simulation<T> {
                 units.dt_s,
                 t,
             );
+            ib.seconds += (t1 - t0).as_secs_f64() + t2.elapsed().as_secs_f64();
         }
+    }
+
+    /// Wall time spent so far in the cells' part of the step (membrane and contact forces,
+    /// spreading, interpolation, moving); 0 for a cell-free scene. `rbcflow bench` reports
+    /// it as a share of the step time (`ib_fraction`).
+    pub fn ib_seconds(&self) -> f64 {
+        self.ib.as_ref().map_or(0.0, |ib| ib.seconds)
     }
 
     /// Recompute and return the moments (lattice units) of the current state.
