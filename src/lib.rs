@@ -15,4 +15,5 @@ pub mod membrane;
 pub mod observe;
 pub mod output;
 pub mod sim;
+pub mod sweep;
 pub mod units;

@@ -34,6 +34,39 @@ enum Command {
     Bench(BenchArgs),
     /// Relax a cell to its equilibrium shape (paper eq. 13) and write its nodes as CSV.
     Shape(ShapeArgs),
+    /// Run many cases, JOBS at a time as separate processes, and tabulate their summaries.
+    Sweep(SweepArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum EmitArg {
+    /// A SLURM job-array script (DIR/sweep.slurm) and its case list (DIR/cases.txt).
+    Slurm,
+}
+
+#[derive(Args)]
+struct SweepArgs {
+    /// Case files (RON). Each runs into DIR/<file stem>/.
+    #[arg(required = true)]
+    cases: Vec<PathBuf>,
+    /// Sweep directory.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Cases run at the same time.
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
+    /// Write into non-empty case directories.
+    #[arg(long)]
+    force: bool,
+    /// Write a job script for a cluster instead of running anything.
+    #[arg(long, conflicts_with = "collect")]
+    emit: Option<EmitArg>,
+    /// Only tabulate what DIR already holds (after a cluster run, say).
+    #[arg(long)]
+    collect: bool,
+    /// Everything `run` accepts; `--threads` is per case and defaults to 1 here.
+    #[command(flatten)]
+    over: OverrideArgs,
 }
 
 #[derive(Args)]
@@ -234,6 +267,40 @@ struct OverrideArgs {
 }
 
 impl OverrideArgs {
+    /// The same overrides as `run` arguments (without `--threads`).
+    fn to_args(&self) -> Vec<String> {
+        let mut v = Vec::new();
+        let mut push = |k: &str, val: String| {
+            v.push(k.to_string());
+            v.push(val);
+        };
+        if let Some(x) = self.dx {
+            push("--dx", format!("{x:e}"));
+        }
+        if let Some(x) = self.tau {
+            push("--tau", x.to_string());
+        }
+        if let Some(c) = self.collision {
+            push(
+                "--collision",
+                c.to_possible_value().unwrap().get_name().into(),
+            );
+        }
+        if let Some(p) = self.precision {
+            push(
+                "--precision",
+                p.to_possible_value().unwrap().get_name().into(),
+            );
+        }
+        if let Some(k) = self.kernel {
+            push("--kernel", k.to_possible_value().unwrap().get_name().into());
+        }
+        if let Some(t) = self.until {
+            push("--until", format!("{t:e}"));
+        }
+        v
+    }
+
     fn overrides(&self) -> Overrides {
         Overrides {
             dx_m: self.dx,
@@ -508,6 +575,192 @@ fn cmd_run(a: RunArgs) -> ExitCode {
     }
 }
 
+fn cmd_sweep(a: SweepArgs) -> ExitCode {
+    use rbcflow::sweep::{self, SweepCase};
+    if a.jobs == 0 {
+        return usage_error("--jobs must be at least 1");
+    }
+    let threads = a.over.threads.unwrap_or(1);
+    if threads == 0 {
+        return usage_error("--threads must be at least 1");
+    }
+    let cases: Vec<SweepCase> = a.cases.iter().map(|c| SweepCase::new(c)).collect();
+    if let Some((x, y)) = sweep::duplicate_stem(&cases) {
+        return usage_error(&format!(
+            "{} and {} would both write into the same directory (same file name)",
+            x.display(),
+            y.display()
+        ));
+    }
+    if a.collect {
+        let codes = vec![None; cases.len()];
+        return match sweep::collect(&cases, &a.out, &codes) {
+            Ok(rows) => {
+                print_sweep(&rows, &a.out);
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: writing {}/sweep.csv: {e}", a.out.display());
+                ExitCode::from(1)
+            }
+        };
+    }
+    // Every case must load before anything is written or started.
+    for c in &cases {
+        if let Err(e) = Scene::load(&c.case, &a.over.overrides()) {
+            return input_error(&e);
+        }
+    }
+    let exe = match std::env::current_exe() {
+        Ok(e) => e,
+        Err(e) => {
+            eprintln!("error: cannot find the rbcflow executable: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    if let Err(e) = std::fs::create_dir_all(a.out.join("logs")) {
+        eprintln!("error: cannot create {}/logs: {e}", a.out.display());
+        return ExitCode::from(1);
+    }
+    let mut run_args = a.over.to_args();
+    if a.force {
+        run_args.push("--force".into());
+    }
+    if let Some(EmitArg::Slurm) = a.emit {
+        let (script, list) = sweep::slurm_script(&exe, &cases, &a.out, threads, &run_args);
+        for (name, text) in [("sweep.slurm", script), ("cases.txt", list)] {
+            if let Err(e) = rbcflow::output::atomic_write(&a.out.join(name), text.as_bytes()) {
+                eprintln!("error: writing {}/{name}: {e}", a.out.display());
+                return ExitCode::from(1);
+            }
+        }
+        println!(
+            "wrote {0}/sweep.slurm and {0}/cases.txt ({1} cases); submit with `sbatch {0}/sweep.slurm`, \
+             then `rbcflow sweep --collect --out {0} CASES...`",
+            a.out.display(),
+            cases.len()
+        );
+        return ExitCode::SUCCESS;
+    }
+    if !a.force {
+        for c in &cases {
+            let d = c.out_dir(&a.out);
+            if d.is_dir() && std::fs::read_dir(&d).is_ok_and(|mut r| r.next().is_some()) {
+                return usage_error(&format!(
+                    "{} is not empty; pass --force to write into it",
+                    d.display()
+                ));
+            }
+        }
+    }
+    let t0 = std::time::Instant::now();
+    let mut codes: Vec<Option<i32>> = vec![None; cases.len()];
+    let mut running: Vec<(usize, std::process::Child, std::time::Instant)> = Vec::new();
+    let mut next = 0;
+    let mut done = 0;
+    while done < cases.len() {
+        while running.len() < a.jobs && next < cases.len() {
+            let c = &cases[next];
+            let log = match std::fs::File::create(c.log_file(&a.out)) {
+                Ok(f) => f,
+                Err(e) => {
+                    eprintln!("error: cannot create {}: {e}", c.log_file(&a.out).display());
+                    return ExitCode::from(1);
+                }
+            };
+            let child = std::process::Command::new(&exe)
+                .arg("run")
+                .arg(&c.case)
+                .arg("--out")
+                .arg(c.out_dir(&a.out))
+                .args(["--quiet", "--threads", &threads.to_string()])
+                .args(&run_args)
+                .stdout(std::process::Stdio::null())
+                .stderr(log)
+                .spawn();
+            match child {
+                Ok(ch) => running.push((next, ch, std::time::Instant::now())),
+                Err(e) => {
+                    eprintln!("error: cannot start {}: {e}", exe.display());
+                    return ExitCode::from(1);
+                }
+            }
+            next += 1;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        let mut k = 0;
+        while k < running.len() {
+            match running[k].1.try_wait() {
+                Ok(Some(status)) => {
+                    let (i, _, started) = running.swap_remove(k);
+                    codes[i] = Some(status.code().unwrap_or(-1));
+                    done += 1;
+                    eprintln!(
+                        "[{done}/{}] {:<24} exit {:>2}  {:.1} s",
+                        cases.len(),
+                        cases[i].stem,
+                        codes[i].unwrap(),
+                        started.elapsed().as_secs_f64()
+                    );
+                }
+                Ok(None) => k += 1,
+                Err(e) => {
+                    eprintln!("error: waiting for a case: {e}");
+                    return ExitCode::from(1);
+                }
+            }
+        }
+    }
+    let rows = match sweep::collect(&cases, &a.out, &codes) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: writing {}/sweep.csv: {e}", a.out.display());
+            return ExitCode::from(1);
+        }
+    };
+    print_sweep(&rows, &a.out);
+    eprintln!(
+        "sweep       {} cases, {} at a time, {} thread(s) each: {:.1} s wall",
+        cases.len(),
+        a.jobs,
+        threads,
+        t0.elapsed().as_secs_f64()
+    );
+    let worst = codes.iter().map(|c| c.unwrap_or(1)).max().unwrap_or(0);
+    match worst {
+        0 => ExitCode::SUCCESS,
+        c if codes.iter().all(|x| matches!(x, Some(0) | Some(3))) && c == 3 => {
+            ExitCode::from(EXIT_DIVERGED)
+        }
+        _ => ExitCode::from(1),
+    }
+}
+
+fn print_sweep(rows: &[rbcflow::sweep::SweepRow], dir: &Path) {
+    println!(
+        "{:<24} {:>10} {:>10} {:>8} {:>6} {:>6} {:>7}",
+        "case", "status", "time_s", "wall_s", "upper", "lower", "pending"
+    );
+    let o = |v: Option<u64>| v.map(|x| x.to_string()).unwrap_or_else(|| "-".into());
+    for r in rows {
+        println!(
+            "{:<24} {:>10} {:>10} {:>8} {:>6} {:>6} {:>7}",
+            r.case,
+            r.status,
+            r.time_s
+                .map(|t| format!("{t:.3e}"))
+                .unwrap_or_else(|| "-".into()),
+            r.wall_s
+                .map(|t| format!("{t:.1}"))
+                .unwrap_or_else(|| "-".into()),
+            o(r.upper),
+            o(r.lower),
+            o(r.pending)
+        );
+    }
+    println!("table in {}/sweep.csv and sweep.json", dir.display());
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
@@ -522,5 +775,6 @@ fn main() -> ExitCode {
         Command::Info(a) => cmd_info(a),
         Command::Bench(a) => cmd_bench(a),
         Command::Shape(a) => cmd_shape(a),
+        Command::Sweep(a) => cmd_sweep(a),
     }
 }

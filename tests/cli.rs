@@ -339,3 +339,51 @@ fn shape_writes_the_relaxed_nodes() {
     ]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// `sweep` runs each case as its own process, tabulates them, and refuses bad input first.
+#[test]
+fn sweep_runs_cases_in_parallel_and_tabulates_them() {
+    let out = tmp("sweep");
+    let inputs = out.with_extension("in");
+    let text = poiseuille_text();
+    let a = write_case(&inputs, "a.ron", &text);
+    let b = write_case(&inputs, "b.ron", &text);
+    let args = [
+        "sweep",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--jobs",
+        "2",
+        "--dx",
+        "1e-6",
+        "--until",
+        "5e-5",
+    ];
+    let o = rbcflow(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(rows.len(), 3, "{csv}");
+    assert!(rows[1].starts_with("a,completed,end_time,0,"), "{csv}");
+    assert!(rows[2].starts_with("b,completed,end_time,0,"), "{csv}");
+    assert!(out.join("a/summary.json").is_file() && out.join("logs/b.log").is_file());
+    // The same sweep again would overwrite finished runs: refused without --force.
+    let again = rbcflow(&args);
+    assert_eq!(again.status.code(), Some(2), "{}", stderr(&again));
+
+    // A bad case anywhere in the list: exit 2, naming the file, and nothing started.
+    let bad = write_case(&inputs, "bad.ron", &text.replace("tau:", "tau_typo:"));
+    let out2 = tmp("sweep_bad");
+    let o = rbcflow(&[
+        "sweep",
+        a.to_str().unwrap(),
+        bad.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("bad.ron"), "{}", stderr(&o));
+    assert!(!out2.exists());
+}
