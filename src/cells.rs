@@ -170,6 +170,52 @@ pub struct Cell {
 }
 
 impl Cell {
+    /// The dynamic state a checkpoint keeps.
+    pub fn state(&self) -> crate::checkpoint::CellState {
+        crate::checkpoint::CellState {
+            pos: self.pos.clone(),
+            force: self.force.clone(),
+            vel: self.vel.clone(),
+            start_centroid: self.start_centroid,
+            perimeter0_m: self.perimeter0_m,
+            passages_s: self.passages_s.clone(),
+            first_branch_upper: self.first_branch.map(|b| b == Branch::Upper),
+            transit_s: self.transit_s,
+            max_deformation: self.max_deformation,
+            area_drift_max_rel: self.area_drift_max_rel,
+            crossings: self.crossings,
+        }
+    }
+
+    /// Put back a state from [`Cell::state`]; the node count must match.
+    pub fn restore(&mut self, s: &crate::checkpoint::CellState) -> Result<(), String> {
+        if s.pos.len() != self.pos.len()
+            || s.force.len() != s.pos.len()
+            || s.vel.len() != s.pos.len()
+        {
+            return Err(format!(
+                "cell {}: the checkpoint has {} nodes, the case {}",
+                self.id,
+                s.pos.len(),
+                self.pos.len()
+            ));
+        }
+        self.pos.clone_from(&s.pos);
+        self.force.clone_from(&s.force);
+        self.vel.clone_from(&s.vel);
+        self.start_centroid = s.start_centroid;
+        self.perimeter0_m = s.perimeter0_m;
+        self.passages_s.clone_from(&s.passages_s);
+        self.first_branch = s
+            .first_branch_upper
+            .map(|u| if u { Branch::Upper } else { Branch::Lower });
+        self.transit_s = s.transit_s;
+        self.max_deformation = s.max_deformation;
+        self.area_drift_max_rel = s.area_drift_max_rel;
+        self.crossings = s.crossings;
+        Ok(())
+    }
+
     pub fn centroid(&self) -> [f64; 2] {
         membrane::centroid(&self.pos)
     }

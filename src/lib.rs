@@ -8,6 +8,7 @@
 pub mod bench;
 pub mod case;
 pub mod cells;
+pub mod checkpoint;
 pub mod geometry;
 pub mod ib;
 pub mod lattice;

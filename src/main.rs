@@ -12,6 +12,27 @@ use std::process::ExitCode;
 const EXIT_INPUT: u8 = 2;
 /// Exit code for a run that went unstable.
 const EXIT_DIVERGED: u8 = 3;
+/// Exit code for a run stopped by SIGINT or SIGTERM (128 + SIGINT, the shell's convention).
+const EXIT_INTERRUPTED: u8 = 130;
+
+/// A flag that SIGINT and SIGTERM set; the run loop finishes its step, checkpoints and stops.
+fn interrupt_flag() -> Result<std::sync::Arc<std::sync::atomic::AtomicBool>, String> {
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, flag.clone())
+            .map_err(|e| format!("cannot install the signal handler: {e}"))?;
+    }
+    Ok(flag)
+}
+
+fn check_checkpoint_every(v: Option<f64>) -> Result<(), String> {
+    match v {
+        Some(s) if !(s.is_finite() && s > 0.0) => Err(format!(
+            "--checkpoint-every must be a positive time in seconds, got {s}"
+        )),
+        _ => Ok(()),
+    }
+}
 
 #[derive(Parser)]
 #[command(
@@ -34,6 +55,8 @@ enum Command {
     Bench(BenchArgs),
     /// Relax a cell to its equilibrium shape (paper eq. 13) and write its nodes as CSV.
     Shape(ShapeArgs),
+    /// Continue an interrupted or finished run from DIR/checkpoint.bin, appending to its outputs.
+    Resume(ResumeArgs),
     /// Run many cases, JOBS at a time as separate processes, and tabulate their summaries.
     Sweep(SweepArgs),
 }
@@ -337,8 +360,29 @@ struct RunArgs {
     /// No progress bar and no parameter listing.
     #[arg(long)]
     quiet: bool,
+    /// Write DIR/checkpoint.bin every this much physical time (s), and at the end.
+    #[arg(long, value_name = "SECONDS")]
+    checkpoint_every: Option<f64>,
     #[command(flatten)]
     over: OverrideArgs,
+}
+
+#[derive(Args)]
+struct ResumeArgs {
+    /// Directory of an earlier run, holding checkpoint.bin.
+    dir: PathBuf,
+    /// Continue to this physical time (s) instead of the case's stop rule.
+    #[arg(long, value_name = "SECONDS")]
+    until: Option<f64>,
+    /// Keep writing checkpoints every this much physical time (s), and at the end.
+    #[arg(long, value_name = "SECONDS")]
+    checkpoint_every: Option<f64>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
+    /// No progress bar and no parameter listing.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Args)]
@@ -515,6 +559,18 @@ fn cmd_run(a: RunArgs) -> ExitCode {
             eprintln!("warning: {w}");
         }
     }
+    if let Err(e) = check_checkpoint_every(a.checkpoint_every) {
+        return usage_error(&e);
+    }
+    // The handler goes in before the output directory exists, so a signal that arrives once
+    // the directory is there is always answered with a checkpoint.
+    let interrupt = match interrupt_flag() {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    };
     if let Err(e) = prepare_out_dir(&a.out, a.force) {
         return usage_error(&e);
     }
@@ -522,15 +578,101 @@ fn cmd_run(a: RunArgs) -> ExitCode {
         out_dir: a.out.clone(),
         progress: !a.quiet,
         threads: pool.current_num_threads(),
+        checkpoint_every_s: a.checkpoint_every,
+        interrupt: Some(interrupt),
+        resume: None,
     };
     let result = pool.install(|| sim::run(scene, &opts));
+    report_result(result, &a.out, a.quiet)
+}
+
+fn cmd_resume(a: ResumeArgs) -> ExitCode {
+    let path = a.dir.join(rbcflow::checkpoint::FILE_NAME);
+    let bytes = match std::fs::read(&path) {
+        Ok(b) => b,
+        Err(e) => return usage_error(&format!("cannot read {}: {e}", path.display())),
+    };
+    let ck = match rbcflow::checkpoint::decode(&bytes) {
+        Ok(c) => c,
+        Err(e) => return usage_error(&format!("{}: {e}", path.display())),
+    };
+    if let Some(t) = a.until
+        && !(t.is_finite() && t > 0.0)
+    {
+        return usage_error(&format!(
+            "--until must be a positive time in seconds, got {t}"
+        ));
+    }
+    if let Err(e) = check_checkpoint_every(a.checkpoint_every) {
+        return usage_error(&e);
+    }
+    let origin = format!("{} (the case stored in it)", path.display());
+    let mut case = match rbcflow::case::Case::parse(&ck.case_ron, &origin) {
+        Ok(c) => c,
+        Err(e) => return input_error(&e),
+    };
+    Overrides {
+        until_s: a.until,
+        ..Default::default()
+    }
+    .apply(&mut case);
+    let scene = match Scene::new(case, &origin) {
+        Ok(s) => s,
+        Err(e) => return input_error(&e),
+    };
+    let pool = match thread_pool(a.threads) {
+        Ok(p) => p,
+        Err(e) => return usage_error(&e),
+    };
+    if !a.quiet {
+        eprintln!(
+            "resume      {} from step {} (t = {:.6e} s)",
+            a.dir.display(),
+            ck.step,
+            ck.step as f64 * scene.units.dt_s
+        );
+    }
+    let interrupt = match interrupt_flag() {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let opts = RunOptions {
+        out_dir: a.dir.clone(),
+        progress: !a.quiet,
+        threads: pool.current_num_threads(),
+        checkpoint_every_s: a.checkpoint_every,
+        interrupt: Some(interrupt),
+        resume: Some(Box::new(ck)),
+    };
+    let result = pool.install(|| sim::run(scene, &opts));
+    report_result(result, &a.dir, a.quiet)
+}
+
+fn report_result(
+    result: std::io::Result<rbcflow::output::summary::Summary>,
+    out: &Path,
+    quiet: bool,
+) -> ExitCode {
     match result {
         Err(e) => {
-            eprintln!("error: writing output in {}: {e}", a.out.display());
+            eprintln!("error: writing output in {}: {e}", out.display());
             ExitCode::from(1)
         }
         Ok(s) => {
             match s.status {
+                Status::Interrupted => {
+                    eprintln!(
+                        "interrupted at step {} (t = {:.6e} s); checkpoint and summary written. \
+                         Continue with: rbcflow resume {}",
+                        s.steps,
+                        s.time_s,
+                        out.display()
+                    );
+                    return ExitCode::from(EXIT_INTERRUPTED);
+                }
                 Status::Diverged => {
                     let d = s.divergence.as_ref();
                     eprintln!(
@@ -545,15 +687,15 @@ fn cmd_run(a: RunArgs) -> ExitCode {
                     );
                     eprintln!(
                         "       outputs written before this step are intact; see {}/summary.json",
-                        a.out.display()
+                        out.display()
                     );
                     return ExitCode::from(EXIT_DIVERGED);
                 }
                 _ => {
-                    if !a.quiet {
+                    if !quiet {
                         eprintln!(
                             "done        {} ({}), t = {:.4e} s, {} steps in {:.1} s ({:.1} MLUPS fluid)",
-                            a.out.display(),
+                            out.display(),
                             s.reason,
                             s.time_s,
                             s.steps,
@@ -776,5 +918,6 @@ fn main() -> ExitCode {
         Command::Bench(a) => cmd_bench(a),
         Command::Shape(a) => cmd_shape(a),
         Command::Sweep(a) => cmd_sweep(a),
+        Command::Resume(a) => cmd_resume(a),
     }
 }

@@ -175,6 +175,14 @@ pub struct SteadyMonitor {
 }
 
 impl SteadyMonitor {
+    /// The last record (for checkpoints).
+    pub fn state(&self) -> Option<(Vec<f64>, Vec<f64>, f64)> {
+        self.prev.clone()
+    }
+    pub fn from_state(prev: Option<(Vec<f64>, Vec<f64>, f64)>) -> Self {
+        SteadyMonitor { prev }
+    }
+
     /// Record the velocity at `time_s`; returns `|u - u_prev| / (|u| dt)` (1/s) once there is
     /// a previous record.
     pub fn update(&mut self, m: &Moments, time_s: f64) -> Option<f64> {
@@ -254,6 +262,14 @@ pub struct CflAccumulator {
 }
 
 impl CflAccumulator {
+    /// The samples so far, `(time, thickness)` (for checkpoints).
+    pub fn samples(&self) -> &[(f64, f64)] {
+        &self.samples
+    }
+    pub fn from_samples(samples: Vec<(f64, f64)>) -> Self {
+        CflAccumulator { samples }
+    }
+
     pub const BIN_M: f64 = 1e-6;
 
     pub fn sample(&mut self, t_s: f64, cells: &crate::cells::CellSystem, sec: &StraightSection) {

@@ -17,6 +17,7 @@
 
 use crate::case::{Scene, StopSpec};
 use crate::cells::CellSystem;
+use crate::checkpoint;
 use crate::lattice::{
     Bgk, Collision, CollisionKind, FieldForce, Fluid, Moments, Precision, Storage, Trt,
     UniformForce, VelocityField,
@@ -29,6 +30,8 @@ use crate::units;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io;
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// The state of one run: the scene, the populations and the step counter.
@@ -180,6 +183,67 @@ impl<T: Storage> Simulation<T> {
         }
     }
 
+    /// The state a checkpoint keeps (with the run loop's `run` state).
+    pub fn checkpoint(&self, run: checkpoint::LoopState) -> checkpoint::Checkpoint {
+        let pops = self.fluid.populations();
+        let populations = match T::PRECISION {
+            // f32 -> f64 -> f32 is exact.
+            Precision::F32 => {
+                checkpoint::Populations::F32(pops.iter().map(|p| p.to_f64() as f32).collect())
+            }
+            Precision::F64 => {
+                checkpoint::Populations::F64(pops.iter().map(|p| p.to_f64()).collect())
+            }
+        };
+        checkpoint::Checkpoint {
+            crate_version: env!("CARGO_PKG_VERSION").into(),
+            case_ron: ron::to_string(&self.scene.case).expect("a case serialises"),
+            step: self.step,
+            mass0: self.mass0,
+            populations,
+            cells: self
+                .cells()
+                .map(|c| c.cells.iter().map(|c| c.state()).collect())
+                .unwrap_or_default(),
+            run,
+        }
+    }
+
+    /// Continue from a checkpoint of the same scene.
+    pub fn restore(&mut self, ck: &checkpoint::Checkpoint) -> Result<(), String> {
+        let pops: Vec<T> = match (&ck.populations, T::PRECISION) {
+            (checkpoint::Populations::F32(v), Precision::F32) => {
+                v.iter().map(|&x| T::from_f64(x as f64)).collect()
+            }
+            (checkpoint::Populations::F64(v), Precision::F64) => {
+                v.iter().map(|&x| T::from_f64(x)).collect()
+            }
+            _ => return Err("the checkpoint's precision differs from the case's".into()),
+        };
+        self.fluid.restore(&pops)?;
+        let n_cells = self.cells().map_or(0, |c| c.cells.len());
+        if ck.cells.len() != n_cells {
+            return Err(format!(
+                "the checkpoint has {} cells, the case {n_cells}",
+                ck.cells.len()
+            ));
+        }
+        if let Some(cs) = self.cells_mut() {
+            for (c, st) in cs.cells.iter_mut().zip(&ck.cells) {
+                c.restore(st)?;
+            }
+        }
+        self.step = ck.step;
+        self.mass0 = ck.mass0;
+        Ok(())
+    }
+
+    /// Hex digest of the bits of every population and membrane node position
+    /// ([`checkpoint::state_digest`]).
+    pub fn state_digest(&self) -> String {
+        checkpoint::state_digest(self.fluid.populations(), self.cells())
+    }
+
     /// Wall time spent so far in the cells' part of the step (membrane and contact forces,
     /// spreading, interpolation, moving); 0 for a cell-free scene. `rbcflow bench` reports
     /// it as a share of the step time (`ib_fraction`).
@@ -279,13 +343,24 @@ impl<T: Storage> Simulation<T> {
 }
 
 /// How to run: where to write and what to show.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct RunOptions {
     pub out_dir: PathBuf,
     pub progress: bool,
     /// Threads of the pool the run executes in (recorded in the summary).
     pub threads: usize,
+    /// Write `DIR/checkpoint.bin` every this much physical time, and at the end.
+    pub checkpoint_every_s: Option<f64>,
+    /// Set (by a signal handler) to stop after the current step, checkpoint and report
+    /// `interrupted`.
+    pub interrupt: Option<Arc<AtomicBool>>,
+    /// Continue from this checkpoint (of the same scene) instead of starting at rest.
+    pub resume: Option<Box<checkpoint::Checkpoint>>,
 }
+
+/// Steps advanced between looks at the interrupt flag, at most: a signal is answered within
+/// this many steps (well under a second on any lattice that fits in memory here).
+const MAX_CHUNK_STEPS: u64 = 256;
 
 /// Run a scene to its stop condition, writing all outputs into `opts.out_dir` (which must
 /// exist). Returns the summary, which has also been written.
@@ -343,15 +418,39 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     }
 
     let snapshot_steps = steps_at(&scene.case.output.snapshot_times_s, dt);
-    let mut profiles = ProfileCsv::new(&opts.out_dir.join("profiles.csv"));
-    let mut vtk = VtkSeries::new(&opts.out_dir)?;
+    let checkpoint_every = opts.checkpoint_every_s.map(|s| units.steps_for(s).max(1));
     let title = scene.case.name.clone();
     let cfl_section =
         observe::StraightSection::find(&scene.geometry, scene.case.observe.flux.parent_x_m);
-    let mut cfl = observe::CflAccumulator::default();
     let mut sim = Simulation::<T>::new(scene);
-    let mut monitor = SteadyMonitor::default();
-    let mut residual: Option<f64> = None;
+    let profiles_path = opts.out_dir.join("profiles.csv");
+    let (mut profiles, mut vtk, mut cfl, mut monitor, mut residual, wall_before);
+    let (mut last_vtk_step, mut last_profile_step);
+    match &opts.resume {
+        None => {
+            profiles = ProfileCsv::new(&profiles_path);
+            vtk = VtkSeries::new(&opts.out_dir)?;
+            cfl = observe::CflAccumulator::default();
+            monitor = SteadyMonitor::default();
+            residual = None;
+            wall_before = 0.0;
+            last_vtk_step = None;
+            last_profile_step = None;
+        }
+        Some(ck) => {
+            sim.restore(ck)
+                .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e))?;
+            let r = &ck.run;
+            profiles = ProfileCsv::resume(&profiles_path, r.profiles_text.clone());
+            vtk = VtkSeries::resume(&opts.out_dir, r.vtk_entries.clone(), r.vtk_snapshots)?;
+            cfl = observe::CflAccumulator::from_samples(r.cfl_samples.clone());
+            monitor = SteadyMonitor::from_state(r.monitor_prev.clone());
+            residual = r.residual;
+            wall_before = r.wall_s;
+            last_vtk_step = r.last_vtk_step;
+            last_profile_step = r.last_profile_step;
+        }
+    }
 
     let bar = if opts.progress {
         let b = ProgressBar::new(end_step);
@@ -371,12 +470,49 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     let mut status = Status::Completed;
     let reason: String;
     let mut divergence: Option<(Divergence, u64, f64)> = None;
-    let mut last_vtk_step = None;
-    let mut last_profile_step = None;
+    let interrupted = || {
+        opts.interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::SeqCst))
+    };
+    macro_rules! loop_state {
+        () => {
+            checkpoint::LoopState {
+                monitor_prev: monitor.state(),
+                residual,
+                cfl_samples: cfl.samples().to_vec(),
+                wall_s: wall_before + start.elapsed().as_secs_f64(),
+                profiles_text: profiles.text().to_string(),
+                vtk_entries: vtk.entries().to_vec(),
+                vtk_snapshots: vtk.len(),
+                last_vtk_step,
+                last_profile_step,
+            }
+        };
+    }
+    let write_checkpoint = |ck: checkpoint::Checkpoint| -> io::Result<()> {
+        crate::output::atomic_write(
+            &opts.out_dir.join(checkpoint::FILE_NAME),
+            &checkpoint::encode(&ck),
+        )
+    };
 
     loop {
         let now = sim.steps();
-        let mut next = end_step.min((now / monitor_every + 1) * monitor_every);
+        if now >= end_step {
+            // Resumed at (or past) the end: nothing left to do.
+            reason = match goal {
+                Goal::EndTime => "end_time".into(),
+                _ => "max_time".into(),
+            };
+            break;
+        }
+        let mut next = end_step
+            .min((now / monitor_every + 1) * monitor_every)
+            .min(now + MAX_CHUNK_STEPS);
+        if let Some(k) = checkpoint_every {
+            next = next.min((now / k + 1) * k);
+        }
         if let Some(s) = next_in(&profile_steps, now) {
             next = next.min(s);
         }
@@ -433,6 +569,24 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
                 }
             }
         }
+        if checkpoint_every.is_some_and(|k| at.is_multiple_of(k)) || interrupted() {
+            // A diverged state never reaches here (the check above breaks first), but the
+            // state between monitor checks has not been checked: check it before saving.
+            if !(is_monitor || is_profile || is_vtk || is_snapshot)
+                && let Some(d) = sim.check()
+            {
+                status = Status::Diverged;
+                reason = d.reason.clone();
+                divergence = Some((d, at, sim.time_s()));
+                break;
+            }
+            write_checkpoint(sim.checkpoint(loop_state!()))?;
+            if interrupted() {
+                status = Status::Interrupted;
+                reason = "interrupted".into();
+                break;
+            }
+        }
         let wall = start.elapsed().as_secs_f64().max(1e-9);
         bar.set_position(at);
         let extra = match (goal, sim.cells()) {
@@ -467,7 +621,14 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             break;
         }
     }
-    let wall_s = start.elapsed().as_secs_f64();
+    if status == Status::Completed && opts.checkpoint_every_s.is_some() {
+        // Saved before the end-of-run extras below, so that a resumed run's outputs are the
+        // straight run's, row for row.
+        write_checkpoint(sim.checkpoint(loop_state!()))?;
+    }
+    let wall_s = wall_before + start.elapsed().as_secs_f64();
+    let wall_here_s = start.elapsed().as_secs_f64();
+    let steps_here = sim.steps() - opts.resume.as_ref().map_or(0, |c| c.step);
     bar.finish_and_clear();
 
     let at = sim.steps();
@@ -519,8 +680,8 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         time_s,
         steps: at,
         wall_s,
-        mlups: at as f64 * box_nodes / wall_s.max(1e-9) / 1e6,
-        fluid_mlups: at as f64 * fluid_nodes / wall_s.max(1e-9) / 1e6,
+        mlups: steps_here as f64 * box_nodes / wall_here_s.max(1e-9) / 1e6,
+        fluid_mlups: steps_here as f64 * fluid_nodes / wall_here_s.max(1e-9) / 1e6,
         threads: opts.threads,
         lattice: LatticeSummary {
             nx: scene.grid().nx,
@@ -546,6 +707,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         flow_ratio,
         separation_efficiency,
         cells: cells_summary.map(|(c, _)| c),
+        state_digest: sim.state_digest(),
     };
     write_summary(&opts.out_dir, &summary)?;
     Ok(summary)

@@ -360,6 +360,20 @@ impl<T: Storage> Fluid<T> {
         &self.src
     }
 
+    /// Replace the stored populations (from a checkpoint; same layout as
+    /// [`Fluid::populations`]).
+    pub fn restore(&mut self, populations: &[T]) -> Result<(), String> {
+        if populations.len() != self.src.len() {
+            return Err(format!(
+                "the checkpoint has {} populations, this lattice {}",
+                populations.len(),
+                self.src.len()
+            ));
+        }
+        self.src.copy_from_slice(populations);
+        Ok(())
+    }
+
     /// Bytes held by the two population arrays.
     pub fn bytes(&self) -> usize {
         2 * Q * self.n * std::mem::size_of::<T>()

@@ -21,6 +21,19 @@ impl ProfileCsv {
         }
     }
 
+    /// Continue a file whose text so far is `text` (header included), from a checkpoint.
+    pub fn resume(path: &Path, text: String) -> Self {
+        ProfileCsv {
+            path: path.to_path_buf(),
+            text,
+        }
+    }
+
+    /// Everything written so far, header included.
+    pub fn text(&self) -> &str {
+        &self.text
+    }
+
     /// Append rows and write the file.
     pub fn append(&mut self, rows: &[ProfileRow]) -> io::Result<()> {
         for r in rows {

@@ -59,6 +59,9 @@ pub struct Summary {
     pub separation_efficiency: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cells: Option<CellsSummary>,
+    /// FNV-1a 64 (hex) of the bits of every population and membrane node position at the end:
+    /// equal digests mean bit-identical final states.
+    pub state_digest: String,
 }
 
 /// The `cells` object of `summary.json`.

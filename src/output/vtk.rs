@@ -135,6 +135,25 @@ impl VtkSeries {
         })
     }
 
+    /// Continue a series from a checkpoint: the entries and snapshot count written so far.
+    /// Rewrites `series.pvd` to list exactly those.
+    pub fn resume(
+        out_dir: &Path,
+        entries: Vec<(f64, u32, String)>,
+        snapshots: usize,
+    ) -> io::Result<Self> {
+        let mut s = Self::new(out_dir)?;
+        s.entries = entries;
+        s.snapshots = snapshots;
+        s.write_pvd()?;
+        Ok(s)
+    }
+
+    /// `(time, part, file name)` of every file listed so far.
+    pub fn entries(&self) -> &[(f64, u32, String)] {
+        &self.entries
+    }
+
     /// Snapshots written so far.
     pub fn len(&self) -> usize {
         self.snapshots

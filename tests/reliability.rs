@@ -1,0 +1,184 @@
+//! Reproducibility and interruption, end to end through the command line: the state digest
+//! does not depend on the thread count or on a checkpoint/resume in the middle, a real SIGINT
+//! stops a run with a checkpoint and exit code 130, and damaged checkpoints are refused.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn rbcflow(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rbcflow"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rbcflow_rel_{}_{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// One cell in the straight channel at dx = 0.5 um: cells, contact and IB all take part.
+fn run(out: &Path, until: &str, threads: &str, extra: &[&str]) -> Output {
+    let case = common::case_path("single_cell_channel.ron");
+    let mut args = vec![
+        "run",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--dx",
+        "0.5e-6",
+        "--until",
+        until,
+        "--threads",
+        threads,
+    ];
+    args.extend_from_slice(extra);
+    rbcflow(&args)
+}
+
+#[test]
+fn digest_is_the_same_for_one_and_two_threads() {
+    let (a, b) = (tmp("t1"), tmp("t2"));
+    let oa = run(&a, "4e-5", "1", &[]);
+    let ob = run(&b, "4e-5", "2", &[]);
+    assert!(
+        oa.status.success() && ob.status.success(),
+        "{}",
+        stderr(&oa)
+    );
+    let (sa, sb) = (summary(&a), summary(&b));
+    assert_eq!(sa["state_digest"].as_str().unwrap().len(), 16);
+    assert_eq!(sa["state_digest"], sb["state_digest"]);
+}
+
+#[test]
+fn a_run_resumed_half_way_ends_bit_identical_to_a_straight_run() {
+    let (straight, split) = (tmp("straight"), tmp("split"));
+    assert!(run(&straight, "4e-5", "2", &[]).status.success());
+    let o = run(&split, "2e-5", "1", &["--checkpoint-every", "1e-5"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(split.join("checkpoint.bin").is_file());
+    let o = rbcflow(&[
+        "resume",
+        split.to_str().unwrap(),
+        "--until",
+        "4e-5",
+        "--quiet",
+        "--threads",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (a, b) = (summary(&straight), summary(&split));
+    assert_eq!(a["state_digest"], b["state_digest"]);
+    assert_eq!(a["steps"], b["steps"]);
+    // The outputs continue without repeated rows: the same files as the straight run.
+    for f in ["profiles.csv", "cells.csv"] {
+        let x = std::fs::read_to_string(straight.join(f)).unwrap();
+        let y = std::fs::read_to_string(split.join(f)).unwrap();
+        assert_eq!(x, y, "{f}");
+    }
+}
+
+#[test]
+fn sigint_checkpoints_and_exits_130_and_the_run_resumes() {
+    let out = tmp("sigint");
+    let case = common::case_path("single_cell_channel.ron");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rbcflow"))
+        .args([
+            "run",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--dx",
+            "0.5e-6",
+            "--until",
+            "1.0",
+            "--threads",
+            "1",
+        ])
+        .spawn()
+        .unwrap();
+    // The handler is installed before the output directory is created; wait for the
+    // directory, then for the run to be under way.
+    let t0 = std::time::Instant::now();
+    while !out.exists() && t0.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let k = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(k.success());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    let s = summary(&out);
+    assert_eq!(s["status"], "interrupted");
+    let steps = s["steps"].as_u64().unwrap();
+    assert!(steps > 0);
+    assert!(out.join("checkpoint.bin").is_file());
+
+    // Resume a little further and compare with a straight run to the same time.
+    let dt = s["lattice"]["dt_s"].as_f64().unwrap();
+    let until = format!("{:e}", (steps + 50) as f64 * dt);
+    let o = rbcflow(&[
+        "resume",
+        out.to_str().unwrap(),
+        "--until",
+        &until,
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let straight = tmp("sigint_straight");
+    assert!(run(&straight, &until, "2", &[]).status.success());
+    assert_eq!(
+        summary(&out)["state_digest"],
+        summary(&straight)["state_digest"]
+    );
+    assert_eq!(summary(&out)["steps"], summary(&straight)["steps"]);
+}
+
+#[test]
+fn damaged_checkpoints_are_refused() {
+    let out = tmp("damaged");
+    assert!(
+        run(&out, "1e-5", "2", &["--checkpoint-every", "1e-5"])
+            .status
+            .success()
+    );
+    let ck = out.join("checkpoint.bin");
+    let bytes = std::fs::read(&ck).unwrap();
+    let cases: [(&str, Vec<u8>); 3] = [
+        ("truncated", bytes[..bytes.len() / 2].to_vec()),
+        ("checksum", {
+            let mut b = bytes.clone();
+            let k = b.len() - 10;
+            b[k] ^= 0x40;
+            b
+        }),
+        ("not an rbcflow checkpoint", b"garbage".to_vec()),
+    ];
+    for (what, b) in cases {
+        std::fs::write(&ck, &b).unwrap();
+        let o = rbcflow(&["resume", out.to_str().unwrap(), "--quiet"]);
+        assert_eq!(o.status.code(), Some(2), "{what}: {}", stderr(&o));
+        assert!(stderr(&o).contains(what), "{what}: {}", stderr(&o));
+    }
+    std::fs::remove_file(&ck).unwrap();
+    let o = rbcflow(&["resume", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("checkpoint.bin"), "{}", stderr(&o));
+}
