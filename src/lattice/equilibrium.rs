@@ -5,7 +5,7 @@
 //! signal; the arithmetic itself is always f64.
 
 use super::real::Real;
-use super::stencil::{CX, CY, Q, W, map_q};
+use super::stencil::{CX, CY, Q, W};
 
 /// `c_q . u` without multiplying by the lattice velocity components (they are -1, 0 or 1), so
 /// that the scalar and the lane code compute the same thing in the same order.
@@ -29,10 +29,13 @@ pub fn c_dot<R: Real>(q: usize, x: R, y: R) -> R {
 pub fn shifted<R: Real>(drho: R, ux: R, uy: R) -> [R; Q] {
     let rho = R::splat(1.0) + drho;
     let usq = R::splat(1.5) * (ux * ux + uy * uy);
-    map_q(|q| {
+    // A plain loop over q, not a closure: it always unrolls and inlines.
+    let mut eq = [R::splat(0.0); Q];
+    for (q, e) in eq.iter_mut().enumerate() {
         let cu = c_dot(q, ux, uy);
-        R::splat(W[q]) * (drho + rho * (R::splat(3.0) * cu + R::splat(4.5) * cu * cu - usq))
-    })
+        *e = R::splat(W[q]) * (drho + rho * (R::splat(3.0) * cu + R::splat(4.5) * cu * cu - usq));
+    }
+    eq
 }
 
 #[cfg(test)]

@@ -6,7 +6,7 @@
 
 use super::equilibrium::c_dot;
 use super::real::Real;
-use super::stencil::{Q, W, map_q};
+use super::stencil::{Q, W};
 
 /// The Guo source `S_i = w_i [3 (c_i - u) + 9 (c_i . u) c_i] . F`, split by parity.
 #[derive(Clone, Copy, Debug)]
@@ -21,12 +21,15 @@ pub struct GuoSource<R = f64> {
 #[inline(always)]
 pub fn source<R: Real>(ux: R, uy: R, fx: R, fy: R) -> GuoSource<R> {
     let uf = ux * fx + uy * fy;
-    let even = map_q(|q| {
+    // Plain loops over q, not closures: they always unroll and inline.
+    let mut even = [R::splat(0.0); Q];
+    let mut odd = [R::splat(0.0); Q];
+    for q in 0..Q {
         let cu = c_dot(q, ux, uy);
         let cf = c_dot(q, fx, fy);
-        R::splat(W[q]) * (R::splat(9.0) * cu * cf - R::splat(3.0) * uf)
-    });
-    let odd = map_q(|q| R::splat(W[q] * 3.0) * c_dot(q, fx, fy));
+        even[q] = R::splat(W[q]) * (R::splat(9.0) * cu * cf - R::splat(3.0) * uf);
+        odd[q] = R::splat(W[q] * 3.0) * cf;
+    }
     GuoSource { even, odd }
 }
 
@@ -47,7 +50,7 @@ mod tests {
     fn source_moments() {
         let (ux, uy, fx, fy) = (0.02, -0.01, 1e-4, 3e-5);
         let s = source(ux, uy, fx, fy);
-        let tot: [f64; Q] = map_q(|q| s.even[q] + s.odd[q]);
+        let tot: [f64; Q] = std::array::from_fn(|q| s.even[q] + s.odd[q]);
         let m0: f64 = tot.iter().sum();
         let mx: f64 = (0..Q).map(|q| tot[q] * CX[q] as f64).sum();
         let my: f64 = (0..Q).map(|q| tot[q] * CY[q] as f64).sum();
