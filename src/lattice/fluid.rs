@@ -8,7 +8,7 @@
 //! row writes only its own nodes and every reduction sums per-row results in row order, so the
 //! results do not depend on the number of threads.
 
-use super::collision::Collision;
+use super::collision::{Collision, relax_forced};
 use super::forcing;
 use super::plan::{RowPlan, StreamPlan};
 use super::precision::Storage;
@@ -19,6 +19,16 @@ use rayon::prelude::*;
 /// Body force density on the lattice (lattice units), looked up per node.
 pub trait BodyForce: Sync {
     fn at(&self, idx: usize) -> (f64, f64);
+    /// The force, if it is the same at every node.
+    #[inline(always)]
+    fn uniform(&self) -> Option<(f64, f64)> {
+        None
+    }
+    /// A uniform part and per-node fields, if the force is that ([`FieldForce`]).
+    #[inline(always)]
+    fn field(&self) -> Option<(f64, f64, &[f64], &[f64])> {
+        None
+    }
 }
 
 /// The same force everywhere: the driving pressure gradient.
@@ -33,6 +43,10 @@ impl BodyForce for UniformForce {
     fn at(&self, _idx: usize) -> (f64, f64) {
         (self.fx, self.fy)
     }
+    #[inline(always)]
+    fn uniform(&self) -> Option<(f64, f64)> {
+        Some((self.fx, self.fy))
+    }
 }
 
 /// A uniform force plus a per-node field (the immersed-boundary force, for example).
@@ -44,6 +58,10 @@ pub struct FieldForce<'a> {
 }
 
 impl BodyForce for FieldForce<'_> {
+    #[inline(always)]
+    fn field(&self) -> Option<(f64, f64, &[f64], &[f64])> {
+        Some((self.uniform.fx, self.uniform.fy, self.fx, self.fy))
+    }
     #[inline(always)]
     fn at(&self, idx: usize) -> (f64, f64) {
         (
@@ -78,7 +96,21 @@ impl Moments {
 /// The immersed boundary interpolates from this field; a cell-free scene uses
 /// [`NoVelocity`] and pays nothing.
 pub trait VelocitySink: Sync {
+    /// True for a sink that keeps nothing ([`NoVelocity`]).
+    const DISCARDS: bool = false;
     fn put(&self, idx: usize, ux: f64, uy: f64);
+    /// The destination fields for nodes `start .. start + len`, if the sink is two fields
+    /// ([`VelocityField`]).
+    ///
+    /// # Safety
+    /// The caller must be the only one writing these nodes while the slices live (the kernel
+    /// calls it for a run of its own row).
+    #[inline(always)]
+    // A raw-pointer sink shared by row tasks: the exclusivity is the caller's contract.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn run_slices(&self, _start: usize, _len: usize) -> Option<(&mut [f64], &mut [f64])> {
+        None
+    }
     /// Nodes `idx .. idx + LANES` at once.
     #[inline(always)]
     fn put_lanes(&self, idx: usize, ux: &[f64; LANES], uy: &[f64; LANES]) {
@@ -93,6 +125,7 @@ pub trait VelocitySink: Sync {
 pub struct NoVelocity;
 
 impl VelocitySink for NoVelocity {
+    const DISCARDS: bool = true;
     #[inline(always)]
     fn put(&self, _idx: usize, _ux: f64, _uy: f64) {}
     #[inline(always)]
@@ -128,6 +161,18 @@ impl VelocitySink for VelocityField<'_> {
         unsafe {
             self.ux.ptr().add(idx).write(ux);
             self.uy.ptr().add(idx).write(uy);
+        }
+    }
+    #[inline(always)]
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn run_slices(&self, start: usize, len: usize) -> Option<(&mut [f64], &mut [f64])> {
+        assert!(start + len <= self.len);
+        // SAFETY: in bounds (checked above); the caller guarantees exclusive access.
+        unsafe {
+            Some((
+                std::slice::from_raw_parts_mut(self.ux.ptr().add(start), len),
+                std::slice::from_raw_parts_mut(self.uy.ptr().add(start), len),
+            ))
         }
     }
     #[inline(always)]
@@ -201,8 +246,8 @@ fn update_node<R: Real, C: Collision>(g: &mut [R; Q], coll: &C, fx: R, fy: R) ->
         }
     }
     let (ux, uy) = forcing::velocity(R::splat(1.0) + drho, jx, jy, fx, fy);
-    let src = forcing::source(ux, uy, fx, fy);
-    coll.collide(g, drho, ux, uy, &src);
+    let (wp, wm) = coll.rates();
+    relax_forced(g, drho, ux, uy, fx, fy, wp, wm);
     (ux, uy)
 }
 
@@ -221,6 +266,43 @@ fn stream_run<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
 ) {
     for q in 0..Q {
         assert!(s[q].len() == len && d[q].len() == len);
+    }
+    if let (Some((fx, fy)), true) = (force.uniform(), V::DISCARDS) {
+        let [s0, s1, s2, s3, s4, s5, s6, s7, s8] = *s;
+        let [d0, d1, d2, d3, d4, d5, d6, d7, d8] = d;
+        uniform_run(
+            [s0, s1, s2, s3, s4, s5, s6, s7, s8],
+            d0,
+            d1,
+            d2,
+            d3,
+            d4,
+            d5,
+            d6,
+            d7,
+            d8,
+            coll,
+            fx,
+            fy,
+        );
+        return;
+    }
+    // SAFETY: nodes start..start + len are this run's, written by this task alone.
+    if let (Some((gx, gy, fxs, fys)), Some((vx, vy))) =
+        (force.field(), unsafe { vel.run_slices(start, len) })
+    {
+        let [d0, d1, d2, d3, d4, d5, d6, d7, d8] = d;
+        field_run(
+            *s,
+            [d0, d1, d2, d3, d4, d5, d6, d7, d8],
+            coll,
+            (gx, gy),
+            &fxs[start..start + len],
+            &fys[start..start + len],
+            vx,
+            vy,
+        );
+        return;
     }
     // Packs of LANES nodes; the arithmetic is element-wise, so the compiler vectorises it.
     // Each direction is loaded and stored as one LANES-wide array (one bounds check, one
@@ -249,6 +331,153 @@ fn stream_run<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
         for q in 0..Q {
             d[q][k] = T::from_f64(g[q]);
         }
+    }
+}
+
+/// A bulk run under a uniform force, keeping no velocity: one node per iteration in plain
+/// scalar code, which the compiler's loop vectoriser turns into packed code. The nine
+/// destinations are separate `&mut` parameters so that the compiler knows they do not alias
+/// (an array of slices carries no such guarantee, and the vectoriser would give up).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn uniform_run<T: Storage, C: Collision>(
+    s: [&[T]; Q],
+    d0: &mut [T],
+    d1: &mut [T],
+    d2: &mut [T],
+    d3: &mut [T],
+    d4: &mut [T],
+    d5: &mut [T],
+    d6: &mut [T],
+    d7: &mut [T],
+    d8: &mut [T],
+    coll: &C,
+    fx: f64,
+    fy: f64,
+) {
+    let len = d0.len();
+    let [s0, s1, s2, s3, s4, s5, s6, s7, s8] = s;
+    let (s0, s1, s2, s3, s4) = (&s0[..len], &s1[..len], &s2[..len], &s3[..len], &s4[..len]);
+    let (s5, s6, s7, s8) = (&s5[..len], &s6[..len], &s7[..len], &s8[..len]);
+    let (d1, d2, d3, d4) = (
+        &mut d1[..len],
+        &mut d2[..len],
+        &mut d3[..len],
+        &mut d4[..len],
+    );
+    let (d5, d6, d7, d8) = (
+        &mut d5[..len],
+        &mut d6[..len],
+        &mut d7[..len],
+        &mut d8[..len],
+    );
+    for k in 0..len {
+        let mut g = [
+            s0[k].to_f64(),
+            s1[k].to_f64(),
+            s2[k].to_f64(),
+            s3[k].to_f64(),
+            s4[k].to_f64(),
+            s5[k].to_f64(),
+            s6[k].to_f64(),
+            s7[k].to_f64(),
+            s8[k].to_f64(),
+        ];
+        update_node(&mut g, coll, fx, fy);
+        d0[k] = T::from_f64(g[0]);
+        d1[k] = T::from_f64(g[1]);
+        d2[k] = T::from_f64(g[2]);
+        d3[k] = T::from_f64(g[3]);
+        d4[k] = T::from_f64(g[4]);
+        d5[k] = T::from_f64(g[5]);
+        d6[k] = T::from_f64(g[6]);
+        d7[k] = T::from_f64(g[7]);
+        d8[k] = T::from_f64(g[8]);
+    }
+}
+
+/// A bulk run under a uniform force plus a per-node field, writing each node's velocity:
+/// the immersed-boundary step. Plain scalar code per node, vectorised by the compiler like
+/// [`uniform_run`]; every slice is its own parameter, so none may alias another.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn field_run<T: Storage, C: Collision>(
+    s: [&[T]; Q],
+    d: [&mut [T]; Q],
+    coll: &C,
+    g0: (f64, f64),
+    fxs: &[f64],
+    fys: &[f64],
+    vx: &mut [f64],
+    vy: &mut [f64],
+) {
+    let [d0, d1, d2, d3, d4, d5, d6, d7, d8] = d;
+    field_run_9(
+        s, d0, d1, d2, d3, d4, d5, d6, d7, d8, coll, g0, fxs, fys, vx, vy,
+    );
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn field_run_9<T: Storage, C: Collision>(
+    s: [&[T]; Q],
+    d0: &mut [T],
+    d1: &mut [T],
+    d2: &mut [T],
+    d3: &mut [T],
+    d4: &mut [T],
+    d5: &mut [T],
+    d6: &mut [T],
+    d7: &mut [T],
+    d8: &mut [T],
+    coll: &C,
+    g0: (f64, f64),
+    fxs: &[f64],
+    fys: &[f64],
+    vx: &mut [f64],
+    vy: &mut [f64],
+) {
+    let len = d0.len();
+    let [s0, s1, s2, s3, s4, s5, s6, s7, s8] = s;
+    let (s0, s1, s2, s3, s4) = (&s0[..len], &s1[..len], &s2[..len], &s3[..len], &s4[..len]);
+    let (s5, s6, s7, s8) = (&s5[..len], &s6[..len], &s7[..len], &s8[..len]);
+    let (d1, d2, d3, d4) = (
+        &mut d1[..len],
+        &mut d2[..len],
+        &mut d3[..len],
+        &mut d4[..len],
+    );
+    let (d5, d6, d7, d8) = (
+        &mut d5[..len],
+        &mut d6[..len],
+        &mut d7[..len],
+        &mut d8[..len],
+    );
+    let (fxs, fys, vx, vy) = (&fxs[..len], &fys[..len], &mut vx[..len], &mut vy[..len]);
+    for k in 0..len {
+        let mut g = [
+            s0[k].to_f64(),
+            s1[k].to_f64(),
+            s2[k].to_f64(),
+            s3[k].to_f64(),
+            s4[k].to_f64(),
+            s5[k].to_f64(),
+            s6[k].to_f64(),
+            s7[k].to_f64(),
+            s8[k].to_f64(),
+        ];
+        let (ux, uy) = update_node(&mut g, coll, g0.0 + fxs[k], g0.1 + fys[k]);
+        vx[k] = ux;
+        vy[k] = uy;
+        d0[k] = T::from_f64(g[0]);
+        d1[k] = T::from_f64(g[1]);
+        d2[k] = T::from_f64(g[2]);
+        d3[k] = T::from_f64(g[3]);
+        d4[k] = T::from_f64(g[4]);
+        d5[k] = T::from_f64(g[5]);
+        d6[k] = T::from_f64(g[6]);
+        d7[k] = T::from_f64(g[7]);
+        d8[k] = T::from_f64(g[8]);
     }
 }
 
