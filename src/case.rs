@@ -354,6 +354,21 @@ impl Scene {
         };
         let nx = cells("domain.size_m.0", case.domain.size_m.0)?;
         let ny = cells("domain.size_m.1", case.domain.size_m.1)?;
+        // Refuse a lattice that cannot fit before allocating any of it.
+        let need = memory_estimate_bytes(nx as f64 * ny as f64, case.lattice.precision);
+        if let Some(avail) = available_memory_bytes()
+            && need > avail as f64
+        {
+            return Err(err(
+                "lattice.dx_m",
+                format!(
+                    "{nx} x {ny} nodes need about {:.1} GiB, more than the {:.1} GiB of memory \
+                     available: use a larger dx_m or a smaller domain",
+                    need / GIB,
+                    avail as f64 / GIB
+                ),
+            ));
+        }
         if case.geometry.is_empty() {
             return Err(err("geometry", "is empty: nothing is fluid".into()));
         }
@@ -554,7 +569,7 @@ impl Scene {
         let steps = self.units.steps_for(end_s);
         let fluid = self.geometry.fluid_nodes();
         let nodes = self.grid().nodes();
-        let bytes = 2 * 9 * nodes * self.case.lattice.precision.bytes() + nodes * (3 * 8 + 1);
+        let bytes = memory_estimate_bytes(nodes as f64, self.case.lattice.precision) as usize;
         Estimate {
             u_max_m_s,
             u_max_lat: u_lat,
@@ -569,6 +584,28 @@ impl Scene {
             wall_s_at_nominal: steps as f64 * fluid as f64 / (NOMINAL_MLUPS * 1e6),
         }
     }
+}
+
+const GIB: f64 = (1u64 << 30) as f64;
+
+/// Peak memory of a run on `nodes` lattice nodes, in bytes (an upper estimate): two population
+/// grids, the moments (3 f64), the IB force and velocity fields and the wall distance (5 f64),
+/// and an output snapshot in flight (SI fields and the serialised VTK text, about 12 f64),
+/// plus the mask and plan.
+pub fn memory_estimate_bytes(nodes: f64, precision: Precision) -> f64 {
+    nodes * (2.0 * 9.0 * precision.bytes() as f64 + (3.0 + 5.0 + 12.0) * 8.0 + 2.0)
+}
+
+/// Memory this process may use: `RBCFLOW_MEMORY_LIMIT_BYTES` if set, else the kernel's
+/// `MemAvailable`; `None` where neither is known (then nothing is refused).
+pub fn available_memory_bytes() -> Option<u64> {
+    if let Some(v) = std::env::var_os("RBCFLOW_MEMORY_LIMIT_BYTES") {
+        return v.to_str().and_then(|s| s.trim().parse().ok());
+    }
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
 }
 
 /// Fluid-node updates per second assumed for the wall-time estimate before a run (a

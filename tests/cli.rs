@@ -387,3 +387,35 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
     assert!(stderr(&o).contains("bad.ron"), "{}", stderr(&o));
     assert!(!out2.exists());
 }
+
+/// A lattice that would not fit in memory is refused before anything is allocated or written.
+#[test]
+fn a_lattice_too_big_for_memory_is_refused() {
+    let out = tmp("memory");
+    let case = common::case_path("empty_asymmetric.ron");
+    // 1.6 TB at dx = 1 nm, against the machine's real memory.
+    let o = rbcflow(&[
+        "run",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--dx",
+        "1e-9",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("lattice.dx_m"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("GiB"), "{}", stderr(&o));
+    assert!(!out.exists());
+    // The default lattice (14 MiB) against a 1 MiB limit.
+    let o = Command::new(env!("CARGO_BIN_EXE_rbcflow"))
+        .args(["info", case.to_str().unwrap()])
+        .env("RBCFLOW_MEMORY_LIMIT_BYTES", "1048576")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("more than the 0.0 GiB"),
+        "{}",
+        stderr(&o)
+    );
+}
