@@ -9,6 +9,7 @@ pub mod bench;
 pub mod case;
 pub mod cells;
 pub mod checkpoint;
+pub mod compare;
 pub mod geometry;
 pub mod ib;
 pub mod lattice;

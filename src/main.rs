@@ -55,6 +55,8 @@ enum Command {
     Bench(BenchArgs),
     /// Relax a cell to its equilibrium shape (paper eq. 13) and write its nodes as CSV.
     Shape(ShapeArgs),
+    /// Compare run B against reference run A: velocity profiles at the stations and fluxes.
+    Compare(CompareArgs),
     /// Continue an interrupted or finished run from DIR/checkpoint.bin, appending to its outputs.
     Resume(ResumeArgs),
     /// Run many cases, JOBS at a time as separate processes, and tabulate their summaries.
@@ -368,6 +370,17 @@ struct RunArgs {
 }
 
 #[derive(Args)]
+struct CompareArgs {
+    /// Reference run directory (profiles.csv, optionally summary.json).
+    a: PathBuf,
+    /// Run directory to compare with it.
+    b: PathBuf,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
 struct ResumeArgs {
     /// Directory of an earlier run, holding checkpoint.bin.
     dir: PathBuf,
@@ -584,6 +597,65 @@ fn cmd_run(a: RunArgs) -> ExitCode {
     };
     let result = pool.install(|| sim::run(scene, &opts));
     report_result(result, &a.out, a.quiet)
+}
+
+fn cmd_compare(a: CompareArgs) -> ExitCode {
+    use rbcflow::compare;
+    let (sa, sb) = match (compare::load_side(&a.a), compare::load_side(&a.b)) {
+        (Ok(x), Ok(y)) => (x, y),
+        (Err(e), _) | (_, Err(e)) => return usage_error(&e),
+    };
+    let c = compare::compare(
+        &sa,
+        &sb,
+        &a.a.display().to_string(),
+        &a.b.display().to_string(),
+    );
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&c).expect("comparison serialises")
+        );
+        return ExitCode::SUCCESS;
+    }
+    println!("reference   {} (t = {})", c.a, fmt_time(c.time_a_s));
+    println!("compared    {} (t = {})", c.b, fmt_time(c.time_b_s));
+    println!(
+        "profiles    differences over the reference's largest speed, {:.4e} m/s",
+        c.u_scale_m_s
+    );
+    println!(
+        "{:<18} {:>7} {:>12} {:>12}",
+        "station", "points", "L2", "max"
+    );
+    for s in &c.stations {
+        println!(
+            "{:<18} {:>7} {:>12.3e} {:>12.3e}",
+            s.station, s.points, s.l2_rel, s.max_rel
+        );
+    }
+    if !c.unmatched_stations.is_empty() {
+        println!("unmatched   {}", c.unmatched_stations.join(", "));
+    }
+    match &c.fluxes {
+        Some(f) => {
+            println!(
+                "fluxes      parent {:+.3e}, upper {:+.3e}, lower {:+.3e} (relative, B - A)",
+                f.parent_rel, f.upper_rel, f.lower_rel
+            );
+            println!(
+                "flow ratio  {:.5} -> {:.5} ({:+.3e})",
+                f.flow_ratio_a, f.flow_ratio_b, f.flow_ratio_rel
+            );
+        }
+        None => println!("fluxes      not compared (a side has no summary.json fluxes)"),
+    }
+    ExitCode::SUCCESS
+}
+
+fn fmt_time(t: Option<f64>) -> String {
+    t.map(|t| format!("{t:.6e} s"))
+        .unwrap_or_else(|| "not given".into())
 }
 
 fn cmd_resume(a: ResumeArgs) -> ExitCode {
@@ -919,5 +991,6 @@ fn main() -> ExitCode {
         Command::Shape(a) => cmd_shape(a),
         Command::Sweep(a) => cmd_sweep(a),
         Command::Resume(a) => cmd_resume(a),
+        Command::Compare(a) => cmd_compare(a),
     }
 }

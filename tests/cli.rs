@@ -419,3 +419,46 @@ fn a_lattice_too_big_for_memory_is_refused() {
         stderr(&o)
     );
 }
+
+/// `compare` sets two runs side by side; a run compared with itself differs by nothing.
+#[test]
+fn compare_reports_profile_and_flux_differences() {
+    let (a, b) = (tmp("cmp_a"), tmp("cmp_b"));
+    let case = common::case_path("poiseuille.ron");
+    for (out, dx) in [(&a, "1e-6"), (&b, "0.5e-6")] {
+        let o = rbcflow(&[
+            "run",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--dx",
+            dx,
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let same = rbcflow(&[
+        "compare",
+        a.to_str().unwrap(),
+        a.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(same.status.success(), "{}", stderr(&same));
+    let v: serde_json::Value = serde_json::from_slice(&same.stdout).unwrap();
+    assert_eq!(v["fluxes"]["parent_rel"], 0.0);
+    assert_eq!(v["stations"][0]["max_rel"], 0.0);
+    let o = rbcflow(&[
+        "compare",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    // TRT Poiseuille is exact at both resolutions: only round-off and the steady tolerance.
+    let d = v["fluxes"]["parent_rel"].as_f64().unwrap().abs();
+    assert!(d < 1e-2, "{v}");
+    assert!(v["stations"][0]["points"].as_u64().unwrap() > 10, "{v}");
+    let bad = rbcflow(&["compare", a.to_str().unwrap(), "/nonexistent-rbcflow"]);
+    assert_eq!(bad.status.code(), Some(2));
+}
