@@ -89,6 +89,14 @@ struct SweepArgs {
     /// Only tabulate what DIR already holds (after a cluster run, say).
     #[arg(long)]
     collect: bool,
+    /// Run N members of each case, member k with its cells shifted by the seeded
+    /// perturbation (cells.perturb: seed k, --perturb metres at most), and tabulate the
+    /// partitions' mean and spread in DIR/ensemble.csv.
+    #[arg(long, value_name = "N")]
+    ensemble: Option<usize>,
+    /// Largest shift of each cell's start position in x and y for --ensemble (m).
+    #[arg(long, value_name = "M", default_value_t = 0.1e-6)]
+    perturb: f64,
     /// Everything `run` accepts; `--threads` is per case and defaults to 1 here.
     #[command(flatten)]
     over: OverrideArgs,
@@ -798,7 +806,16 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
     if threads == 0 {
         return usage_error("--threads must be at least 1");
     }
-    let cases: Vec<SweepCase> = a.cases.iter().map(|c| SweepCase::new(c)).collect();
+    let case_files = match a.ensemble {
+        None => a.cases.clone(),
+        Some(n) => {
+            match sweep::ensemble_members(&a.cases, n, a.perturb, &a.out, &a.over.overrides()) {
+                Ok(files) => files,
+                Err(e) => return input_error(&e),
+            }
+        }
+    };
+    let cases: Vec<SweepCase> = case_files.iter().map(|c| SweepCase::new(c)).collect();
     if let Some((x, y)) = sweep::duplicate_stem(&cases) {
         return usage_error(&format!(
             "{} and {} would both write into the same directory (same file name)",
@@ -933,6 +950,15 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
         }
     };
     print_sweep(&rows, &a.out);
+    if a.ensemble.is_some() {
+        match sweep::write_ensemble(&rows, &a.out) {
+            Ok(text) => print!("{text}"),
+            Err(e) => {
+                eprintln!("error: writing {}/ensemble.csv: {e}", a.out.display());
+                return ExitCode::from(1);
+            }
+        }
+    }
     eprintln!(
         "sweep       {} cases, {} at a time, {} thread(s) each: {:.1} s wall",
         cases.len(),

@@ -181,6 +181,131 @@ pub fn collect(
     Ok(rows)
 }
 
+/// Write the members of an ensemble: for each case, `n` copies whose cells start shifted by
+/// the seeded perturbation (`cells.perturb`, seeds 1..=n, at most `max_shift_m` in x and y),
+/// as `DIR/cases/<stem>_e<k>.ron`. Every member is validated (with `over`) before any file is
+/// written, so a case without cells or a shift that puts a cell into a wall is refused first.
+pub fn ensemble_members(
+    cases: &[PathBuf],
+    n: usize,
+    max_shift_m: f64,
+    dir: &Path,
+    over: &crate::case::Overrides,
+) -> Result<Vec<PathBuf>, crate::case::InputError> {
+    use crate::case::{Case, InputError, Scene};
+    let arg_err = |m: String| InputError {
+        origin: "command line".into(),
+        location: "--ensemble".into(),
+        message: m,
+    };
+    if n == 0 {
+        return Err(arg_err("must be at least 1".into()));
+    }
+    if !(max_shift_m.is_finite() && max_shift_m > 0.0) {
+        return Err(InputError {
+            origin: "command line".into(),
+            location: "--perturb".into(),
+            message: format!("must be a positive length in metres, got {max_shift_m}"),
+        });
+    }
+    let mut members = Vec::new();
+    for path in cases {
+        let base = Case::load(path)?;
+        let stem = SweepCase::new(path).stem;
+        if base.cells.is_none() {
+            return Err(InputError {
+                origin: path.display().to_string(),
+                location: "cells".into(),
+                message: "an ensemble perturbs the cells, and this case has none".into(),
+            });
+        }
+        for k in 1..=n {
+            let mut c = base.clone();
+            let cells = c.cells.as_mut().expect("checked above");
+            cells.perturb.seed = k as u64;
+            cells.perturb.max_shift_m = max_shift_m;
+            c.name = format!("{}_e{k}", base.name);
+            let name = format!("{stem}_e{k}.ron");
+            let mut checked = c.clone();
+            over.apply(&mut checked);
+            Scene::new(
+                checked,
+                &format!("{} (ensemble member {k})", path.display()),
+            )?;
+            members.push((dir.join("cases").join(name), c));
+        }
+    }
+    std::fs::create_dir_all(dir.join("cases")).map_err(|e| arg_err(e.to_string()))?;
+    let mut files = Vec::new();
+    for (file, c) in members {
+        let text = ron::ser::to_string_pretty(&c, ron::ser::PrettyConfig::default())
+            .expect("a case serialises");
+        crate::output::atomic_write(&file, text.as_bytes()).map_err(|e| arg_err(e.to_string()))?;
+        files.push(file);
+    }
+    Ok(files)
+}
+
+/// `DIR/ensemble.csv`: per base case (member names `<base>_e<k>`), the members, how many
+/// completed, and the mean and standard deviation of the upper, lower and pending counts.
+/// Returns the same as a text table.
+pub fn write_ensemble(rows: &[SweepRow], dir: &Path) -> std::io::Result<String> {
+    let mut groups: std::collections::BTreeMap<String, Vec<&SweepRow>> = Default::default();
+    for r in rows {
+        let base = match r.case.rfind("_e") {
+            Some(i) if r.case[i + 2..].chars().all(|c| c.is_ascii_digit()) => &r.case[..i],
+            _ => &r.case,
+        };
+        groups.entry(base.to_string()).or_default().push(r);
+    }
+    let stats = |v: &[f64]| -> (f64, f64) {
+        if v.is_empty() {
+            return (f64::NAN, f64::NAN);
+        }
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        let var = if v.len() > 1 {
+            v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (v.len() - 1) as f64
+        } else {
+            0.0
+        };
+        (m, var.sqrt())
+    };
+    let mut csv = String::from(
+        "case,members,completed,upper_mean,upper_sd,lower_mean,lower_sd,pending_mean\n",
+    );
+    let mut table = format!(
+        "{:<24} {:>7} {:>9} {:>13} {:>13} {:>8}\n",
+        "ensemble", "members", "completed", "upper", "lower", "pending"
+    );
+    for (base, rs) in &groups {
+        let done: Vec<&&SweepRow> = rs.iter().filter(|r| r.status == "completed").collect();
+        let get = |f: fn(&SweepRow) -> Option<u64>| -> Vec<f64> {
+            done.iter().filter_map(|r| f(r).map(|x| x as f64)).collect()
+        };
+        let (um, us) = stats(&get(|r| r.upper));
+        let (lm, ls) = stats(&get(|r| r.lower));
+        let (pm, _) = stats(&get(|r| r.pending));
+        csv += &format!(
+            "{base},{},{},{um},{us},{lm},{ls},{pm}\n",
+            rs.len(),
+            done.len()
+        );
+        table += &format!(
+            "{:<24} {:>7} {:>9} {:>6.2} +- {:<4.2} {:>6.2} +- {:<4.2} {:>8.2}\n",
+            base,
+            rs.len(),
+            done.len(),
+            um,
+            us,
+            lm,
+            ls,
+            pm
+        );
+    }
+    crate::output::atomic_write(&dir.join("ensemble.csv"), csv.as_bytes())?;
+    Ok(table)
+}
+
 /// Quote a word for a POSIX shell.
 fn sh_quote(s: &str) -> String {
     if !s.is_empty()

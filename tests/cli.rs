@@ -462,3 +462,52 @@ fn compare_reports_profile_and_flux_differences() {
     let bad = rbcflow(&["compare", a.to_str().unwrap(), "/nonexistent-rbcflow"]);
     assert_eq!(bad.status.code(), Some(2));
 }
+
+/// `sweep --ensemble N` runs N seeded perturbations of a cell case and tabulates their spread.
+#[test]
+fn sweep_ensembles_perturb_the_cells_and_tabulate_the_spread() {
+    let out = tmp("ensemble");
+    let case = common::case_path("paper/sym_s0.481_h0.ron");
+    let o = rbcflow(&[
+        "sweep",
+        case.to_str().unwrap(),
+        "--ensemble",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+        "--jobs",
+        "2",
+        "--dx",
+        "0.5e-6",
+        "--until",
+        "1e-5",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let digest = |k: u32| -> String {
+        let p = out.join(format!("sym_s0.481_h0_e{k}/summary.json"));
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+        v["state_digest"].as_str().unwrap().to_string()
+    };
+    assert_ne!(digest(1), digest(2), "members must differ");
+    let ens = std::fs::read_to_string(out.join("ensemble.csv")).unwrap();
+    assert!(
+        ens.lines()
+            .nth(1)
+            .unwrap()
+            .starts_with("sym_s0.481_h0,2,2,"),
+        "{ens}"
+    );
+    // A case without cells cannot be perturbed: refused before anything is written.
+    let out2 = tmp("ensemble_bad");
+    let o = rbcflow(&[
+        "sweep",
+        common::case_path("poiseuille.ron").to_str().unwrap(),
+        "--ensemble",
+        "2",
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!out2.exists());
+}
