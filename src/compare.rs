@@ -167,6 +167,46 @@ pub fn load_side(dir: &Path) -> Result<Side, String> {
     })
 }
 
+/// Load an external reference: a profiles CSV, and its fluxes from `fluxes` or, failing
+/// that, from a JSON beside it (`X.json` for `X.csv`, or `X.json` for `X_profiles.csv`).
+pub fn load_reference(csv: &Path, fluxes: Option<&Path>) -> Result<Side, String> {
+    let text = std::fs::read_to_string(csv).map_err(|e| format!("{}: {e}", csv.display()))?;
+    let (profiles, time_s) = parse_profiles(&text, &csv.display().to_string())?;
+    let guesses: Vec<std::path::PathBuf> = match fluxes {
+        Some(f) => vec![f.to_path_buf()],
+        None => {
+            let stem = csv
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let mut v = vec![csv.with_extension("json")];
+            if let Some(base) = stem.strip_suffix("_profiles") {
+                v.push(csv.with_file_name(format!("{base}.json")));
+            }
+            v
+        }
+    };
+    let mut found = None;
+    for g in &guesses {
+        if let Ok(t) = std::fs::read_to_string(g) {
+            let v: serde_json::Value =
+                serde_json::from_str(&t).map_err(|e| format!("{}: {e}", g.display()))?;
+            found = Some(
+                parse_fluxes(&v).ok_or(format!("{}: no parent/upper/lower fluxes", g.display()))?,
+            );
+            break;
+        }
+    }
+    if fluxes.is_some() && found.is_none() {
+        return Err(format!("{}: cannot be read", guesses[0].display()));
+    }
+    Ok(Side {
+        profiles,
+        fluxes: found,
+        time_s,
+    })
+}
+
 /// B's velocity at `y`, interpolated between neighbours at most 1.5 spacings apart.
 fn sample(b: &[(f64, f64, f64)], y: f64) -> Option<(f64, f64)> {
     if b.len() < 2 {

@@ -378,11 +378,26 @@ struct RunArgs {
 }
 
 #[derive(Args)]
+#[command(
+    after_help = "Either `rbcflow compare A B` (two run directories, A the reference) or \
+                  `rbcflow compare --reference FILE.csv DIR` (an external reference: a profiles \
+                  CSV with columns station,x_m,y_m,ux_m_s,uy_m_s; its fluxes are read from \
+                  --reference-fluxes, or from FILE.json / the FILE without `_profiles` .json \
+                  beside it, with keys parent, upper, lower in m^2/s)."
+)]
 struct CompareArgs {
-    /// Reference run directory (profiles.csv, optionally summary.json).
-    a: PathBuf,
-    /// Run directory to compare with it.
-    b: PathBuf,
+    /// Run directories: the reference A and the run B, or only the run with --reference.
+    #[arg(required = true, num_args = 1..=2)]
+    dirs: Vec<PathBuf>,
+    /// An external reference profile CSV (an FEM solution, say) instead of a run directory.
+    #[arg(long, value_name = "FILE.csv")]
+    reference: Option<PathBuf>,
+    /// JSON with the reference fluxes (parent, upper, lower).
+    #[arg(long, value_name = "FILE.json", requires = "reference")]
+    reference_fluxes: Option<PathBuf>,
+    /// Also write the comparison as JSON to this file.
+    #[arg(long, value_name = "FILE.json")]
+    write: Option<PathBuf>,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -609,16 +624,28 @@ fn cmd_run(a: RunArgs) -> ExitCode {
 
 fn cmd_compare(a: CompareArgs) -> ExitCode {
     use rbcflow::compare;
-    let (sa, sb) = match (compare::load_side(&a.a), compare::load_side(&a.b)) {
+    let (name_a, side_a, dir_b) = match (&a.reference, a.dirs.as_slice()) {
+        (Some(r), [b]) => (
+            r.display().to_string(),
+            compare::load_reference(r, a.reference_fluxes.as_deref()),
+            b,
+        ),
+        (None, [x, b]) => (x.display().to_string(), compare::load_side(x), b),
+        (Some(_), _) => return usage_error("with --reference, give one run directory"),
+        (None, _) => return usage_error("give two run directories (or --reference FILE.csv DIR)"),
+    };
+    let (sa, sb) = match (side_a, compare::load_side(dir_b)) {
         (Ok(x), Ok(y)) => (x, y),
         (Err(e), _) | (_, Err(e)) => return usage_error(&e),
     };
-    let c = compare::compare(
-        &sa,
-        &sb,
-        &a.a.display().to_string(),
-        &a.b.display().to_string(),
-    );
+    let c = compare::compare(&sa, &sb, &name_a, &dir_b.display().to_string());
+    if let Some(w) = &a.write {
+        let text = serde_json::to_string_pretty(&c).expect("comparison serialises");
+        if let Err(e) = rbcflow::output::atomic_write(w, text.as_bytes()) {
+            eprintln!("error: writing {}: {e}", w.display());
+            return ExitCode::from(1);
+        }
+    }
     if a.json {
         println!(
             "{}",
