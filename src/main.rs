@@ -63,41 +63,38 @@ enum Command {
     Sweep(SweepArgs),
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum EmitArg {
-    /// A SLURM job-array script (DIR/sweep.slurm) and its case list (DIR/cases.txt).
-    Slurm,
-}
-
 #[derive(Args)]
+#[command(group(clap::ArgGroup::new("mode").required(true).args(["out", "emit", "collect"])))]
 struct SweepArgs {
-    /// Case files (RON). Each runs into DIR/<file stem>/.
+    /// Case files (one point each) and/or sweep specs (`Sweep(base: .., vary: (..))`, the
+    /// cartesian product of the values listed). See `src/sweep.rs`.
     #[arg(required = true)]
-    cases: Vec<PathBuf>,
-    /// Sweep directory.
+    inputs: Vec<PathBuf>,
+    /// Run the points into DIR (completed points are skipped, so a sweep can be resumed).
     #[arg(long, value_name = "DIR")]
-    out: PathBuf,
-    /// Cases run at the same time.
+    out: Option<PathBuf>,
+    /// Write DIR/cases/*.ron and a SLURM job-array script DIR/sweep.slurm; run nothing.
+    #[arg(long, value_name = "DIR")]
+    emit: Option<PathBuf>,
+    /// Only tabulate what DIR holds (after a cluster run, say).
+    #[arg(long, value_name = "DIR")]
+    collect: Option<PathBuf>,
+    /// Points run at the same time.
     #[arg(long, default_value_t = 1)]
     jobs: usize,
-    /// Write into non-empty case directories.
+    /// Run completed points again too.
     #[arg(long)]
     force: bool,
-    /// Write a job script for a cluster instead of running anything.
-    #[arg(long, conflicts_with = "collect")]
-    emit: Option<EmitArg>,
-    /// Only tabulate what DIR already holds (after a cluster run, say).
-    #[arg(long)]
-    collect: bool,
-    /// Run N members of each case, member k with its cells shifted by the seeded
-    /// perturbation (cells.perturb: seed k, --perturb metres at most), and tabulate the
-    /// partitions' mean and spread in DIR/ensemble.csv.
+    /// Run N members of each point, member k with its cells shifted by the seeded
+    /// perturbation (cells.perturb: seed k, at most --perturb metres in x and y); the spread
+    /// of the partitions goes to DIR/ensemble.csv.
     #[arg(long, value_name = "N")]
     ensemble: Option<usize>,
-    /// Largest shift of each cell's start position in x and y for --ensemble (m).
-    #[arg(long, value_name = "M", default_value_t = 0.1e-6)]
+    /// Largest shift of each cell's start position for --ensemble (m).
+    #[arg(long, value_name = "M", default_value_t = 0.05e-6)]
     perturb: f64,
-    /// Everything `run` accepts; `--threads` is per case and defaults to 1 here.
+    /// Everything `run` accepts, applied to every point; `--threads` is the total, shared
+    /// out as threads / jobs per point (at least 1; default: all cores).
     #[command(flatten)]
     over: OverrideArgs,
 }
@@ -300,40 +297,6 @@ struct OverrideArgs {
 }
 
 impl OverrideArgs {
-    /// The same overrides as `run` arguments (without `--threads`).
-    fn to_args(&self) -> Vec<String> {
-        let mut v = Vec::new();
-        let mut push = |k: &str, val: String| {
-            v.push(k.to_string());
-            v.push(val);
-        };
-        if let Some(x) = self.dx {
-            push("--dx", format!("{x:e}"));
-        }
-        if let Some(x) = self.tau {
-            push("--tau", x.to_string());
-        }
-        if let Some(c) = self.collision {
-            push(
-                "--collision",
-                c.to_possible_value().unwrap().get_name().into(),
-            );
-        }
-        if let Some(p) = self.precision {
-            push(
-                "--precision",
-                p.to_possible_value().unwrap().get_name().into(),
-            );
-        }
-        if let Some(k) = self.kernel {
-            push("--kernel", k.to_possible_value().unwrap().get_name().into());
-        }
-        if let Some(t) = self.until {
-            push("--until", format!("{t:e}"));
-        }
-        v
-    }
-
     fn overrides(&self) -> Overrides {
         Overrides {
             dx_m: self.dx,
@@ -825,49 +788,40 @@ fn report_result(
 }
 
 fn cmd_sweep(a: SweepArgs) -> ExitCode {
-    use rbcflow::sweep::{self, SweepCase};
+    use rbcflow::sweep;
     if a.jobs == 0 {
         return usage_error("--jobs must be at least 1");
     }
-    let threads = a.over.threads.unwrap_or(1);
-    if threads == 0 {
-        return usage_error("--threads must be at least 1");
-    }
-    let case_files = match a.ensemble {
-        None => a.cases.clone(),
-        Some(n) => {
-            match sweep::ensemble_members(&a.cases, n, a.perturb, &a.out, &a.over.overrides()) {
-                Ok(files) => files,
-                Err(e) => return input_error(&e),
-            }
-        }
+    let total = match a.over.threads {
+        Some(0) => return usage_error("--threads must be at least 1"),
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
-    let cases: Vec<SweepCase> = case_files.iter().map(|c| SweepCase::new(c)).collect();
-    if let Some((x, y)) = sweep::duplicate_stem(&cases) {
-        return usage_error(&format!(
-            "{} and {} would both write into the same directory (same file name)",
-            x.display(),
-            y.display()
-        ));
-    }
-    if a.collect {
-        let codes = vec![None; cases.len()];
-        return match sweep::collect(&cases, &a.out, &codes) {
+    let threads = (total / a.jobs).max(1);
+    let ensemble = a.ensemble.map(|members| sweep::EnsembleSpec {
+        members,
+        max_shift_m: a.perturb,
+    });
+    // Every point is built and validated before anything is written or started.
+    let points = match sweep::points(&a.inputs, &a.over.overrides(), ensemble) {
+        Ok(p) => p,
+        Err(e) => return input_error(&e),
+    };
+    if let Some(dir) = &a.collect {
+        let codes = vec![None; points.len()];
+        return match sweep::collect(&points, dir, &codes) {
             Ok(rows) => {
-                print_sweep(&rows, &a.out);
+                print_sweep(&rows, dir);
+                if let Ok(Some(t)) = sweep::write_ensemble(&rows, dir) {
+                    print!("{t}");
+                }
                 ExitCode::SUCCESS
             }
             Err(e) => {
-                eprintln!("error: writing {}/sweep.csv: {e}", a.out.display());
+                eprintln!("error: writing {}/index.csv: {e}", dir.display());
                 ExitCode::from(1)
             }
         };
-    }
-    // Every case must load before anything is written or started.
-    for c in &cases {
-        if let Err(e) = Scene::load(&c.case, &a.over.overrides()) {
-            return input_error(&e);
-        }
     }
     let exe = match std::env::current_exe() {
         Ok(e) => e,
@@ -876,68 +830,72 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    if let Err(e) = std::fs::create_dir_all(a.out.join("logs")) {
-        eprintln!("error: cannot create {}/logs: {e}", a.out.display());
+    let dir = a
+        .out
+        .as_ref()
+        .or(a.emit.as_ref())
+        .expect("clap requires one mode");
+    let prepared =
+        std::fs::create_dir_all(dir.join("logs")).and_then(|_| sweep::write_cases(&points, dir));
+    if let Err(e) = prepared {
+        eprintln!("error: writing the case files into {}: {e}", dir.display());
         return ExitCode::from(1);
     }
-    let mut run_args = a.over.to_args();
-    if a.force {
-        run_args.push("--force".into());
-    }
-    if let Some(EmitArg::Slurm) = a.emit {
-        let (script, list) = sweep::slurm_script(&exe, &cases, &a.out, threads, &run_args);
+    if a.emit.is_some() {
+        let (script, list) = sweep::slurm_script(&exe, &points, dir, threads);
         for (name, text) in [("sweep.slurm", script), ("cases.txt", list)] {
-            if let Err(e) = rbcflow::output::atomic_write(&a.out.join(name), text.as_bytes()) {
-                eprintln!("error: writing {}/{name}: {e}", a.out.display());
+            if let Err(e) = rbcflow::output::atomic_write(&dir.join(name), text.as_bytes()) {
+                eprintln!("error: writing {}/{name}: {e}", dir.display());
                 return ExitCode::from(1);
             }
         }
         println!(
-            "wrote {0}/sweep.slurm and {0}/cases.txt ({1} cases); submit with `sbatch {0}/sweep.slurm`, \
-             then `rbcflow sweep --collect --out {0} CASES...`",
-            a.out.display(),
-            cases.len()
+            "wrote {0}/cases/ ({1} points), {0}/cases.txt and {0}/sweep.slurm; submit with \
+             `sbatch {0}/sweep.slurm`, then gather with `rbcflow sweep <same inputs> --collect {0}`",
+            dir.display(),
+            points.len()
         );
         return ExitCode::SUCCESS;
     }
-    if !a.force {
-        for c in &cases {
-            let d = c.out_dir(&a.out);
-            if d.is_dir() && std::fs::read_dir(&d).is_ok_and(|mut r| r.next().is_some()) {
-                return usage_error(&format!(
-                    "{} is not empty; pass --force to write into it",
-                    d.display()
-                ));
-            }
-        }
-    }
     let t0 = std::time::Instant::now();
-    let mut codes: Vec<Option<i32>> = vec![None; cases.len()];
+    let mut codes: Vec<Option<i32>> = vec![None; points.len()];
+    let todo: Vec<usize> = (0..points.len())
+        .filter(|&i| a.force || !sweep::completed(&points[i], dir))
+        .collect();
+    if todo.len() < points.len() {
+        eprintln!(
+            "sweep       {} of {} points already completed in {}; running the other {}",
+            points.len() - todo.len(),
+            points.len(),
+            dir.display(),
+            todo.len()
+        );
+    }
     let mut running: Vec<(usize, std::process::Child, std::time::Instant)> = Vec::new();
     let mut next = 0;
     let mut done = 0;
-    while done < cases.len() {
-        while running.len() < a.jobs && next < cases.len() {
-            let c = &cases[next];
-            let log = match std::fs::File::create(c.log_file(&a.out)) {
+    while done < todo.len() {
+        while running.len() < a.jobs && next < todo.len() {
+            let p = &points[todo[next]];
+            let log = match std::fs::File::create(p.log_file(dir)) {
                 Ok(f) => f,
                 Err(e) => {
-                    eprintln!("error: cannot create {}: {e}", c.log_file(&a.out).display());
+                    eprintln!("error: cannot create {}: {e}", p.log_file(dir).display());
                     return ExitCode::from(1);
                 }
             };
+            // --force: a half-written directory from an interrupted sweep is redone.
             let child = std::process::Command::new(&exe)
                 .arg("run")
-                .arg(&c.case)
+                .arg(p.case_file(dir))
                 .arg("--out")
-                .arg(c.out_dir(&a.out))
-                .args(["--quiet", "--threads", &threads.to_string()])
-                .args(&run_args)
+                .arg(p.out_dir(dir))
+                .args(["--quiet", "--force", "--threads", &threads.to_string()])
                 .stdout(std::process::Stdio::null())
                 .stderr(log)
                 .spawn();
             match child {
-                Ok(ch) => running.push((next, ch, std::time::Instant::now())),
+                Ok(ch) => running.push((todo[next], ch, std::time::Instant::now())),
                 Err(e) => {
                     eprintln!("error: cannot start {}: {e}", exe.display());
                     return ExitCode::from(1);
@@ -954,52 +912,51 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
                     codes[i] = Some(status.code().unwrap_or(-1));
                     done += 1;
                     eprintln!(
-                        "[{done}/{}] {:<24} exit {:>2}  {:.1} s",
-                        cases.len(),
-                        cases[i].stem,
+                        "[{done}/{}] {:<32} exit {:>3}  {:.1} s",
+                        todo.len(),
+                        points[i].name,
                         codes[i].unwrap(),
                         started.elapsed().as_secs_f64()
                     );
                 }
                 Ok(None) => k += 1,
                 Err(e) => {
-                    eprintln!("error: waiting for a case: {e}");
+                    eprintln!("error: waiting for a point: {e}");
                     return ExitCode::from(1);
                 }
             }
         }
     }
-    let rows = match sweep::collect(&cases, &a.out, &codes) {
+    let rows = match sweep::collect(&points, dir, &codes) {
         Ok(r) => r,
         Err(e) => {
-            eprintln!("error: writing {}/sweep.csv: {e}", a.out.display());
+            eprintln!("error: writing {}/index.csv: {e}", dir.display());
             return ExitCode::from(1);
         }
     };
-    print_sweep(&rows, &a.out);
-    if a.ensemble.is_some() {
-        match sweep::write_ensemble(&rows, &a.out) {
-            Ok(text) => print!("{text}"),
-            Err(e) => {
-                eprintln!("error: writing {}/ensemble.csv: {e}", a.out.display());
-                return ExitCode::from(1);
-            }
+    print_sweep(&rows, dir);
+    match sweep::write_ensemble(&rows, dir) {
+        Ok(Some(t)) => print!("{t}"),
+        Ok(None) => {}
+        Err(e) => {
+            eprintln!("error: writing {}/ensemble.csv: {e}", dir.display());
+            return ExitCode::from(1);
         }
     }
     eprintln!(
-        "sweep       {} cases, {} at a time, {} thread(s) each: {:.1} s wall",
-        cases.len(),
+        "sweep       {} points, {} at a time, {} thread(s) each: {:.1} s wall",
+        todo.len(),
         a.jobs,
         threads,
         t0.elapsed().as_secs_f64()
     );
-    let worst = codes.iter().map(|c| c.unwrap_or(1)).max().unwrap_or(0);
-    match worst {
-        0 => ExitCode::SUCCESS,
-        c if codes.iter().all(|x| matches!(x, Some(0) | Some(3))) && c == 3 => {
-            ExitCode::from(EXIT_DIVERGED)
-        }
-        _ => ExitCode::from(1),
+    let ran: Vec<i32> = codes.iter().flatten().copied().collect();
+    if ran.iter().all(|&c| c == 0) {
+        ExitCode::SUCCESS
+    } else if ran.iter().all(|&c| c == 0 || c == EXIT_DIVERGED as i32) {
+        ExitCode::from(EXIT_DIVERGED)
+    } else {
+        ExitCode::from(1)
     }
 }
 
@@ -1025,7 +982,7 @@ fn print_sweep(rows: &[rbcflow::sweep::SweepRow], dir: &Path) {
             o(r.pending)
         );
     }
-    println!("table in {}/sweep.csv and sweep.json", dir.display());
+    println!("table in {}/index.csv and sweep.json", dir.display());
 }
 
 fn main() -> ExitCode {

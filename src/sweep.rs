@@ -1,63 +1,316 @@
-//! `rbcflow sweep`: many cases, each an independent `rbcflow run` process, and one table of
+//! `rbcflow sweep`: many runs, each an independent `rbcflow run` process, and one table of
 //! what they gave.
 //!
-//! Layout of a sweep directory `DIR`:
-//! - `DIR/<case stem>/`: the run's own output (summary.json, profiles.csv, vtk/, ...);
-//! - `DIR/logs/<case stem>.log`: the run's standard error;
-//! - `DIR/sweep.csv` and `DIR/sweep.json`: one row per case, written by [`collect`];
-//! - `DIR/sweep.slurm` and `DIR/cases.txt`: a SLURM job array for the same runs (`--emit slurm`).
+//! A sweep is a list of *points*. Points come from case files given on the command line (one
+//! point each) or from a sweep spec, a RON file that names a base case and the values to vary:
 //!
-//! Running cases as separate processes keeps them independent (a blow-up in one cannot take
-//! the others down) and lets the same directory be filled by a cluster instead.
+//! ```ron
+//! Sweep(
+//!     base: "../empty_asymmetric.ron",          // relative to the spec file
+//!     vary: (dx_m: [0.5e-6, 0.25e-6], collision: [Bgk, Trt]),
+//!     ensemble: (members: 8, max_shift_m: 0.05e-6),   // optional: cell cases only
+//! )
+//! ```
+//!
+//! The points are the cartesian product of the `vary` lists (fields: `dx_m`, `tau`,
+//! `collision`, `precision`, `kernel`, `until_s`, `k_b`), in that order, times the ensemble
+//! members. Command-line overrides apply to every point first; the spec's values then win.
+//!
+//! Layout of a sweep directory `DIR`:
+//! - `DIR/cases/<point>.ron`: each point's self-contained case (overrides applied);
+//! - `DIR/<point>/`: its run (summary.json, profiles.csv, vtk/, ...);
+//! - `DIR/logs/<point>.log`: its standard error;
+//! - `DIR/index.csv`, `DIR/sweep.json`: one row per point, its parameters and key results;
+//! - `DIR/ensemble.csv`: per ensemble, the spread of the partition counts;
+//! - `DIR/sweep.slurm`, `DIR/cases.txt`: a job array for a batch scheduler (`--emit`).
+//!
+//! A point whose `summary.json` says `completed` is skipped when the sweep runs again, so an
+//! interrupted sweep resumes where it stopped. A point that fails is recorded (status, exit
+//! code, reason) and does not stop the others.
 
-use serde::Serialize;
+use crate::case::{Case, InputError, Overrides, Scene};
+use crate::ib::Kernel;
+use crate::lattice::{CollisionKind, Precision};
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// One case of a sweep.
-#[derive(Clone, Debug)]
-pub struct SweepCase {
-    pub case: PathBuf,
-    /// Output sub-directory name: the case file's stem.
-    pub stem: String,
+/// The values a spec varies; an empty list keeps the base case's value.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Vary {
+    pub dx_m: Vec<f64>,
+    pub tau: Vec<f64>,
+    pub collision: Vec<CollisionKind>,
+    pub precision: Vec<Precision>,
+    pub kernel: Vec<Kernel>,
+    pub until_s: Vec<f64>,
+    /// Membrane stiffness of every cell file (J/m).
+    pub k_b: Vec<f64>,
 }
 
-impl SweepCase {
-    pub fn new(case: &Path) -> SweepCase {
-        let stem = case
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "case".into());
-        SweepCase {
-            case: case.to_path_buf(),
-            stem,
-        }
+/// Seeded perturbations of every point (cell cases only).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EnsembleSpec {
+    pub members: usize,
+    pub max_shift_m: f64,
+}
+
+/// A sweep spec file.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(rename = "Sweep", deny_unknown_fields)]
+pub struct SweepSpec {
+    pub base: PathBuf,
+    #[serde(default)]
+    pub vary: Vary,
+    #[serde(default)]
+    pub ensemble: Option<EnsembleSpec>,
+}
+
+/// One run of a sweep.
+#[derive(Clone, Debug)]
+pub struct Point {
+    /// Directory and file name: `<base stem>[_<param><value>...][_e<k>]`.
+    pub name: String,
+    /// The effective case.
+    pub case: Case,
+    /// The parameters that make this point, in order, as (name, value).
+    pub params: Vec<(String, String)>,
+}
+
+impl Point {
+    pub fn case_file(&self, dir: &Path) -> PathBuf {
+        dir.join("cases").join(format!("{}.ron", self.name))
     }
     pub fn out_dir(&self, dir: &Path) -> PathBuf {
-        dir.join(&self.stem)
+        dir.join(&self.name)
     }
     pub fn log_file(&self, dir: &Path) -> PathBuf {
-        dir.join("logs").join(format!("{}.log", self.stem))
+        dir.join("logs").join(format!("{}.log", self.name))
     }
 }
 
-/// Two cases with the same stem would write into the same directory.
-pub fn duplicate_stem(cases: &[SweepCase]) -> Option<(&Path, &Path)> {
-    for (i, a) in cases.iter().enumerate() {
-        if let Some(b) = cases[i + 1..].iter().find(|b| b.stem == a.stem) {
-            return Some((&a.case, &b.case));
+fn stem(path: &Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "case".into())
+}
+
+fn is_spec(text: &str) -> bool {
+    // Skip comments and blank lines; a spec's first item is `Sweep(`.
+    text.lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && !l.starts_with("//"))
+        .is_some_and(|l| l.starts_with("Sweep"))
+}
+
+fn spec_error(origin: &str, location: &str, message: String) -> InputError {
+    InputError {
+        origin: origin.into(),
+        location: location.into(),
+        message,
+    }
+}
+
+/// Parse a sweep spec (see the module documentation).
+pub fn parse_spec(text: &str, origin: &str) -> Result<SweepSpec, InputError> {
+    let options =
+        ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+    options
+        .from_str(text)
+        .map_err(|e: ron::error::SpannedError| {
+            spec_error(
+                origin,
+                &format!("line {}, column {}", e.span.start.line, e.span.start.col),
+                e.code.to_string(),
+            )
+        })
+}
+
+fn short(v: f64) -> String {
+    format!("{v:e}")
+}
+
+/// Expand the inputs (case files and/or specs) into points, apply `over` and `ensemble`
+/// (command line), and validate every point. Nothing is written.
+pub fn points(
+    inputs: &[PathBuf],
+    over: &Overrides,
+    ensemble: Option<EnsembleSpec>,
+) -> Result<Vec<Point>, InputError> {
+    let mut out = Vec::new();
+    for input in inputs {
+        let origin = input.display().to_string();
+        if input.is_dir() {
+            return Err(spec_error(&origin, "path", "is a directory".into()));
+        }
+        let text = std::fs::read_to_string(input)
+            .map_err(|e| spec_error(&origin, "path", e.to_string()))?;
+        let (base_path, base, vary, ens) = if is_spec(&text) {
+            let spec = parse_spec(&text, &origin)?;
+            let base_path = input.parent().unwrap_or(Path::new(".")).join(&spec.base);
+            let base = Case::load(&base_path)?;
+            (base_path, base, spec.vary, spec.ensemble.or(ensemble))
+        } else {
+            (
+                input.clone(),
+                Case::parse(&text, &origin)?,
+                Vary::default(),
+                ensemble,
+            )
+        };
+        let mut base = base;
+        over.apply(&mut base);
+        // The cartesian product, one axis at a time.
+        let mut combos: Vec<(Case, Vec<(String, String)>)> = vec![(base, vec![])];
+        macro_rules! axis {
+            ($list:expr, $name:expr, $tag:expr, |$c:ident, $v:ident| $set:expr) => {
+                if !$list.is_empty() {
+                    let mut next = Vec::new();
+                    for (case, params) in &combos {
+                        for $v in &$list {
+                            let mut $c = case.clone();
+                            $set;
+                            let mut p = params.clone();
+                            p.push(($name.to_string(), $tag));
+                            next.push(($c, p));
+                        }
+                    }
+                    combos = next;
+                }
+            };
+        }
+        axis!(vary.dx_m, "dx_m", short(*v), |c, v| c.lattice.dx_m = *v);
+        axis!(vary.tau, "tau", short(*v), |c, v| c.lattice.tau = *v);
+        axis!(vary.collision, "collision", v.name().to_string(), |c, v| {
+            c.lattice.collision = *v
+        });
+        axis!(vary.precision, "precision", v.name().to_string(), |c, v| {
+            c.lattice.precision = *v
+        });
+        axis!(
+            vary.kernel,
+            "kernel",
+            v.name().to_string(),
+            |c, v| if let Some(cells) = c.cells.as_mut() {
+                cells.kernel = *v
+            }
+        );
+        axis!(vary.until_s, "until_s", short(*v), |c, v| c.stop =
+            crate::case::StopSpec::Time { end_s: *v });
+        axis!(
+            vary.k_b,
+            "k_b",
+            short(*v),
+            |c, v| if let Some(cells) = c.cells.as_mut() {
+                for f in &mut cells.files {
+                    f.k_b = *v;
+                }
+            }
+        );
+        let base_stem = stem(input);
+        for (case, params) in combos {
+            let mut name = base_stem.clone();
+            for (k, v) in &params {
+                let tag = match k.as_str() {
+                    "dx_m" => "dx",
+                    "until_s" => "until",
+                    "collision" | "precision" | "kernel" => "",
+                    other => other,
+                };
+                name += &format!("_{tag}{v}");
+            }
+            let members = match ens {
+                None => vec![None],
+                Some(e) => {
+                    if e.members == 0 {
+                        return Err(spec_error(
+                            &origin,
+                            "ensemble.members",
+                            "must be >= 1".into(),
+                        ));
+                    }
+                    if !(e.max_shift_m.is_finite() && e.max_shift_m > 0.0) {
+                        return Err(spec_error(
+                            &origin,
+                            "ensemble.max_shift_m",
+                            format!("must be a positive length in metres, got {}", e.max_shift_m),
+                        ));
+                    }
+                    if case.cells.is_none() {
+                        return Err(spec_error(
+                            &base_path.display().to_string(),
+                            "cells",
+                            "an ensemble perturbs the cells, and this case has none".into(),
+                        ));
+                    }
+                    (1..=e.members).map(|k| Some((k, e.max_shift_m))).collect()
+                }
+            };
+            for m in members {
+                let mut c = case.clone();
+                let mut p = params.clone();
+                let mut n = name.clone();
+                if let Some((k, shift)) = m {
+                    let cells = c.cells.as_mut().expect("checked above");
+                    cells.perturb.seed = k as u64;
+                    cells.perturb.max_shift_m = shift;
+                    n += &format!("_e{k}");
+                    p.push(("member".into(), k.to_string()));
+                }
+                c.name = n.clone();
+                Scene::new(c.clone(), &format!("{origin} (point {n})"))?;
+                out.push(Point {
+                    name: n,
+                    case: c,
+                    params: p,
+                });
+            }
         }
     }
-    None
+    for (i, a) in out.iter().enumerate() {
+        if out[i + 1..].iter().any(|b| b.name == a.name) {
+            return Err(spec_error(
+                "command line",
+                "cases",
+                format!(
+                    "two points would both be called {} (same file name)",
+                    a.name
+                ),
+            ));
+        }
+    }
+    Ok(out)
 }
 
-/// One row of `sweep.csv`.
+/// Write every point's case file into `DIR/cases/`.
+pub fn write_cases(points: &[Point], dir: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir.join("cases"))?;
+    for p in points {
+        let text = ron::ser::to_string_pretty(&p.case, ron::ser::PrettyConfig::default())
+            .map_err(std::io::Error::other)?;
+        crate::output::atomic_write(&p.case_file(dir), text.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// Whether a point's run has completed (its summary.json says so).
+pub fn completed(p: &Point, dir: &Path) -> bool {
+    std::fs::read_to_string(p.out_dir(dir).join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .is_some_and(|v| v["status"] == "completed")
+}
+
+/// One row of `index.csv`.
 #[derive(Clone, Debug, Serialize, Default)]
 pub struct SweepRow {
     pub case: String,
+    pub params: Vec<(String, String)>,
     /// `completed`, `diverged`, `interrupted`, or `missing` when there is no summary.json.
     pub status: String,
     pub reason: String,
-    /// The process exit code, when this sweep ran the case.
+    /// The process exit code, when this invocation ran the point.
     pub exit_code: Option<i32>,
     pub time_s: Option<f64>,
     pub steps: Option<u64>,
@@ -67,63 +320,69 @@ pub struct SweepRow {
     pub upper: Option<u64>,
     pub lower: Option<u64>,
     pub pending: Option<u64>,
+    pub parent_flux_m2_s: Option<f64>,
     pub flow_ratio: Option<f64>,
     pub separation_efficiency: Option<f64>,
     pub mean_transit_velocity_m_s: Option<f64>,
     pub cfl_thickness_m: Option<f64>,
     pub area_drift_max_rel: Option<f64>,
+    pub state_digest: Option<String>,
 }
 
-fn num(v: &serde_json::Value, path: &[&str]) -> Option<f64> {
+fn get<'a>(v: &'a serde_json::Value, path: &[&str]) -> Option<&'a serde_json::Value> {
     let mut v = v;
     for p in path {
         v = v.get(p)?;
     }
-    v.as_f64()
+    Some(v)
 }
 
-fn int(v: &serde_json::Value, path: &[&str]) -> Option<u64> {
-    let mut v = v;
-    for p in path {
-        v = v.get(p)?;
-    }
-    v.as_u64()
-}
-
-/// Read one case's summary.json into a row (status `missing` if it is absent or unreadable).
-pub fn read_row(case: &SweepCase, dir: &Path, exit_code: Option<i32>) -> SweepRow {
-    let path = case.out_dir(dir).join("summary.json");
+/// Read one point's summary.json into a row (status `missing` if absent or unreadable).
+pub fn read_row(p: &Point, dir: &Path, exit_code: Option<i32>) -> SweepRow {
+    let path = p.out_dir(dir).join("summary.json");
     let parsed = std::fs::read_to_string(&path)
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
     let Some(v) = parsed else {
         return SweepRow {
-            case: case.stem.clone(),
+            case: p.name.clone(),
+            params: p.params.clone(),
             status: "missing".into(),
             reason: format!("no readable {}", path.display()),
             exit_code,
             ..Default::default()
         };
     };
+    let num = |path: &[&str]| get(&v, path).and_then(|x| x.as_f64());
+    let int = |path: &[&str]| get(&v, path).and_then(|x| x.as_u64());
     let s = |k: &str| v.get(k).and_then(|x| x.as_str()).unwrap_or("").to_string();
     SweepRow {
-        case: case.stem.clone(),
+        case: p.name.clone(),
+        params: p.params.clone(),
         status: s("status"),
         reason: s("reason"),
         exit_code,
-        time_s: num(&v, &["time_s"]),
-        steps: int(&v, &["steps"]),
-        wall_s: num(&v, &["wall_s"]),
-        fluid_mlups: num(&v, &["fluid_mlups"]),
-        cells: int(&v, &["cells", "count"]),
-        upper: int(&v, &["cells", "upper"]),
-        lower: int(&v, &["cells", "lower"]),
-        pending: int(&v, &["cells", "pending"]),
-        flow_ratio: num(&v, &["flow_ratio"]),
-        separation_efficiency: num(&v, &["separation_efficiency"]),
-        mean_transit_velocity_m_s: num(&v, &["cells", "mean_transit_velocity_m_s"]),
-        cfl_thickness_m: num(&v, &["cells", "cfl_thickness_m"]),
-        area_drift_max_rel: num(&v, &["cells", "area_drift_max_rel"]),
+        time_s: num(&["time_s"]),
+        steps: int(&["steps"]),
+        wall_s: num(&["wall_s"]),
+        fluid_mlups: num(&["fluid_mlups"]),
+        cells: int(&["cells", "count"]),
+        upper: int(&["cells", "upper"]),
+        lower: int(&["cells", "lower"]),
+        pending: int(&["cells", "pending"]),
+        parent_flux_m2_s: num(&["flux_m2_s", "parent"]),
+        flow_ratio: num(&["flow_ratio"]).or_else(|| {
+            let f = |k| num(&["flux_m2_s", k]);
+            Some(f("parent")? / f("upper")?.abs().min(f("lower")?.abs()))
+        }),
+        separation_efficiency: num(&["separation_efficiency"]),
+        mean_transit_velocity_m_s: num(&["cells", "mean_transit_velocity_m_s"]),
+        cfl_thickness_m: num(&["cells", "cfl_thickness_m"]),
+        area_drift_max_rel: num(&["cells", "area_drift_max_rel"]),
+        state_digest: v
+            .get("state_digest")
+            .and_then(|x| x.as_str())
+            .map(String::from),
     }
 }
 
@@ -131,18 +390,37 @@ fn opt<T: std::fmt::Display>(v: &Option<T>) -> String {
     v.as_ref().map(|x| x.to_string()).unwrap_or_default()
 }
 
-/// `sweep.csv`: a header and one row per case, SI units.
+/// `index.csv`: a header and one row per point, SI units. The parameter columns are the union
+/// of all points' parameter names, in order of first appearance.
 pub fn to_csv(rows: &[SweepRow]) -> String {
-    let mut t = String::from(
-        "case,status,reason,exit_code,time_s,steps,wall_s,fluid_mlups,cells,upper,lower,pending,\
-         flow_ratio,separation_efficiency,mean_transit_velocity_m_s,cfl_thickness_m,\
-         area_drift_max_rel\n",
-    );
+    let mut keys: Vec<String> = Vec::new();
     for r in rows {
-        let reason = r.reason.replace(['"', ','], ";");
+        for (k, _) in &r.params {
+            if !keys.contains(k) {
+                keys.push(k.clone());
+            }
+        }
+    }
+    let mut t = String::from("case,");
+    for k in &keys {
+        t += &format!("{k},");
+    }
+    t += "status,reason,exit_code,time_s,steps,wall_s,fluid_mlups,cells,upper,lower,pending,\
+          parent_flux_m2_s,flow_ratio,separation_efficiency,mean_transit_velocity_m_s,\
+          cfl_thickness_m,area_drift_max_rel,state_digest\n";
+    for r in rows {
+        let reason = r.reason.replace(['"', ',', '\n'], ";");
+        t += &format!("{},", r.case);
+        for k in &keys {
+            let v = r
+                .params
+                .iter()
+                .find(|(n, _)| n == k)
+                .map(|(_, v)| v.as_str());
+            t += &format!("{},", v.unwrap_or(""));
+        }
         t += &format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-            r.case,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.status,
             reason,
             opt(&r.exit_code),
@@ -154,109 +432,53 @@ pub fn to_csv(rows: &[SweepRow]) -> String {
             opt(&r.upper),
             opt(&r.lower),
             opt(&r.pending),
+            opt(&r.parent_flux_m2_s),
             opt(&r.flow_ratio),
             opt(&r.separation_efficiency),
             opt(&r.mean_transit_velocity_m_s),
             opt(&r.cfl_thickness_m),
             opt(&r.area_drift_max_rel),
+            opt(&r.state_digest),
         );
     }
     t
 }
 
-/// Write `sweep.csv` and `sweep.json` for `cases` from what is in `dir` now.
+/// Write `index.csv` and `sweep.json` for `points` from what `dir` holds now.
 pub fn collect(
-    cases: &[SweepCase],
+    points: &[Point],
     dir: &Path,
     exit_codes: &[Option<i32>],
 ) -> std::io::Result<Vec<SweepRow>> {
-    let rows: Vec<SweepRow> = cases
+    let rows: Vec<SweepRow> = points
         .iter()
         .zip(exit_codes)
-        .map(|(c, e)| read_row(c, dir, *e))
+        .map(|(p, e)| read_row(p, dir, *e))
         .collect();
-    crate::output::atomic_write(&dir.join("sweep.csv"), to_csv(&rows).as_bytes())?;
-    let json = serde_json::to_string_pretty(&rows).expect("rows serialise");
+    std::fs::create_dir_all(dir)?;
+    crate::output::atomic_write(&dir.join("index.csv"), to_csv(&rows).as_bytes())?;
+    let json = serde_json::to_string_pretty(&rows).map_err(std::io::Error::other)?;
     crate::output::atomic_write(&dir.join("sweep.json"), json.as_bytes())?;
     Ok(rows)
 }
 
-/// Write the members of an ensemble: for each case, `n` copies whose cells start shifted by
-/// the seeded perturbation (`cells.perturb`, seeds 1..=n, at most `max_shift_m` in x and y),
-/// as `DIR/cases/<stem>_e<k>.ron`. Every member is validated (with `over`) before any file is
-/// written, so a case without cells or a shift that puts a cell into a wall is refused first.
-pub fn ensemble_members(
-    cases: &[PathBuf],
-    n: usize,
-    max_shift_m: f64,
-    dir: &Path,
-    over: &crate::case::Overrides,
-) -> Result<Vec<PathBuf>, crate::case::InputError> {
-    use crate::case::{Case, InputError, Scene};
-    let arg_err = |m: String| InputError {
-        origin: "command line".into(),
-        location: "--ensemble".into(),
-        message: m,
-    };
-    if n == 0 {
-        return Err(arg_err("must be at least 1".into()));
-    }
-    if !(max_shift_m.is_finite() && max_shift_m > 0.0) {
-        return Err(InputError {
-            origin: "command line".into(),
-            location: "--perturb".into(),
-            message: format!("must be a positive length in metres, got {max_shift_m}"),
-        });
-    }
-    let mut members = Vec::new();
-    for path in cases {
-        let base = Case::load(path)?;
-        let stem = SweepCase::new(path).stem;
-        if base.cells.is_none() {
-            return Err(InputError {
-                origin: path.display().to_string(),
-                location: "cells".into(),
-                message: "an ensemble perturbs the cells, and this case has none".into(),
-            });
-        }
-        for k in 1..=n {
-            let mut c = base.clone();
-            let cells = c.cells.as_mut().expect("checked above");
-            cells.perturb.seed = k as u64;
-            cells.perturb.max_shift_m = max_shift_m;
-            c.name = format!("{}_e{k}", base.name);
-            let name = format!("{stem}_e{k}.ron");
-            let mut checked = c.clone();
-            over.apply(&mut checked);
-            Scene::new(
-                checked,
-                &format!("{} (ensemble member {k})", path.display()),
-            )?;
-            members.push((dir.join("cases").join(name), c));
-        }
-    }
-    std::fs::create_dir_all(dir.join("cases")).map_err(|e| arg_err(e.to_string()))?;
-    let mut files = Vec::new();
-    for (file, c) in members {
-        let text = ron::ser::to_string_pretty(&c, ron::ser::PrettyConfig::default())
-            .expect("a case serialises");
-        crate::output::atomic_write(&file, text.as_bytes()).map_err(|e| arg_err(e.to_string()))?;
-        files.push(file);
-    }
-    Ok(files)
-}
-
-/// `DIR/ensemble.csv`: per base case (member names `<base>_e<k>`), the members, how many
-/// completed, and the mean and standard deviation of the upper, lower and pending counts.
-/// Returns the same as a text table.
-pub fn write_ensemble(rows: &[SweepRow], dir: &Path) -> std::io::Result<String> {
+/// `DIR/ensemble.csv`: per ensemble (points that differ only in `member`), the members, how
+/// many completed, and the mean and standard deviation of the upper, lower and pending counts.
+/// Returns the same as a text table; `None` when no point is an ensemble member.
+pub fn write_ensemble(rows: &[SweepRow], dir: &Path) -> std::io::Result<Option<String>> {
     let mut groups: std::collections::BTreeMap<String, Vec<&SweepRow>> = Default::default();
     for r in rows {
+        if !r.params.iter().any(|(k, _)| k == "member") {
+            continue;
+        }
         let base = match r.case.rfind("_e") {
-            Some(i) if r.case[i + 2..].chars().all(|c| c.is_ascii_digit()) => &r.case[..i],
-            _ => &r.case,
+            Some(i) => r.case[..i].to_string(),
+            None => r.case.clone(),
         };
-        groups.entry(base.to_string()).or_default().push(r);
+        groups.entry(base).or_default().push(r);
+    }
+    if groups.is_empty() {
+        return Ok(None);
     }
     let stats = |v: &[f64]| -> (f64, f64) {
         if v.is_empty() {
@@ -274,24 +496,24 @@ pub fn write_ensemble(rows: &[SweepRow], dir: &Path) -> std::io::Result<String> 
         "case,members,completed,upper_mean,upper_sd,lower_mean,lower_sd,pending_mean\n",
     );
     let mut table = format!(
-        "{:<24} {:>7} {:>9} {:>13} {:>13} {:>8}\n",
+        "{:<28} {:>7} {:>9} {:>13} {:>13} {:>8}\n",
         "ensemble", "members", "completed", "upper", "lower", "pending"
     );
     for (base, rs) in &groups {
         let done: Vec<&&SweepRow> = rs.iter().filter(|r| r.status == "completed").collect();
-        let get = |f: fn(&SweepRow) -> Option<u64>| -> Vec<f64> {
+        let vals = |f: fn(&SweepRow) -> Option<u64>| -> Vec<f64> {
             done.iter().filter_map(|r| f(r).map(|x| x as f64)).collect()
         };
-        let (um, us) = stats(&get(|r| r.upper));
-        let (lm, ls) = stats(&get(|r| r.lower));
-        let (pm, _) = stats(&get(|r| r.pending));
+        let (um, us) = stats(&vals(|r| r.upper));
+        let (lm, ls) = stats(&vals(|r| r.lower));
+        let (pm, _) = stats(&vals(|r| r.pending));
         csv += &format!(
             "{base},{},{},{um},{us},{lm},{ls},{pm}\n",
             rs.len(),
             done.len()
         );
         table += &format!(
-            "{:<24} {:>7} {:>9} {:>6.2} +- {:<4.2} {:>6.2} +- {:<4.2} {:>8.2}\n",
+            "{:<28} {:>7} {:>9} {:>6.2} +- {:<4.2} {:>6.2} +- {:<4.2} {:>8.2}\n",
             base,
             rs.len(),
             done.len(),
@@ -303,7 +525,7 @@ pub fn write_ensemble(rows: &[SweepRow], dir: &Path) -> std::io::Result<String> 
         );
     }
     crate::output::atomic_write(&dir.join("ensemble.csv"), csv.as_bytes())?;
-    Ok(table)
+    Ok(Some(table))
 }
 
 /// Quote a word for a POSIX shell.
@@ -318,39 +540,33 @@ fn sh_quote(s: &str) -> String {
     }
 }
 
-/// A SLURM job-array script that runs each case with `rbcflow run` (the same arguments this
-/// sweep would use), one array task per line of `cases.txt`. Collect afterwards with
-/// `rbcflow sweep --collect`.
-pub fn slurm_script(
-    exe: &Path,
-    cases: &[SweepCase],
-    dir: &Path,
-    threads: usize,
-    run_args: &[String],
-) -> (String, String) {
+/// A SLURM job-array script (`sbatch --array`): task k runs line k of `DIR/cases.txt` with
+/// `rbcflow run`, exactly as the sweep would. Run one task by hand with
+/// `SLURM_ARRAY_TASK_ID=1 bash DIR/sweep.slurm`; gather with `rbcflow sweep ... --collect DIR`.
+pub fn slurm_script(exe: &Path, points: &[Point], dir: &Path, threads: usize) -> (String, String) {
     let mut list = String::new();
-    for c in cases {
-        list += &format!("{}\t{}\n", c.case.display(), c.stem);
+    for p in points {
+        list += &format!("{}\t{}\n", p.case_file(dir).display(), p.name);
     }
-    let extra: Vec<String> = run_args.iter().map(|a| sh_quote(a)).collect();
     let script = format!(
         "#!/bin/bash\n\
-         # Written by `rbcflow sweep --emit slurm`: one array task per line of cases.txt.\n\
-         # Submit with: sbatch {dir}/sweep.slurm   then collect with: rbcflow sweep --collect --out {dir} CASES...\n\
+         # Written by `rbcflow sweep --emit`: one array task per line of cases.txt.\n\
+         # Submit with: sbatch {dir}/sweep.slurm   (or run one task: SLURM_ARRAY_TASK_ID=1 bash {dir}/sweep.slurm)\n\
+         # Gather with: rbcflow sweep <the same inputs> --collect {dir}\n\
          #SBATCH --job-name=rbcflow-sweep\n\
          #SBATCH --array=1-{n}\n\
          #SBATCH --cpus-per-task={threads}\n\
          #SBATCH --output={dir}/logs/%a.log\n\
          set -euo pipefail\n\
+         mkdir -p {dir}/logs\n\
          line=$(sed -n \"${{SLURM_ARRAY_TASK_ID}}p\" {list})\n\
          case_file=$(printf '%s' \"$line\" | cut -f1)\n\
-         stem=$(printf '%s' \"$line\" | cut -f2)\n\
-         exec {exe} run \"$case_file\" --out {dir}/\"$stem\" --quiet --threads {threads} {extra}\n",
+         name=$(printf '%s' \"$line\" | cut -f2)\n\
+         exec {exe} run \"$case_file\" --out {dir}/\"$name\" --quiet --force --threads {threads}\n",
         dir = sh_quote(&dir.display().to_string()),
-        n = cases.len(),
+        n = points.len(),
         list = sh_quote(&dir.join("cases.txt").display().to_string()),
         exe = sh_quote(&exe.display().to_string()),
-        extra = extra.join(" "),
     );
     (script, list)
 }
@@ -360,20 +576,28 @@ mod tests {
     use super::*;
 
     #[test]
-    fn stems_and_quoting() {
-        let a = SweepCase::new(Path::new("cases/paper/sym_s0.481_h0.ron"));
-        assert_eq!(a.stem, "sym_s0.481_h0");
-        let b = SweepCase::new(Path::new("other/sym_s0.481_h0.ron"));
-        assert!(duplicate_stem(&[a.clone(), b]).is_some());
-        assert!(duplicate_stem(&[a]).is_none());
+    fn specs_are_told_from_cases_and_quoting_is_safe() {
+        assert!(is_spec("// a sweep\n\nSweep(base: \"x.ron\")"));
+        assert!(!is_spec("Case(name: \"x\")"));
         assert_eq!(sh_quote("a b'c"), r"'a b'\''c'");
         assert_eq!(sh_quote("--dx"), "--dx");
+        let s = parse_spec(
+            "Sweep(base: \"b.ron\", vary: (dx_m: [1e-6, 5e-7], collision: [Bgk, Trt]))",
+            "t",
+        )
+        .unwrap();
+        assert_eq!(s.vary.dx_m.len(), 2);
+        assert!(parse_spec("Sweep(base: \"b.ron\", vary: (dxm: [1e-6]))", "t").is_err());
     }
 
     #[test]
     fn a_missing_summary_is_a_missing_row() {
-        let c = SweepCase::new(Path::new("nope.ron"));
-        let r = read_row(&c, Path::new("/nonexistent-rbcflow-dir"), Some(1));
+        let p = Point {
+            name: "nope".into(),
+            case: Case::parse(include_str!("../cases/poiseuille.ron"), "t").unwrap(),
+            params: vec![("dx_m".into(), "1e-6".into())],
+        };
+        let r = read_row(&p, Path::new("/nonexistent-rbcflow-dir"), Some(1));
         assert_eq!(r.status, "missing");
         let csv = to_csv(&[r]);
         assert_eq!(csv.lines().count(), 2);

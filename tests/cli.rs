@@ -363,15 +363,21 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
     ];
     let o = rbcflow(&args);
     assert!(o.status.success(), "{}", stderr(&o));
-    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let csv = std::fs::read_to_string(out.join("index.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().collect();
     assert_eq!(rows.len(), 3, "{csv}");
     assert!(rows[1].starts_with("a,completed,end_time,0,"), "{csv}");
     assert!(rows[2].starts_with("b,completed,end_time,0,"), "{csv}");
     assert!(out.join("a/summary.json").is_file() && out.join("logs/b.log").is_file());
-    // The same sweep again would overwrite finished runs: refused without --force.
+    assert!(out.join("cases/a.ron").is_file());
+    // Run again: both points are complete, so nothing runs and the table is rewritten.
     let again = rbcflow(&args);
-    assert_eq!(again.status.code(), Some(2), "{}", stderr(&again));
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert!(
+        stderr(&again).contains("2 of 2 points already completed"),
+        "{}",
+        stderr(&again)
+    );
 
     // A bad case anywhere in the list: exit 2, naming the file, and nothing started.
     let bad = write_case(&inputs, "bad.ron", &text.replace("tau:", "tau_typo:"));
@@ -510,4 +516,76 @@ fn sweep_ensembles_perturb_the_cells_and_tabulate_the_spread() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(!out2.exists());
+}
+
+/// A sweep spec expands into the cartesian product of its values; `--emit` writes a job-array
+/// script whose tasks run one point each, and `--collect` gathers them.
+#[test]
+fn sweep_specs_expand_emit_a_job_array_and_collect() {
+    let dir = tmp("spec");
+    std::fs::create_dir_all(&dir).unwrap();
+    let base = common::case_path("poiseuille.ron");
+    let spec = dir.join("grid.ron");
+    std::fs::write(
+        &spec,
+        format!(
+            "// two resolutions, two collisions\nSweep(base: {:?}, vary: (dx_m: [1e-6, 0.5e-6], collision: [Bgk, Trt], until_s: [2e-5]))\n",
+            base.to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    let emit = dir.join("emitted");
+    let o = rbcflow(&[
+        "sweep",
+        spec.to_str().unwrap(),
+        "--emit",
+        emit.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let list = std::fs::read_to_string(emit.join("cases.txt")).unwrap();
+    assert_eq!(list.lines().count(), 4, "{list}");
+    // Run array task 3 as the scheduler would.
+    let st = Command::new("bash")
+        .arg(emit.join("sweep.slurm"))
+        .env("SLURM_ARRAY_TASK_ID", "3")
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let o = rbcflow(&[
+        "sweep",
+        spec.to_str().unwrap(),
+        "--collect",
+        emit.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let index = std::fs::read_to_string(emit.join("index.csv")).unwrap();
+    let rows: Vec<&str> = index.lines().collect();
+    assert!(
+        rows[0].starts_with("case,dx_m,collision,until_s,status"),
+        "{index}"
+    );
+    assert_eq!(rows.len(), 5, "{index}");
+    assert!(
+        rows[3].starts_with("grid_dx5e-7_bgk_until2e-5,5e-7,bgk,2e-5,completed"),
+        "{index}"
+    );
+    assert_eq!(
+        rows.iter().filter(|r| r.contains(",missing,")).count(),
+        3,
+        "{index}"
+    );
+    // An unknown field in the spec is refused, naming the file and the place.
+    std::fs::write(&spec, "Sweep(base: \"x.ron\", vary: (dxm: [1e-6]))").unwrap();
+    let o = rbcflow(&[
+        "sweep",
+        spec.to_str().unwrap(),
+        "--out",
+        dir.join("x").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("grid.ron") && stderr(&o).contains("line 1"),
+        "{}",
+        stderr(&o)
+    );
 }
