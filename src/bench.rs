@@ -50,6 +50,7 @@ fn base_case(name: &str, dx_m: f64, size_m: (f64, f64), geometry: Vec<Region>) -
             collision: CollisionKind::Bgk,
             trt_magic: MAGIC_POISEUILLE,
             precision: Precision::F64,
+            boundary: Default::default(),
         },
         drive: DriveSpec {
             pressure_gradient_pa_m: 1.2e6,

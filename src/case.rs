@@ -58,6 +58,28 @@ pub struct LatticeSpec {
     pub trt_magic: f64,
     #[serde(default = "default_precision")]
     pub precision: Precision,
+    /// How walls reflect: `HalfWay` bounce-back (the default; exact for walls half-way
+    /// between nodes, mass-conserving) or `Bouzidi` interpolated bounce-back (uses the
+    /// shapes' true position on curved walls).
+    #[serde(default)]
+    pub boundary: WallRule,
+}
+
+/// The wall boundary treatment (see `lattice::boundary` and `lattice::bouzidi`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum WallRule {
+    #[default]
+    HalfWay,
+    Bouzidi,
+}
+
+impl WallRule {
+    pub fn name(self) -> &'static str {
+        match self {
+            WallRule::HalfWay => "halfway",
+            WallRule::Bouzidi => "bouzidi",
+        }
+    }
 }
 
 fn default_magic() -> f64 {
@@ -207,6 +229,7 @@ pub struct Overrides {
     pub until_s: Option<f64>,
     /// IB kernel (cells only).
     pub kernel: Option<crate::ib::Kernel>,
+    pub boundary: Option<WallRule>,
 }
 
 impl Overrides {
@@ -228,6 +251,9 @@ impl Overrides {
         }
         if let (Some(k), Some(cells)) = (self.kernel, case.cells.as_mut()) {
             cells.kernel = k;
+        }
+        if let Some(b) = self.boundary {
+            case.lattice.boundary = b;
         }
     }
 }

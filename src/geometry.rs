@@ -122,20 +122,25 @@ pub struct Geometry {
     pub solid: Array2<bool>,
 }
 
+/// Whether the point `(x, y)` (m) is fluid: `regions` applied in order to a plane that
+/// starts as all wall. The mask is this sampled at the node centres.
+pub fn is_fluid(regions: &[Region], x: f64, y: f64) -> bool {
+    let mut fluid = false;
+    for r in regions {
+        match r {
+            Region::Union(s) if s.contains(x, y) => fluid = true,
+            Region::Difference(s) if s.contains(x, y) => fluid = false,
+            _ => {}
+        }
+    }
+    fluid
+}
+
 impl Geometry {
     /// Sample `regions` at the node centres of `grid`.
     pub fn sample(grid: Grid, regions: &[Region]) -> Self {
         let solid = Array2::from_shape_fn((grid.ny, grid.nx), |(j, i)| {
-            let (x, y) = (grid.x_m(i), grid.y_m(j));
-            let mut fluid = false;
-            for r in regions {
-                match r {
-                    Region::Union(s) if s.contains(x, y) => fluid = true,
-                    Region::Difference(s) if s.contains(x, y) => fluid = false,
-                    _ => {}
-                }
-            }
-            !fluid
+            !is_fluid(regions, grid.x_m(i), grid.y_m(j))
         });
         Geometry { grid, solid }
     }

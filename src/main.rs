@@ -267,6 +267,12 @@ enum KernelArg {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+enum BoundaryArg {
+    Halfway,
+    Bouzidi,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 enum PrecisionArg {
     F32,
     F64,
@@ -288,6 +294,9 @@ struct OverrideArgs {
     /// Immersed-boundary kernel for spreading and interpolation (cells only).
     #[arg(long)]
     kernel: Option<KernelArg>,
+    /// Wall treatment: half-way bounce-back or Bouzidi's interpolated bounce-back.
+    #[arg(long)]
+    boundary: Option<BoundaryArg>,
     /// Stop at this physical time (s) instead of the case's stop rule.
     #[arg(long, value_name = "SECONDS")]
     until: Option<f64>,
@@ -315,6 +324,10 @@ impl OverrideArgs {
                 KernelArg::Peskin4 => rbcflow::ib::Kernel::Peskin4,
                 KernelArg::Roma3 => rbcflow::ib::Kernel::Roma3,
                 KernelArg::Linear2 => rbcflow::ib::Kernel::Linear2,
+            }),
+            boundary: self.boundary.map(|b| match b {
+                BoundaryArg::Halfway => rbcflow::case::WallRule::HalfWay,
+                BoundaryArg::Bouzidi => rbcflow::case::WallRule::Bouzidi,
             }),
         }
     }

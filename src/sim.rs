@@ -70,7 +70,14 @@ impl<T: Storage> Simulation<T> {
             scene.grid().nx,
             scene.grid().ny,
         );
-        let fluid = Fluid::<T>::at_rest(plan);
+        let mut fluid = Fluid::<T>::at_rest(plan);
+        if scene.case.lattice.boundary == crate::case::WallRule::Bouzidi {
+            fluid.set_link_fractions(crate::lattice::bouzidi::link_fractions(
+                fluid.plan(),
+                &scene.geometry.grid,
+                &scene.case.geometry,
+            ));
+        }
         let force = UniformForce {
             fx: scene.force_lat,
             fy: 0.0,

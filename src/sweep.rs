@@ -13,7 +13,7 @@
 //! ```
 //!
 //! The points are the cartesian product of the `vary` lists (fields: `dx_m`, `tau`,
-//! `collision`, `precision`, `kernel`, `until_s`, `k_b`), in that order, times the ensemble
+//! `collision`, `precision`, `kernel`, `until_s`, `boundary`, `k_b`), in that order, times the ensemble
 //! members. Command-line overrides apply to every point first; the spec's values then win.
 //!
 //! Layout of a sweep directory `DIR`:
@@ -46,6 +46,7 @@ pub struct Vary {
     pub until_s: Vec<f64>,
     /// Membrane stiffness of every cell file (J/m).
     pub k_b: Vec<f64>,
+    pub boundary: Vec<crate::case::WallRule>,
 }
 
 /// Seeded perturbations of every point (cell cases only).
@@ -215,7 +216,7 @@ pub fn points(
                 let tag = match k.as_str() {
                     "dx_m" => "dx",
                     "until_s" => "until",
-                    "collision" | "precision" | "kernel" => "",
+                    "collision" | "precision" | "kernel" | "boundary" => "",
                     other => other,
                 };
                 name += &format!("_{tag}{v}");

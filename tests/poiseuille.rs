@@ -82,3 +82,60 @@ fn f32_storage_tracks_f64() {
         / umax;
     assert!(err < 1e-4, "f32 vs f64: {err:e}");
 }
+
+/// A channel whose walls are not half-way between nodes (y = 10.3 and 29.8 um): half-way
+/// bounce-back puts them at the wrong place, Bouzidi's interpolated bounce-back at the right
+/// one. Both converge; Bouzidi is far more accurate at every resolution and at least second
+/// order.
+#[test]
+fn bouzidi_places_off_grid_walls_where_they_are() {
+    use rbcflow::case::{Overrides, Scene, WallRule};
+    use rbcflow::geometry::{Region, Shape};
+    let (a, b) = (10.3e-6, 29.8e-6);
+    let error = |dx: f64, rule: WallRule| -> f64 {
+        let mut case = common::case("poiseuille.ron");
+        case.geometry = vec![Region::Union(Shape::Strip {
+            y_min_m: a,
+            y_max_m: b,
+        })];
+        Overrides {
+            dx_m: Some(dx),
+            boundary: Some(rule),
+            ..Default::default()
+        }
+        .apply(&mut case);
+        let scene = Scene::new(case, "test").unwrap();
+        let (g, f, nu) = (scene.grid(), scene.force_lat, scene.nu_lat);
+        let solid = scene.geometry.solid.clone();
+        let mut sim = Simulation::<f64>::new(scene);
+        settle(&mut sim, 200, 1e-13, 2_000_000);
+        let m = sim.moments();
+        let (al, bl) = ((a - g.origin_m.1) / dx, (b - g.origin_m.1) / dx);
+        let umax = f / (8.0 * nu) * (bl - al).powi(2);
+        let e2: Vec<f64> = (0..g.ny)
+            .filter(|&j| !solid[[j, 0]])
+            .map(|j| {
+                let y = j as f64 + 0.5;
+                (m.ux[j * g.nx] - f / (2.0 * nu) * (y - al) * (bl - y)).powi(2)
+            })
+            .collect();
+        (e2.iter().sum::<f64>() / e2.len() as f64).sqrt() / umax
+    };
+    let hw: Vec<f64> = [1e-6, 0.5e-6]
+        .map(|dx| error(dx, WallRule::HalfWay))
+        .to_vec();
+    let bz: Vec<f64> = [1e-6, 0.5e-6]
+        .map(|dx| error(dx, WallRule::Bouzidi))
+        .to_vec();
+    let order = (bz[0] / bz[1]).log2();
+    println!("half-way {hw:?}, Bouzidi {bz:?} (order {order:.2})");
+    for k in 0..2 {
+        assert!(
+            bz[k] < 0.2 * hw[k],
+            "Bouzidi {} against half-way {}",
+            bz[k],
+            hw[k]
+        );
+    }
+    assert!(order > 1.8, "Bouzidi order {order}");
+}

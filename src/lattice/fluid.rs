@@ -8,6 +8,7 @@
 //! row writes only its own nodes and every reduction sums per-row results in row order, so the
 //! results do not depend on the number of threads.
 
+use super::bouzidi;
 use super::collision::{Collision, relax_forced};
 use super::forcing;
 use super::plan::{RowPlan, StreamPlan};
@@ -213,6 +214,9 @@ pub struct Fluid<T: Storage> {
     n: usize,
     src: Vec<T>,
     dst: Vec<T>,
+    /// Per row, per edge node: Bouzidi wall fractions ([`super::bouzidi`]); `None` for
+    /// half-way bounce-back.
+    fractions: Option<Vec<Vec<[f64; Q]>>>,
 }
 
 fn has_avx2() -> bool {
@@ -489,6 +493,8 @@ struct RowArgs<'a, T> {
     n: usize,
     src: &'a [T],
     out: RowWriter<T>,
+    /// Bouzidi wall fractions of this row's edge nodes, when the case uses them.
+    frac: Option<&'a [[f64; Q]]>,
 }
 
 /// Stream and collide the fluid nodes of row `j`: bulk runs with fixed offsets, then the
@@ -501,7 +507,9 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
     force: &F,
     vel: &V,
 ) {
-    let RowArgs { j, nx, n, src, out } = *a;
+    let RowArgs {
+        j, nx, n, src, out, ..
+    } = *a;
     let row_base = j * nx;
     for run in &row.bulk {
         let start = row_base + run.start as usize;
@@ -520,17 +528,33 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
         });
         stream_run(&s, d, len, start, coll, force, vel);
     }
-    for e in &row.edge {
+    for (k, e) in row.edge.iter().enumerate() {
         let i = e.i as usize;
         let idx = row_base + i;
+        // The pull source of direction q, x - c_q (wrapped in x).
+        let source = |q: usize| {
+            let si = (i as isize - CX[q] as isize).rem_euclid(nx as isize);
+            let sj = j as isize - CY[q] as isize;
+            sj as usize * nx + si as usize
+        };
         let mut g = [0.0f64; Q];
         for q in 0..Q {
             g[q] = if e.walls & (1 << q) != 0 {
-                src[OPP[q] * n + idx].to_f64()
+                let p = OPP[q];
+                let own_p = src[p * n + idx].to_f64();
+                match a.frac {
+                    // Half-way bounce-back.
+                    None => own_p,
+                    // Interpolated: see `super::bouzidi`. x - c_p is solid iff bit p is set.
+                    Some(fr) => bouzidi::incoming(
+                        fr[k][q],
+                        own_p,
+                        src[q * n + idx].to_f64(),
+                        (e.walls & (1 << p) == 0).then(|| src[p * n + source(p)].to_f64()),
+                    ),
+                }
             } else {
-                let si = (i as isize - CX[q] as isize).rem_euclid(nx as isize);
-                let sj = j as isize - CY[q] as isize;
-                src[q * n + sj as usize * nx + si as usize].to_f64()
+                src[q * n + source(q)].to_f64()
             };
         }
         let (fx, fy) = force.at(idx);
@@ -565,6 +589,7 @@ impl<T: Storage> Fluid<T> {
             n,
             src: vec![T::default(); Q * n],
             dst: vec![T::default(); Q * n],
+            fractions: None,
         }
     }
 
@@ -578,6 +603,16 @@ impl<T: Storage> Fluid<T> {
             let cf = CX[q] as f64 * fx + CY[q] as f64 * fy;
             self.src[q * self.n + idx] = T::from_f64(eq[q] + 3.0 * W[q] * cf);
         }
+    }
+
+    /// Use interpolated (Bouzidi) bounce-back with these wall fractions, one array per edge
+    /// node of the plan, row by row ([`super::bouzidi::link_fractions`]).
+    pub fn set_link_fractions(&mut self, fractions: Vec<Vec<[f64; Q]>>) {
+        assert_eq!(fractions.len(), self.plan.rows.len(), "one list per row");
+        for (f, r) in fractions.iter().zip(&self.plan.rows) {
+            assert_eq!(f.len(), r.edge.len(), "one entry per edge node");
+        }
+        self.fractions = Some(fractions);
     }
 
     pub fn plan(&self) -> &StreamPlan {
@@ -626,13 +661,21 @@ impl<T: Storage> Fluid<T> {
         let out = RowWriter(self.dst.as_mut_ptr());
         let min_rows = (ny / (8 * rayon::current_num_threads().max(1))).max(1);
         let avx2 = has_avx2();
+        let fractions = self.fractions.as_deref();
         self.plan
             .rows
             .par_iter()
             .enumerate()
             .with_min_len(min_rows)
             .for_each(|(j, row)| {
-                let args = RowArgs { j, nx, n, src, out };
+                let args = RowArgs {
+                    j,
+                    nx,
+                    n,
+                    src,
+                    out,
+                    frac: fractions.map(|f| f[j].as_slice()),
+                };
                 #[cfg(target_arch = "x86_64")]
                 if avx2 {
                     // SAFETY: `has_avx2` checked that the CPU has AVX2.

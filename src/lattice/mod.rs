@@ -5,12 +5,14 @@
 //! - [`collision`]: BGK and TRT
 //! - [`forcing`]: Guo forcing
 //! - [`boundary`]: half-way bounce-back
+//! - [`bouzidi`]: interpolated bounce-back for curved walls
 //! - [`plan`]: which nodes are streamed and how (fluid runs, wall links)
 //! - [`precision`]: f32 or f64 population storage
 //! - [`real`]: the arithmetic type (one node, or four at once)
 //! - [`fluid`]: the populations and the fused stream-collide kernel
 
 pub mod boundary;
+pub mod bouzidi;
 pub mod collision;
 pub mod equilibrium;
 pub mod fluid;
