@@ -199,6 +199,9 @@ pub fn points(
         );
         axis!(vary.until_s, "until_s", short(*v), |c, v| c.stop =
             crate::case::StopSpec::Time { end_s: *v });
+        axis!(vary.boundary, "boundary", v.name().to_string(), |c, v| {
+            c.lattice.boundary = *v
+        });
         axis!(
             vary.k_b,
             "k_b",
@@ -589,6 +592,42 @@ mod tests {
         .unwrap();
         assert_eq!(s.vary.dx_m.len(), 2);
         assert!(parse_spec("Sweep(base: \"b.ron\", vary: (dxm: [1e-6]))", "t").is_err());
+    }
+
+    #[test]
+    fn every_vary_field_makes_an_axis() {
+        let dir = std::env::temp_dir().join(format!("rbcflow_vary_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let spec = dir.join("s.ron");
+        let base = concat!(env!("CARGO_MANIFEST_DIR"), "/cases/single_cell_channel.ron");
+        std::fs::write(
+            &spec,
+            format!(
+                "Sweep(base: {base:?}, vary: (dx_m: [5e-7], tau: [1.0], collision: [Trt], \
+                 precision: [F64], kernel: [Peskin4], until_s: [1e-5], boundary: [Bouzidi], \
+                 k_b: [3e-11]))"
+            ),
+        )
+        .unwrap();
+        let p = points(&[spec], &Overrides::default(), None).unwrap();
+        let names: Vec<&str> = p[0].params.iter().map(|(k, _)| k.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "dx_m",
+                "tau",
+                "collision",
+                "precision",
+                "kernel",
+                "until_s",
+                "boundary",
+                "k_b"
+            ]
+        );
+        let c = &p[0].case;
+        assert_eq!(c.lattice.boundary, crate::case::WallRule::Bouzidi);
+        assert_eq!(c.cells.as_ref().unwrap().kernel, Kernel::Peskin4);
+        assert_eq!(c.cells.as_ref().unwrap().files[0].k_b, 3e-11);
     }
 
     #[test]
