@@ -429,6 +429,21 @@ impl Scene {
             if c.enabled {
                 positive("cells.contact.range_m", c.range_m)?;
                 positive("cells.contact.strength_n_m", c.strength_n_m)?;
+                let smallest = cells
+                    .files
+                    .iter()
+                    .map(|f| f.radius_m)
+                    .fold(f64::INFINITY, f64::min);
+                if c.range_m >= smallest {
+                    return Err(err(
+                        "cells.contact.range_m",
+                        format!(
+                            "{} m reaches across a whole cell (the smallest radius_m is {smallest} m): \
+                             contact is a short-range repulsion",
+                            c.range_m
+                        ),
+                    ));
+                }
             }
             if !(cells.perturb.max_shift_m.is_finite() && cells.perturb.max_shift_m >= 0.0) {
                 return Err(err(
@@ -441,6 +456,17 @@ impl Scene {
                 positive(&at("gap_m"), f.gap_m)?;
                 positive(&at("k_b"), f.k_b)?;
                 positive(&at("radius_m"), f.radius_m)?;
+                if f.radius_m < 2.0 * dx {
+                    return Err(err(
+                        &at("radius_m"),
+                        format!(
+                            "{} m is {:.3} lattice spacings: the immersed boundary needs a cell \
+                             several spacings across (dx_m at most radius_m / 2)",
+                            f.radius_m,
+                            f.radius_m / dx
+                        ),
+                    ));
+                }
                 if !(f.reduced_area > 0.05 && f.reduced_area <= 1.0) {
                     return Err(err(
                         &at("reduced_area"),

@@ -390,7 +390,9 @@ impl WallDistance {
     pub fn at(&self, x_m: f64, y_m: f64) -> (f64, [f64; 2]) {
         let g = &self.grid;
         let fx = (x_m - g.origin_m.0) / g.dx_m - 0.5;
-        let fy = ((y_m - g.origin_m.1) / g.dx_m - 0.5).clamp(0.0, (g.ny - 1) as f64 - 1e-9);
+        // (A box one node high has nothing to interpolate between in y.)
+        let fy =
+            ((y_m - g.origin_m.1) / g.dx_m - 0.5).clamp(0.0, (g.ny as f64 - 1.0 - 1e-9).max(0.0));
         let (i0, j0) = (fx.floor(), fy.floor());
         let (tx, ty) = (fx - i0, fy - j0);
         let nx = g.nx as i64;

@@ -589,3 +589,23 @@ fn sweep_specs_expand_emit_a_job_array_and_collect() {
         stderr(&o)
     );
 }
+
+/// Inputs the fuzzer found (fuzz/artifacts/case_parser/): refused with exit 2, never a panic.
+#[test]
+fn fuzzer_findings_are_refused_cleanly() {
+    let dir = tmp("fuzz_findings");
+    let base = "Case(name:\"\",fluid:(density_kg_m3:1,viscosity_pa_s:1),lattice:(dx_m:1,tau:1,\
+                collision:Bgk),drive:(pressure_gradient_pa_m:0),domain:(size_m:(1,1)),\
+                geometry:[Union(Strip(y_min_m:-1,y_max_m:2))],stop:Time(end_s:1),\
+                observe:(stations:[],flux:(parent_x_m:0,branch_x_m:0)),cells:(contact:\
+                (range_m:RANGE),files:[(count:1,gap_m:1,y_m:0,reduced_area:1,k_b:1)]))";
+    for (range, field) in [
+        ("1e20", "cells.contact.range_m"),
+        ("1e-7", "cells.files[0].radius_m"),
+    ] {
+        let p = write_case(&dir, "f.ron", &base.replace("RANGE", range));
+        let o = rbcflow(&["info", p.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains(field), "{}", stderr(&o));
+    }
+}

@@ -111,10 +111,10 @@ mod tests {
             dx_m: 1.0,
             origin_m: (0.0, 0.0),
         };
-        // Fluid from y = 1.3 to 10.5: nodes at 1.5 .. 9.5 are fluid.
+        // Fluid from y = 1.3 to 10: nodes at 1.5 .. 9.5 are fluid.
         let regions = vec![Region::Union(Shape::Strip {
             y_min_m: 1.3,
-            y_max_m: 10.5,
+            y_max_m: 10.0,
         })];
         let g = Geometry::sample(grid, &regions);
         let plan = StreamPlan::new(g.solid_slice(), grid.nx, grid.ny);
@@ -127,7 +127,7 @@ mod tests {
             (d[5] - 0.2).abs() < 1e-9 && (d[6] - 0.2).abs() < 1e-9,
             "{d:?}"
         );
-        // Row 9 (y = 9.5): the wall at 10.5 is exactly half-way: snapped to 0.5.
+        // Row 9 (y = 9.5): the wall at 10 is exactly half-way: snapped to 0.5.
         assert_eq!(f[9][0][4], 0.5);
     }
 
