@@ -385,7 +385,14 @@ impl CellSystem {
     ) -> Result<CellSystem, String> {
         let g = geometry.grid;
         let l = g.nx as f64 * g.dx_m;
-        let band = ((spec.contact.range_m.max(2.0 * g.dx_m)) / g.dx_m).ceil() as usize + 3;
+        // The distance field is needed out to the contact range (a disabled contact's range
+        // is ignored), and never beyond the box.
+        let range = if spec.contact.enabled {
+            spec.contact.range_m
+        } else {
+            0.0
+        };
+        let band = (((range.max(2.0 * g.dx_m)) / g.dx_m).ceil() as usize + 3).min(g.nx.max(g.ny));
         let wall = WallDistance::new(geometry, band);
         let clearance = if spec.contact.enabled {
             spec.contact.range_m

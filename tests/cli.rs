@@ -608,4 +608,15 @@ fn fuzzer_findings_are_refused_cleanly() {
         assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
         assert!(stderr(&o).contains(field), "{}", stderr(&o));
     }
+    // A disabled contact's huge range once sized the wall-distance band (minutes of work).
+    let slow = "Case(name:\"\",fluid:(density_kg_m3:1,viscosity_pa_s:1),lattice:(dx_m:1e-6,tau:1,\
+                collision:Bgk),drive:(pressure_gradient_pa_m:0),domain:(size_m:(20e-6,20e-6)),\
+                geometry:[Union(Strip(y_min_m:-1,y_max_m:30e-6))],stop:Time(end_s:1e-6),\
+                observe:(stations:[],flux:(parent_x_m:0,branch_x_m:0)),cells:(contact:\
+                (enabled:false,range_m:1e5),files:[(count:1,gap_m:1,y_m:10e-6,reduced_area:1,k_b:1)]))";
+    let p = write_case(&dir, "slow.ron", slow);
+    let t0 = std::time::Instant::now();
+    let o = rbcflow(&["info", p.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(t0.elapsed().as_secs() < 20);
 }
