@@ -434,6 +434,18 @@ impl Scene {
                     .iter()
                     .map(|f| f.radius_m)
                     .fold(f64::INFINITY, f64::min);
+                if c.range_m > MAX_CONTACT_SPACINGS * dx {
+                    return Err(err(
+                        "cells.contact.range_m",
+                        format!(
+                            "{} m is {:.1} lattice spacings; contact is short-range: at most \
+                             {MAX_CONTACT_SPACINGS} spacings ({} m at this dx_m)",
+                            c.range_m,
+                            c.range_m / dx,
+                            MAX_CONTACT_SPACINGS * dx
+                        ),
+                    ));
+                }
                 if c.range_m >= smallest {
                     return Err(err(
                         "cells.contact.range_m",
@@ -473,10 +485,31 @@ impl Scene {
                         format!("must lie in (0.05, 1], got {}", f.reduced_area),
                     ));
                 }
-                if f.nodes < 8 {
+                if !(8..=MAX_MEMBRANE_NODES).contains(&f.nodes) {
                     return Err(err(
                         &at("nodes"),
-                        format!("needs at least 8 nodes, got {}", f.nodes),
+                        format!(
+                            "must lie in 8..={MAX_MEMBRANE_NODES} (the paper uses 76), got {}",
+                            f.nodes
+                        ),
+                    ));
+                }
+                if !(RADIUS_RANGE_M.0..=RADIUS_RANGE_M.1).contains(&f.radius_m) {
+                    return Err(err(
+                        &at("radius_m"),
+                        format!(
+                            "must lie in [{:e}, {:e}] m (a red cell is 2.8e-6), got {}",
+                            RADIUS_RANGE_M.0, RADIUS_RANGE_M.1, f.radius_m
+                        ),
+                    ));
+                }
+                if cells.perturb.max_shift_m >= f.radius_m {
+                    return Err(err(
+                        "cells.perturb.max_shift_m",
+                        format!(
+                            "{} m is not a small shift: it must stay below the cell radius ({} m)",
+                            cells.perturb.max_shift_m, f.radius_m
+                        ),
                     ));
                 }
                 if f.count == 0 {
@@ -639,6 +672,15 @@ impl Scene {
 }
 
 const GIB: f64 = (1u64 << 30) as f64;
+
+/// Membrane nodes per cell, at most (the paper uses 76).
+pub const MAX_MEMBRANE_NODES: usize = 1000;
+/// Cell radii accepted (m): well around a red cell's 2.8 um. The shape relaxation's mass and
+/// friction (Table 1) are dimensional, so far outside this it takes millions of steps.
+pub const RADIUS_RANGE_M: (f64, f64) = (0.5e-6, 20e-6);
+/// Contact range, at most this many lattice spacings (the wall-distance field is computed
+/// out to it).
+pub const MAX_CONTACT_SPACINGS: f64 = 20.0;
 
 /// Peak memory of a run on `nodes` lattice nodes, in bytes (an upper estimate): two population
 /// grids, the moments (3 f64), the IB force and velocity fields and the wall distance (5 f64),

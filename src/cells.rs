@@ -392,7 +392,9 @@ impl CellSystem {
         } else {
             0.0
         };
-        let band = (((range.max(2.0 * g.dx_m)) / g.dx_m).ceil() as usize + 3).min(g.nx.max(g.ny));
+        // Computed in f64 and bounded before the conversion, so no range can overflow it.
+        let band =
+            ((range.max(2.0 * g.dx_m) / g.dx_m).ceil() + 3.0).min(g.nx.max(g.ny) as f64) as usize;
         let wall = WallDistance::new(geometry, band);
         let clearance = if spec.contact.enabled {
             spec.contact.range_m
@@ -703,6 +705,14 @@ impl CellSystem {
                 if !(p[0].is_finite() && p[1].is_finite()) {
                     return Some(format!("cell {} node {k} has a non-finite position", c.id));
                 }
+                let (y_lo, y_hi) = self.wall.y_range_m();
+                if p[1] <= y_lo || p[1] >= y_hi {
+                    return Some(format!(
+                        "cell {} node {k} at y = {:.4e} m is inside a wall: outside the box \
+                         ({y_lo:.4e} to {y_hi:.4e} m), whose y edges are walls",
+                        c.id, p[1]
+                    ));
+                }
                 let (d, _) = self.wall.at(p[0], p[1]);
                 if d <= 0.0 {
                     return Some(format!(
@@ -776,5 +786,5 @@ fn for_each_cell(cells: &mut [Cell], parallel: bool, f: impl Fn(&mut Cell) + Syn
 
 /// Number of branch stations `x_b + k L` at or left of `x` (k >= 0 counted from x_b).
 fn sys_crossings(x: f64, xb: f64, l: f64) -> i64 {
-    ((x - xb) / l).floor() as i64 + 1
+    (((x - xb) / l).floor() as i64).saturating_add(1)
 }

@@ -380,6 +380,12 @@ impl WallDistance {
         self.band_m
     }
 
+    /// The box's extent in y (m): its two y edges are walls.
+    pub fn y_range_m(&self) -> (f64, f64) {
+        let g = &self.grid;
+        (g.origin_m.1, g.origin_m.1 + g.ny as f64 * g.dx_m)
+    }
+
     /// The lattice spacing the field is sampled on (m).
     pub fn spacing_m(&self) -> f64 {
         self.grid.dx_m

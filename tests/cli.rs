@@ -620,3 +620,26 @@ fn fuzzer_findings_are_refused_cleanly() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(t0.elapsed().as_secs() < 20);
 }
+
+/// Every input saved by fuzzing (fuzz/artifacts/case_parser/: panics, hangs and memory
+/// blow-ups found while fuzzing the case parser) is refused with exit 2 and a message.
+#[test]
+fn saved_fuzz_artifacts_are_refused() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/artifacts/case_parser");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        let t0 = std::time::Instant::now();
+        let o = rbcflow(&["info", p.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{}: {}", p.display(), stderr(&o));
+        assert!(stderr(&o).starts_with("error: "), "{}", stderr(&o));
+        assert!(
+            t0.elapsed().as_secs() < 20,
+            "{} took {:?}",
+            p.display(),
+            t0.elapsed()
+        );
+        n += 1;
+    }
+    assert!(n >= 8);
+}
