@@ -2,20 +2,13 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use common::{rbcflow, stderr};
 
-fn rbcflow(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rbcflow"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rbcflow_cli_{}_{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+    common::fresh_tmp("cli", name)
 }
 
 fn write_case(dir: &Path, name: &str, text: &str) -> PathBuf {
@@ -27,10 +20,6 @@ fn write_case(dir: &Path, name: &str, text: &str) -> PathBuf {
 
 fn poiseuille_text() -> String {
     std::fs::read_to_string(common::case_path("poiseuille.ron")).unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 #[test]

@@ -4,28 +4,17 @@
 
 mod common;
 
+use common::{rbcflow, stderr};
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn rbcflow(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rbcflow"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
-
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rbcflow_rel_{}_{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
+    common::fresh_tmp("rel", name)
 }
 
 fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 /// One cell in the straight channel at dx = 0.5 um: cells, contact and IB all take part.

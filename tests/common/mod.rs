@@ -5,6 +5,7 @@ use rbcflow::case::{Case, Overrides, Scene};
 use rbcflow::lattice::{CollisionKind, Storage};
 use rbcflow::sim::Simulation;
 use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
 pub fn case_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -74,4 +75,24 @@ pub fn column_profile<T: Storage>(sim: &mut Simulation<T>) -> Vec<(f64, f64, f64
             (y, exact, m.ux[j * g.nx])
         })
         .collect()
+}
+
+/// Run the rbcflow binary with `args`.
+pub fn rbcflow(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rbcflow"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+/// A process's standard error as text.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A fresh (removed) temporary path for test `tag`/`name` of this process.
+pub fn fresh_tmp(tag: &str, name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rbcflow_{tag}_{}_{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
 }
