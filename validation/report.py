@@ -156,7 +156,11 @@ def main():
           "traffic but not the work), in 4-wide AVX2 packs; lbmpy generates AVX-512 with common "
           "subexpressions eliminated and compiles with -Ofast. An 8-wide AVX-512 pack was tried and "
           "was 2.5x slower (LLVM spilled it).",
-          "- `ib_fraction` for hct32_asym is above the 0.15 target.", ""]
+          "- `ib_fraction` for hct32_asym is above the 0.15 target.",
+          "- End to end, the 18 shipped Table 2-3 cases (`rbcflow sweep cases/paper/sym_s*_h*.ron "
+          "cases/paper/asym_s*_h*.ron --out out/tables18 --jobs 2 --threads 2`) took 858 s "
+          "(14.3 min; target 10), measured 2026-12-13 on this machine; every case stops as "
+          "diverged at 0.65-0.93 ms (see the README's \"Membrane stiffness\").", ""]
     open(os.path.join(HERE, "REPORT.md"), "w").write("\n".join(L) + "\n")
     print("\n".join(L))
 
