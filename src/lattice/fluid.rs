@@ -338,6 +338,56 @@ fn stream_run<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
     }
 }
 
+/// The per-node loop of [`uniform_run`] and [`field_run_9`]: slice the nine sources and the
+/// nine destinations (separate `&mut` parameters of the caller, so they cannot alias) to the
+/// run, then for each node `k` load `g`, run `body`, and store `g`. A macro, not a function,
+/// so that each caller keeps its slices as its own parameters (what lets LLVM vectorise).
+macro_rules! node_loop {
+    ($s:ident, [$d0:ident, $d1:ident, $d2:ident, $d3:ident, $d4:ident, $d5:ident, $d6:ident,
+     $d7:ident, $d8:ident], |$k:ident, $g:ident| $body:block) => {
+        let len = $d0.len();
+        let [s0, s1, s2, s3, s4, s5, s6, s7, s8] = $s;
+        let (s0, s1, s2, s3, s4) = (&s0[..len], &s1[..len], &s2[..len], &s3[..len], &s4[..len]);
+        let (s5, s6, s7, s8) = (&s5[..len], &s6[..len], &s7[..len], &s8[..len]);
+        let ($d1, $d2, $d3, $d4) = (
+            &mut $d1[..len],
+            &mut $d2[..len],
+            &mut $d3[..len],
+            &mut $d4[..len],
+        );
+        let ($d5, $d6, $d7, $d8) = (
+            &mut $d5[..len],
+            &mut $d6[..len],
+            &mut $d7[..len],
+            &mut $d8[..len],
+        );
+        for $k in 0..len {
+            #[allow(unused_mut)]
+            let mut $g = [
+                s0[$k].to_f64(),
+                s1[$k].to_f64(),
+                s2[$k].to_f64(),
+                s3[$k].to_f64(),
+                s4[$k].to_f64(),
+                s5[$k].to_f64(),
+                s6[$k].to_f64(),
+                s7[$k].to_f64(),
+                s8[$k].to_f64(),
+            ];
+            $body
+            $d0[$k] = T::from_f64($g[0]);
+            $d1[$k] = T::from_f64($g[1]);
+            $d2[$k] = T::from_f64($g[2]);
+            $d3[$k] = T::from_f64($g[3]);
+            $d4[$k] = T::from_f64($g[4]);
+            $d5[$k] = T::from_f64($g[5]);
+            $d6[$k] = T::from_f64($g[6]);
+            $d7[$k] = T::from_f64($g[7]);
+            $d8[$k] = T::from_f64($g[8]);
+        }
+    };
+}
+
 /// A bulk run under a uniform force, keeping no velocity: one node per iteration in plain
 /// scalar code, which the compiler's loop vectoriser turns into packed code. The nine
 /// destinations are separate `&mut` parameters so that the compiler knows they do not alias
@@ -359,45 +409,9 @@ fn uniform_run<T: Storage, C: Collision>(
     fx: f64,
     fy: f64,
 ) {
-    let len = d0.len();
-    let [s0, s1, s2, s3, s4, s5, s6, s7, s8] = s;
-    let (s0, s1, s2, s3, s4) = (&s0[..len], &s1[..len], &s2[..len], &s3[..len], &s4[..len]);
-    let (s5, s6, s7, s8) = (&s5[..len], &s6[..len], &s7[..len], &s8[..len]);
-    let (d1, d2, d3, d4) = (
-        &mut d1[..len],
-        &mut d2[..len],
-        &mut d3[..len],
-        &mut d4[..len],
-    );
-    let (d5, d6, d7, d8) = (
-        &mut d5[..len],
-        &mut d6[..len],
-        &mut d7[..len],
-        &mut d8[..len],
-    );
-    for k in 0..len {
-        let mut g = [
-            s0[k].to_f64(),
-            s1[k].to_f64(),
-            s2[k].to_f64(),
-            s3[k].to_f64(),
-            s4[k].to_f64(),
-            s5[k].to_f64(),
-            s6[k].to_f64(),
-            s7[k].to_f64(),
-            s8[k].to_f64(),
-        ];
+    node_loop!(s, [d0, d1, d2, d3, d4, d5, d6, d7, d8], |k, g| {
         update_node(&mut g, coll, fx, fy);
-        d0[k] = T::from_f64(g[0]);
-        d1[k] = T::from_f64(g[1]);
-        d2[k] = T::from_f64(g[2]);
-        d3[k] = T::from_f64(g[3]);
-        d4[k] = T::from_f64(g[4]);
-        d5[k] = T::from_f64(g[5]);
-        d6[k] = T::from_f64(g[6]);
-        d7[k] = T::from_f64(g[7]);
-        d8[k] = T::from_f64(g[8]);
-    }
+    });
 }
 
 /// A bulk run under a uniform force plus a per-node field, writing each node's velocity:
@@ -442,47 +456,12 @@ fn field_run_9<T: Storage, C: Collision>(
     vy: &mut [f64],
 ) {
     let len = d0.len();
-    let [s0, s1, s2, s3, s4, s5, s6, s7, s8] = s;
-    let (s0, s1, s2, s3, s4) = (&s0[..len], &s1[..len], &s2[..len], &s3[..len], &s4[..len]);
-    let (s5, s6, s7, s8) = (&s5[..len], &s6[..len], &s7[..len], &s8[..len]);
-    let (d1, d2, d3, d4) = (
-        &mut d1[..len],
-        &mut d2[..len],
-        &mut d3[..len],
-        &mut d4[..len],
-    );
-    let (d5, d6, d7, d8) = (
-        &mut d5[..len],
-        &mut d6[..len],
-        &mut d7[..len],
-        &mut d8[..len],
-    );
     let (fxs, fys, vx, vy) = (&fxs[..len], &fys[..len], &mut vx[..len], &mut vy[..len]);
-    for k in 0..len {
-        let mut g = [
-            s0[k].to_f64(),
-            s1[k].to_f64(),
-            s2[k].to_f64(),
-            s3[k].to_f64(),
-            s4[k].to_f64(),
-            s5[k].to_f64(),
-            s6[k].to_f64(),
-            s7[k].to_f64(),
-            s8[k].to_f64(),
-        ];
+    node_loop!(s, [d0, d1, d2, d3, d4, d5, d6, d7, d8], |k, g| {
         let (ux, uy) = update_node(&mut g, coll, g0.0 + fxs[k], g0.1 + fys[k]);
         vx[k] = ux;
         vy[k] = uy;
-        d0[k] = T::from_f64(g[0]);
-        d1[k] = T::from_f64(g[1]);
-        d2[k] = T::from_f64(g[2]);
-        d3[k] = T::from_f64(g[3]);
-        d4[k] = T::from_f64(g[4]);
-        d5[k] = T::from_f64(g[5]);
-        d6[k] = T::from_f64(g[6]);
-        d7[k] = T::from_f64(g[7]);
-        d8[k] = T::from_f64(g[8]);
-    }
+    });
 }
 
 /// What one row's update needs besides the operators.
