@@ -83,7 +83,9 @@ fn a_run_resumed_half_way_ends_bit_identical_to_a_straight_run() {
 #[test]
 fn sigint_checkpoints_and_exits_130_and_the_run_resumes() {
     let out = tmp("sigint");
-    let case = common::case_path("single_cell_channel.ron");
+    // The empty bifurcation: a run that never diverges, however long it is left going (the
+    // cell case at the paper's stiffness tears within a second of wall time).
+    let case = common::case_path("empty_asymmetric.ron");
     let mut child = Command::new(env!("CARGO_BIN_EXE_rbcflow"))
         .args([
             "run",
@@ -132,7 +134,20 @@ fn sigint_checkpoints_and_exits_130_and_the_run_resumes() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let straight = tmp("sigint_straight");
-    assert!(run(&straight, &until, "2", &[]).status.success());
+    let o = rbcflow(&[
+        "run",
+        case.to_str().unwrap(),
+        "--out",
+        straight.to_str().unwrap(),
+        "--quiet",
+        "--dx",
+        "0.5e-6",
+        "--until",
+        &until,
+        "--threads",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(
         summary(&out)["state_digest"],
         summary(&straight)["state_digest"]
