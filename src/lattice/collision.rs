@@ -59,34 +59,47 @@ pub fn relax_forced<R: Real>(
     omega_plus: f64,
     omega_minus: f64,
 ) {
+    // With even = (g_q + g_o)/2 and odd = (g_q - g_o)/2 for a direction q and its opposite o,
+    // the textbook update is
+    //   de = -w+ (even - w (base + 4.5 rho cu^2)) + s+ w (9 cu cf - 3 u.F)
+    //   dd = -w- (odd - 3 w rho cu) + s- 3 w cf
+    // with base = drho - 1.5 rho u^2 and s± = 1 - w±/2. Collected by what they multiply:
+    //   de = w (A + cu (B cu + C cf)) - (w+/2)(g_q + g_o),  A = w+ base - 3 s+ u.F,
+    //   dd = w (D cu + E cf) - (w-/2)(g_q - g_o),           B = 4.5 w+ rho, D = 3 w- rho,
+    // with C = 9 s+ and E = 3 s- constant. A, B, D are built once per node and scaled once
+    // per weight class, so each pair costs a handful of operations.
     let rho = R::splat(1.0) + drho;
     let usq = R::splat(1.5) * (ux * ux + uy * uy);
-    let uf3 = R::splat(3.0) * (ux * fx + uy * fy);
-    let (wp, wm) = (R::splat(omega_plus), R::splat(omega_minus));
-    let sp = R::splat(1.0 - 0.5 * omega_plus);
-    let sm = R::splat(1.0 - 0.5 * omega_minus);
-    // Node constants shared by every direction.
+    let uf = ux * fx + uy * fy;
+    let wp = R::splat(omega_plus);
     let base = drho - rho * usq;
-    let rho45 = R::splat(4.5) * rho;
-    let rho3 = R::splat(3.0) * rho;
-    let half = R::splat(0.5);
-    // Rest population: even only.
-    let w0 = R::splat(W[0]);
-    g[0] += -wp * (g[0] - w0 * base) - sp * w0 * uf3;
+    let a = wp * base - R::splat(3.0 * (1.0 - 0.5 * omega_plus)) * uf;
+    let b = R::splat(4.5 * omega_plus) * rho;
+    let d = R::splat(3.0 * omega_minus) * rho;
+    let c = 9.0 * (1.0 - 0.5 * omega_plus);
+    let e = 3.0 * (1.0 - 0.5 * omega_minus);
+    let (hwp, hwm) = (R::splat(0.5 * omega_plus), R::splat(0.5 * omega_minus));
+    // Per weight class (axis 1/9, diagonal 1/36): w A, w B, w C, w D, w E.
+    let class = |w: f64| {
+        (
+            R::splat(w) * a,
+            R::splat(w) * b,
+            R::splat(w * c),
+            R::splat(w) * d,
+            R::splat(w * e),
+        )
+    };
+    let axis = class(W[1]);
+    let diag = class(W[5]);
+    // Rest population: even only; its equilibrium and source give w0 A.
+    g[0] = (-wp).mul_add(g[0], R::splat(W[0]).mul_add(a, g[0]));
     for &q in &HALF {
         let o = OPP[q];
-        let w = R::splat(W[q]);
+        let (wa, wb, wc, wd, we) = if q < 5 { axis } else { diag };
         let cu = c_dot(q, ux, uy);
         let cf = c_dot(q, fx, fy);
-        // Even and odd parts of the equilibrium and of the source.
-        let eq_even = w * (base + rho45 * cu * cu);
-        let eq_odd = w * rho3 * cu;
-        let src_even = w * (R::splat(9.0) * cu * cf - uf3);
-        let src_odd = w * R::splat(3.0) * cf;
-        let even = half * (g[q] + g[o]);
-        let odd = half * (g[q] - g[o]);
-        let de = -wp * (even - eq_even) + sp * src_even;
-        let dd = -wm * (odd - eq_odd) + sm * src_odd;
+        let de = (-hwp).mul_add(g[q] + g[o], cu.mul_add(wb.mul_add(cu, wc * cf), wa));
+        let dd = (-hwm).mul_add(g[q] - g[o], wd.mul_add(cu, we * cf));
         g[q] += de + dd;
         g[o] += de - dd;
     }
@@ -200,6 +213,23 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// The f32 bulk arithmetic of f32 runs computes the same collision to f32 round-off.
+    #[test]
+    fn f32_arithmetic_tracks_f64() {
+        let (wp, wm) = Trt::new(0.8, 3.0 / 16.0).rates();
+        let g0: [f64; Q] = std::array::from_fn(|q| 0.01 * (q as f64 + 0.3).sin());
+        let (drho, ux, uy, fx, fy) = (0.004, 0.03, -0.02, 1e-5, -3e-6);
+        let mut a = g0;
+        relax_forced(&mut a, drho, ux, uy, fx, fy, wp, wm);
+        let mut b: [f32; Q] = std::array::from_fn(|q| g0[q] as f32);
+        let c = |v: f64| v as f32;
+        relax_forced(&mut b, c(drho), c(ux), c(uy), c(fx), c(fy), wp, wm);
+        for q in 0..Q {
+            assert!((a[q] - b[q] as f64).abs() < 1e-8, "q {q}: {} {}", a[q], b[q]);
+            assert!((a[q] - g0[q]).abs() > 1e-5, "q {q}: the collision must change g");
         }
     }
 

@@ -2,7 +2,7 @@
 //!
 //! Populations are stored as `g_i = f_i - w_i` (the deviation from the rest state at unit
 //! density). This keeps the stored numbers small, so f32 storage resolves the low-Mach velocity
-//! signal; the arithmetic itself is always f64.
+//! signal (see [`super::precision`] for what the arithmetic runs in).
 
 use super::real::Real;
 use super::stencil::{CX, CY, Q, W};

@@ -13,7 +13,7 @@ use super::collision::{Collision, relax_forced};
 use super::forcing;
 use super::plan::{RowPlan, StreamPlan};
 use super::precision::Storage;
-use super::real::{LANES, Lanes, Real, map_lanes};
+use super::real::{LANES, Lanes, Real, Scalar, map_lanes};
 use super::stencil::{CX, CY, OPP, Q, W, map_q};
 use rayon::prelude::*;
 
@@ -219,10 +219,10 @@ pub struct Fluid<T: Storage> {
     fractions: Option<Vec<Vec<[f64; Q]>>>,
 }
 
-fn has_avx2() -> bool {
+fn has_avx2_fma() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        std::is_x86_feature_detected!("avx2")
+        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -364,26 +364,26 @@ macro_rules! node_loop {
         for $k in 0..len {
             #[allow(unused_mut)]
             let mut $g = [
-                s0[$k].to_f64(),
-                s1[$k].to_f64(),
-                s2[$k].to_f64(),
-                s3[$k].to_f64(),
-                s4[$k].to_f64(),
-                s5[$k].to_f64(),
-                s6[$k].to_f64(),
-                s7[$k].to_f64(),
-                s8[$k].to_f64(),
+                s0[$k].to_calc(),
+                s1[$k].to_calc(),
+                s2[$k].to_calc(),
+                s3[$k].to_calc(),
+                s4[$k].to_calc(),
+                s5[$k].to_calc(),
+                s6[$k].to_calc(),
+                s7[$k].to_calc(),
+                s8[$k].to_calc(),
             ];
             $body
-            $d0[$k] = T::from_f64($g[0]);
-            $d1[$k] = T::from_f64($g[1]);
-            $d2[$k] = T::from_f64($g[2]);
-            $d3[$k] = T::from_f64($g[3]);
-            $d4[$k] = T::from_f64($g[4]);
-            $d5[$k] = T::from_f64($g[5]);
-            $d6[$k] = T::from_f64($g[6]);
-            $d7[$k] = T::from_f64($g[7]);
-            $d8[$k] = T::from_f64($g[8]);
+            $d0[$k] = T::from_calc($g[0]);
+            $d1[$k] = T::from_calc($g[1]);
+            $d2[$k] = T::from_calc($g[2]);
+            $d3[$k] = T::from_calc($g[3]);
+            $d4[$k] = T::from_calc($g[4]);
+            $d5[$k] = T::from_calc($g[5]);
+            $d6[$k] = T::from_calc($g[6]);
+            $d7[$k] = T::from_calc($g[7]);
+            $d8[$k] = T::from_calc($g[8]);
         }
     };
 }
@@ -409,6 +409,7 @@ fn uniform_run<T: Storage, C: Collision>(
     fx: f64,
     fy: f64,
 ) {
+    let (fx, fy) = (T::Calc::of(fx), T::Calc::of(fy));
     node_loop!(s, [d0, d1, d2, d3, d4, d5, d6, d7, d8], |k, g| {
         update_node(&mut g, coll, fx, fy);
     });
@@ -458,9 +459,11 @@ fn field_run_9<T: Storage, C: Collision>(
     let len = d0.len();
     let (fxs, fys, vx, vy) = (&fxs[..len], &fys[..len], &mut vx[..len], &mut vy[..len]);
     node_loop!(s, [d0, d1, d2, d3, d4, d5, d6, d7, d8], |k, g| {
-        let (ux, uy) = update_node(&mut g, coll, g0.0 + fxs[k], g0.1 + fys[k]);
-        vx[k] = ux;
-        vy[k] = uy;
+        let fx = T::Calc::of(g0.0 + fxs[k]);
+        let fy = T::Calc::of(g0.1 + fys[k]);
+        let (ux, uy) = update_node(&mut g, coll, fx, fy);
+        vx[k] = ux.to_f64();
+        vy[k] = uy.to_f64();
     });
 }
 
@@ -546,9 +549,10 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
     }
 }
 
-/// [`stream_row`] compiled for AVX2: the same operations in the same order, on wider registers.
+/// [`stream_row`] compiled for AVX2 and FMA: the same operations in the same order, on wider
+/// registers, with `mul_add` as one instruction.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn stream_row_avx2<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
     row: &RowPlan,
     a: &RowArgs<'_, T>,
@@ -639,7 +643,7 @@ impl<T: Storage> Fluid<T> {
         let src: &[T] = &self.src;
         let out = RowWriter(self.dst.as_mut_ptr());
         let min_rows = (ny / (8 * rayon::current_num_threads().max(1))).max(1);
-        let avx2 = has_avx2();
+        let avx2 = has_avx2_fma();
         let fractions = self.fractions.as_deref();
         self.plan
             .rows
@@ -657,7 +661,7 @@ impl<T: Storage> Fluid<T> {
                 };
                 #[cfg(target_arch = "x86_64")]
                 if avx2 {
-                    // SAFETY: `has_avx2` checked that the CPU has AVX2.
+                    // SAFETY: `has_avx2_fma` checked that the CPU has AVX2 and FMA.
                     unsafe { stream_row_avx2(row, &args, coll, force, vel) };
                     return;
                 }

@@ -1,11 +1,11 @@
-//! The number type the collision arithmetic is written in: `f64` for one node, or [`Lanes`]
-//! for four neighbouring nodes at once.
+//! The number type the collision arithmetic is written in: a [`Scalar`] (`f64`, or `f32` for
+//! the bulk of f32 runs) for one node, or [`Lanes`] for four neighbouring f64 nodes at once.
 //!
 //! The equilibrium, the Guo source and both collision operators are written once, generic over
-//! [`Real`]. The streaming kernel runs bulk rows four nodes at a time with `Lanes`, whose
-//! element-wise operations the compiler turns into SIMD instructions, and the rest node by
-//! node with `f64`. Each lane computes exactly what the scalar code computes, so the two
-//! paths agree to the last bit.
+//! [`Real`]. The streaming kernel's bulk loops are plain per-node code in the storage's
+//! [`Scalar`], which the compiler vectorises; other combinations run packs of `Lanes`; wall
+//! and seam nodes run node by node in `f64`. Each lane computes exactly what the scalar code
+//! computes, so the f64 paths agree to the last bit.
 
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
 
@@ -21,12 +21,61 @@ pub trait Real:
 {
     /// Every lane set to `v`.
     fn splat(v: f64) -> Self;
+
+    /// `self * a + b` with one rounding (fused multiply-add). The kernel is compiled with
+    /// the FMA instructions enabled where the CPU has them; elsewhere this is the (exact,
+    /// slower) library `fma`, so every machine computes the same bits.
+    fn mul_add(self, a: Self, b: Self) -> Self;
+}
+
+/// A plain floating-point number the kernel can compute in: `f64`, or `f32` for runs that
+/// store `f32` populations (the bulk arithmetic then runs at twice the SIMD width).
+pub trait Scalar: Real {
+    fn of(v: f64) -> Self;
+    fn to_f64(self) -> f64;
+}
+
+impl Scalar for f64 {
+    #[inline(always)]
+    fn of(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl Scalar for f32 {
+    #[inline(always)]
+    fn of(v: f64) -> Self {
+        v as f32
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
+impl Real for f32 {
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        v as f32
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f32::mul_add(self, a, b)
+    }
 }
 
 impl Real for f64 {
     #[inline(always)]
     fn splat(v: f64) -> Self {
         v
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, b)
     }
 }
 
@@ -84,5 +133,10 @@ impl Real for Lanes {
     #[inline(always)]
     fn splat(v: f64) -> Self {
         Lanes([v; LANES])
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        let (x, y, z) = (self.0, a.0, b.0);
+        Lanes(map_lanes(|l| x[l].mul_add(y[l], z[l])))
     }
 }
