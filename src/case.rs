@@ -683,7 +683,8 @@ pub const RADIUS_RANGE_M: (f64, f64) = (0.5e-6, 20e-6);
 pub const MAX_CONTACT_SPACINGS: f64 = 20.0;
 
 /// Peak memory of a run on `nodes` lattice nodes, in bytes (an upper estimate): two population
-/// grids, the moments (3 f64), the IB force and velocity fields and the wall distance (5 f64),
+/// grids (the two-grid kernel's pair, or the in-place kernel's one array and the copy a
+/// checkpoint or digest makes), the moments (3 f64), the IB force and velocity fields and the wall distance (5 f64),
 /// and an output snapshot in flight (SI fields and the serialised VTK text, about 12 f64),
 /// plus the mask and plan.
 pub fn memory_estimate_bytes(nodes: f64, precision: Precision) -> f64 {

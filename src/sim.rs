@@ -248,7 +248,7 @@ impl<T: Storage> Simulation<T> {
     /// Hex digest of the bits of every population and membrane node position
     /// ([`checkpoint::state_digest`]).
     pub fn state_digest(&self) -> String {
-        checkpoint::state_digest(self.fluid.populations(), self.cells())
+        checkpoint::state_digest(&self.fluid.populations(), self.cells())
     }
 
     /// Wall time spent so far in the cells' part of the step (membrane and contact forces,

@@ -140,3 +140,99 @@ fn kernel_velocity_matches_the_moments() {
         assert!((uy[k] - m.uy[k]).abs() <= 1e-14 * umax, "node {k}");
     }
 }
+
+/// Run `steps` steps of a perturbed asymmetric bifurcation with a uniform force (no
+/// velocity kept) or with a per-node force field and the velocity written out (the IB path),
+/// under the given streaming scheme. Returns the populations, moments and last velocities.
+fn streamed<T: Storage>(
+    streaming: rbcflow::lattice::Streaming,
+    field: bool,
+    steps: usize,
+) -> (Vec<T>, Vec<f64>, Vec<f64>) {
+    use rbcflow::lattice::{FieldForce, Fluid, StreamPlan, Trt, UniformForce, VelocityField};
+    let sc = common::scene(
+        "empty_asymmetric.ron",
+        Overrides {
+            dx_m: Some(1e-6),
+            ..Default::default()
+        },
+    );
+    let g = sc.grid();
+    let solid = sc.geometry.solid_slice();
+    let plan = StreamPlan::new(solid, g.nx, g.ny);
+    let mut fluid = Fluid::<T>::with_streaming(plan, streaming);
+    let n = g.nodes();
+    let mut s = 5;
+    for idx in (0..n).filter(|&k| !solid[k]) {
+        let (d, ux, uy) = (
+            1e-3 * noise(&mut s),
+            1e-2 * noise(&mut s),
+            1e-2 * noise(&mut s),
+        );
+        fluid.set_node(idx, d, ux, uy, sc.force_lat, 0.0);
+    }
+    let uniform = UniformForce {
+        fx: sc.force_lat,
+        fy: 0.0,
+    };
+    let fx: Vec<f64> = (0..n).map(|_| 1e-5 * noise(&mut s)).collect();
+    let fy: Vec<f64> = (0..n).map(|_| 1e-5 * noise(&mut s)).collect();
+    let coll = Trt::new(0.9, 3.0 / 16.0);
+    let (mut ux, mut uy) = (vec![0.0; n], vec![0.0; n]);
+    for _ in 0..steps {
+        if field {
+            let f = FieldForce {
+                uniform,
+                fx: &fx,
+                fy: &fy,
+            };
+            fluid.step_with(&coll, &f, &VelocityField::new(&mut ux, &mut uy));
+        } else {
+            fluid.step(&coll, &uniform);
+        }
+    }
+    let mut m = rbcflow::lattice::Moments::zeros(n);
+    fluid.moments(&uniform, &mut m);
+    m.ux.extend_from_slice(&ux);
+    m.uy.extend_from_slice(&uy);
+    (fluid.populations().to_vec(), m.ux, m.uy)
+}
+
+/// The in-place (AA) kernel computes the same numbers as the two-grid kernel, to the last
+/// bit, after odd and even step counts, with a uniform force and with the IB force field,
+/// in both precisions; and it conserves mass as exactly.
+#[test]
+fn in_place_streaming_equals_two_grid_streaming() {
+    use rbcflow::lattice::Streaming::{InPlace, TwoGrid};
+    fn same<T: Storage>(a: &[T], b: &[T]) -> bool {
+        a.len() == b.len()
+            && a.iter()
+                .zip(b)
+                .all(|(x, y)| x.to_f64().to_bits() == y.to_f64().to_bits())
+    }
+    for field in [false, true] {
+        for steps in [1, 2, 7, 40] {
+            let (pa, ua, va) = streamed::<f64>(InPlace, field, steps);
+            let (pb, ub, vb) = streamed::<f64>(TwoGrid, field, steps);
+            assert!(
+                same(&pa, &pb),
+                "f64 populations, field {field}, {steps} steps"
+            );
+            assert!(
+                same(&ua, &ub) && same(&va, &vb),
+                "f64 velocity, field {field}, {steps} steps"
+            );
+            let (pa, ua, _) = streamed::<f32>(InPlace, field, steps);
+            let (pb, ub, _) = streamed::<f32>(TwoGrid, field, steps);
+            assert!(
+                same(&pa, &pb),
+                "f32 populations, field {field}, {steps} steps"
+            );
+            assert!(same(&ua, &ub), "f32 velocity, field {field}, {steps} steps");
+        }
+    }
+    // And the comparison can fail: one step more is a different state.
+    let (pa, _, _) = streamed::<f64>(InPlace, false, 7);
+    let (pb, _, _) = streamed::<f64>(TwoGrid, false, 8);
+    assert!(!same(&pa, &pb));
+}

@@ -228,8 +228,16 @@ mod tests {
         let c = |v: f64| v as f32;
         relax_forced(&mut b, c(drho), c(ux), c(uy), c(fx), c(fy), wp, wm);
         for q in 0..Q {
-            assert!((a[q] - b[q] as f64).abs() < 1e-8, "q {q}: {} {}", a[q], b[q]);
-            assert!((a[q] - g0[q]).abs() > 1e-5, "q {q}: the collision must change g");
+            assert!(
+                (a[q] - b[q] as f64).abs() < 1e-8,
+                "q {q}: {} {}",
+                a[q],
+                b[q]
+            );
+            assert!(
+                (a[q] - g0[q]).abs() > 1e-5,
+                "q {q}: the collision must change g"
+            );
         }
     }
 

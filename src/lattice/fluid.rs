@@ -1,16 +1,20 @@
-//! Fluid state and the fused stream-collide kernel.
+//! Fluid state and the fused stream-collide kernels.
 //!
-//! Layout: structure of arrays, `f[q * n + j * nx + i]`, two copies (read and write) swapped
-//! after every step. What is stored is the *post-collision* state, weight-shifted
-//! (`g = f* - w`). One step pulls each fluid node's populations from its neighbours (or, across
-//! a wall, reflects its own: [`super::boundary`]), computes the moments, collides with Guo
-//! forcing and writes the result. Rows are independent, so they run in parallel with rayon; each
-//! row writes only its own nodes and every reduction sums per-row results in row order, so the
+//! Layout: structure of arrays, `f[q * n + j * nx + i]`. What a step leaves is the
+//! *post-collision* state, weight-shifted (`g = f* - w`). The default kernel streams in place
+//! in one array (the AA pattern, [`super::inplace`]); the two-grid kernel here pulls each fluid
+//! node's populations from its neighbours in one array (or, across a wall, reflects its own:
+//! [`super::boundary`], [`super::bouzidi`]), collides with Guo forcing and writes the other,
+//! then swaps them. Both compute the same numbers to the last bit; whatever the scheme,
+//! [`Fluid::populations`], [`Fluid::moments`] and [`Fluid::total_mass`] see the last
+//! collision's populations. Rows are independent, so they run in parallel with rayon; each row
+//! writes only its own nodes and every reduction sums per-row results in row order, so the
 //! results do not depend on the number of threads.
 
 use super::bouzidi;
 use super::collision::{Collision, relax_forced};
 use super::forcing;
+use super::inplace;
 use super::plan::{RowPlan, StreamPlan};
 use super::precision::Storage;
 use super::real::{LANES, Lanes, Real, Scalar, map_lanes};
@@ -197,29 +201,54 @@ impl VelocitySink for VelocityField<'_> {
 
 /// Raw pointer shared by row tasks that write disjoint indices.
 #[derive(Clone, Copy)]
-struct RowWriter<T>(*mut T);
+pub(super) struct RowWriter<T>(pub(super) *mut T);
 unsafe impl<T: Send> Send for RowWriter<T> {}
 unsafe impl<T: Send> Sync for RowWriter<T> {}
 
 impl<T> RowWriter<T> {
     /// A method, not a field access, so that closures capture the whole (Sync) wrapper.
-    fn ptr(&self) -> *mut T {
+    pub(super) fn ptr(&self) -> *mut T {
         self.0
     }
+}
+
+/// How a [`Fluid`] streams its populations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Streaming {
+    /// One array, the AA pattern ([`super::inplace`]): two transfers of nine populations per
+    /// node and step instead of three, half the memory. The default.
+    InPlace,
+    /// Two arrays, pull from one and write the other. Interpolated (Bouzidi) bounce-back
+    /// needs it.
+    TwoGrid,
+}
+
+/// Where the in-place kernel's array keeps the last collision's populations `g*_q(x)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Layout {
+    /// After an even step (and at the start): in slot q' of x. The next step is odd.
+    Swapped,
+    /// After an odd step: in slot q of x + c_q, or slot q' of x where x + c_q is a wall.
+    Pushed,
 }
 
 /// The populations of a lattice and the plan that streams them.
 pub struct Fluid<T: Storage> {
     plan: StreamPlan,
     n: usize,
+    /// The populations: for two-grid streaming the last collision's, `q * n + idx`; in place,
+    /// the one array in the arrangement `layout` says.
     src: Vec<T>,
+    /// Two-grid streaming's second array; empty in place.
     dst: Vec<T>,
+    /// `Some` when streaming in place.
+    layout: Option<Layout>,
     /// Per row, per edge node: Bouzidi wall fractions ([`super::bouzidi`]); `None` for
     /// half-way bounce-back.
     fractions: Option<Vec<Vec<[f64; Q]>>>,
 }
 
-fn has_avx2_fma() -> bool {
+pub(super) fn has_avx2_fma() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
@@ -233,7 +262,7 @@ fn has_avx2_fma() -> bool {
 /// One node's (or one pack of nodes') collision: moments, force-corrected velocity, Guo
 /// source, relaxation. Returns the velocity.
 #[inline(always)]
-fn update_node<R: Real, C: Collision>(g: &mut [R; Q], coll: &C, fx: R, fy: R) -> (R, R) {
+pub(super) fn update_node<R: Real, C: Collision>(g: &mut [R; Q], coll: &C, fx: R, fy: R) -> (R, R) {
     let zero = R::splat(0.0);
     let (mut drho, mut jx, mut jy) = (zero, zero, zero);
     for q in 0..Q {
@@ -564,36 +593,129 @@ unsafe fn stream_row_avx2<T: Storage, C: Collision, F: BodyForce, V: VelocitySin
 }
 
 impl<T: Storage> Fluid<T> {
-    /// A fluid at rest with unit density on every fluid node.
+    /// A fluid at rest with unit density on every fluid node, streamed in place.
     pub fn at_rest(plan: StreamPlan) -> Self {
+        Self::with_streaming(plan, Streaming::InPlace)
+    }
+
+    /// A fluid at rest, streamed as asked.
+    pub fn with_streaming(plan: StreamPlan, streaming: Streaming) -> Self {
         let n = plan.nx * plan.ny;
+        let two = streaming == Streaming::TwoGrid;
         Fluid {
             plan,
             n,
             src: vec![T::default(); Q * n],
-            dst: vec![T::default(); Q * n],
+            dst: if two {
+                vec![T::default(); Q * n]
+            } else {
+                Vec::new()
+            },
+            layout: (!two).then_some(Layout::Swapped),
             fractions: None,
+        }
+    }
+
+    pub fn streaming(&self) -> Streaming {
+        if self.layout.is_some() {
+            Streaming::InPlace
+        } else {
+            Streaming::TwoGrid
+        }
+    }
+
+    /// The last collision's population `g*_q` at node `(i, j)`, whose wall-link mask is
+    /// `walls`, wherever the streaming scheme keeps it.
+    #[inline(always)]
+    fn post(&self, q: usize, i: usize, j: usize, walls: u16) -> T {
+        let (nx, n) = (self.plan.nx, self.n);
+        let idx = j * nx + i;
+        match self.layout {
+            None => self.src[q * n + idx],
+            Some(Layout::Swapped) => self.src[OPP[q] * n + idx],
+            Some(Layout::Pushed) => {
+                if walls & (1 << OPP[q]) != 0 {
+                    self.src[OPP[q] * n + idx]
+                } else {
+                    let si = (i as isize + CX[q] as isize).rem_euclid(nx as isize) as usize;
+                    let sj = (j as isize + CY[q] as isize) as usize;
+                    self.src[q * n + sj * nx + si]
+                }
+            }
+        }
+    }
+
+    /// Visit every fluid node of row `j` as `(i, walls)`: bulk runs, then edge nodes.
+    fn visit_row(&self, j: usize, mut f: impl FnMut(usize, u16)) {
+        let row = &self.plan.rows[j];
+        for run in &row.bulk {
+            (run.start as usize..run.end as usize).for_each(|i| f(i, 0));
+        }
+        for e in &row.edge {
+            f(e.i as usize, e.walls);
+        }
+    }
+
+    /// The last collision's populations, `q * n + idx`, zero on solid nodes.
+    fn canonical(&self) -> Vec<T> {
+        let n = self.n;
+        let mut out = vec![T::default(); Q * n];
+        for j in 0..self.plan.ny {
+            self.visit_row(j, |i, walls| {
+                let idx = j * self.plan.nx + i;
+                for q in 0..Q {
+                    out[q * n + idx] = self.post(q, i, j, walls);
+                }
+            });
+        }
+        out
+    }
+
+    /// Lay `pops` (`q * n + idx`, the last collision's) into the storage.
+    fn put_canonical(&mut self, pops: &[T]) {
+        let n = self.n;
+        match self.layout {
+            None => self.src.copy_from_slice(pops),
+            Some(_) => {
+                for q in 0..Q {
+                    self.src[OPP[q] * n..(OPP[q] + 1) * n]
+                        .copy_from_slice(&pops[q * n..(q + 1) * n]);
+                }
+                self.layout = Some(Layout::Swapped);
+            }
         }
     }
 
     /// Set one node's state to the equilibrium of `(1 + drho, ux, uy)` under force `(fx, fy)`,
     /// so that [`Fluid::moments`] returns exactly these values there.
     pub fn set_node(&mut self, idx: usize, drho: f64, ux: f64, uy: f64, fx: f64, fy: f64) {
+        if self.layout == Some(Layout::Pushed) {
+            let pops = self.canonical();
+            self.put_canonical(&pops);
+        }
+        // Two-grid storage keeps g*_q in slot q; in-place (swapped) storage in slot q'.
+        let slot = |q: usize| if self.layout.is_some() { OPP[q] } else { q };
         let rho = 1.0 + drho;
         let eq = super::equilibrium::shifted(drho, ux - 0.5 * fx / rho, uy - 0.5 * fy / rho);
         // Post-collision momentum is rho u + F/2; the shift above put it at rho u - F/2.
         for q in 0..Q {
             let cf = CX[q] as f64 * fx + CY[q] as f64 * fy;
-            self.src[q * self.n + idx] = T::from_f64(eq[q] + 3.0 * W[q] * cf);
+            self.src[slot(q) * self.n + idx] = T::from_f64(eq[q] + 3.0 * W[q] * cf);
         }
     }
 
     /// Use interpolated (Bouzidi) bounce-back with these wall fractions, one array per edge
-    /// node of the plan, row by row ([`super::bouzidi::link_fractions`]).
+    /// node of the plan, row by row ([`super::bouzidi::link_fractions`]). Bouzidi needs
+    /// two-grid streaming, so an in-place fluid switches to it (keeping its state).
     pub fn set_link_fractions(&mut self, fractions: Vec<Vec<[f64; Q]>>) {
         assert_eq!(fractions.len(), self.plan.rows.len(), "one list per row");
         for (f, r) in fractions.iter().zip(&self.plan.rows) {
             assert_eq!(f.len(), r.edge.len(), "one entry per edge node");
+        }
+        if self.layout.is_some() {
+            self.src = self.canonical();
+            self.dst = vec![T::default(); Q * self.n];
+            self.layout = None;
         }
         self.fractions = Some(fractions);
     }
@@ -602,9 +724,13 @@ impl<T: Storage> Fluid<T> {
         &self.plan
     }
 
-    /// The stored (post-collision, weight-shifted) populations, `q * n + idx`.
-    pub fn populations(&self) -> &[T] {
-        &self.src
+    /// The last collision's (weight-shifted) populations, `q * n + idx`, zero on solid
+    /// nodes: the same numbers whichever streaming scheme runs.
+    pub fn populations(&self) -> std::borrow::Cow<'_, [T]> {
+        match self.layout {
+            None => std::borrow::Cow::Borrowed(&self.src),
+            Some(_) => std::borrow::Cow::Owned(self.canonical()),
+        }
     }
 
     /// Replace the stored populations (from a checkpoint; same layout as
@@ -617,13 +743,13 @@ impl<T: Storage> Fluid<T> {
                 self.src.len()
             ));
         }
-        self.src.copy_from_slice(populations);
+        self.put_canonical(populations);
         Ok(())
     }
 
-    /// Bytes held by the two population arrays.
+    /// Bytes held by the population arrays.
     pub fn bytes(&self) -> usize {
-        2 * Q * self.n * std::mem::size_of::<T>()
+        (self.src.len() + self.dst.len()) * std::mem::size_of::<T>()
     }
 
     /// Advance one time step.
@@ -639,6 +765,10 @@ impl<T: Storage> Fluid<T> {
         force: &F,
         vel: &V,
     ) {
+        if let Some(layout) = self.layout {
+            self.step_in_place(layout == Layout::Swapped, coll, force, vel);
+            return;
+        }
         let (nx, ny, n) = (self.plan.nx, self.plan.ny, self.n);
         let src: &[T] = &self.src;
         let out = RowWriter(self.dst.as_mut_ptr());
@@ -670,14 +800,42 @@ impl<T: Storage> Fluid<T> {
         std::mem::swap(&mut self.src, &mut self.dst);
     }
 
+    /// One AA-pattern step ([`super::inplace`]): odd (gather and scatter) or even (local).
+    fn step_in_place<C: Collision, F: BodyForce, V: VelocitySink>(
+        &mut self,
+        odd: bool,
+        coll: &C,
+        force: &F,
+        vel: &V,
+    ) {
+        let (nx, ny, n) = (self.plan.nx, self.plan.ny, self.n);
+        let a = RowWriter(self.src.as_mut_ptr());
+        let min_rows = (ny / (8 * rayon::current_num_threads().max(1))).max(1);
+        let avx2 = has_avx2_fma();
+        self.plan
+            .rows
+            .par_iter()
+            .enumerate()
+            .with_min_len(min_rows)
+            .for_each(|(j, row)| {
+                let args = inplace::RowArgs { j, nx, n, a, odd };
+                #[cfg(target_arch = "x86_64")]
+                if avx2 {
+                    // SAFETY: `has_avx2_fma` checked that the CPU has AVX2 and FMA.
+                    unsafe { inplace::row_avx2(row, &args, coll, force, vel) };
+                    return;
+                }
+                inplace::row(row, &args, coll, force, vel);
+            });
+        self.layout = Some(if odd { Layout::Pushed } else { Layout::Swapped });
+    }
+
     /// Density deviation and force-corrected velocity of the current state.
     ///
     /// The stored post-collision momentum is `rho u + F/2` (BGK and TRT alike), so
     /// `u = (sum_q c_q g*_q - F/2) / rho`.
     pub fn moments<F: BodyForce>(&self, force: &F, out: &mut Moments) {
-        let (nx, n) = (self.plan.nx, self.n);
-        let src = &self.src;
-        let plan = &self.plan;
+        let nx = self.plan.nx;
         out.drho
             .par_chunks_mut(nx)
             .zip(out.ux.par_chunks_mut(nx))
@@ -687,12 +845,11 @@ impl<T: Storage> Fluid<T> {
                 dr.fill(0.0);
                 ux.fill(0.0);
                 uy.fill(0.0);
-                let row = &plan.rows[j];
-                let mut visit = |i: usize| {
+                self.visit_row(j, |i, walls| {
                     let idx = j * nx + i;
                     let (mut d, mut jx, mut jy) = (0.0, 0.0, 0.0);
                     for q in 0..Q {
-                        let gq = src[q * n + idx].to_f64();
+                        let gq = self.post(q, i, j, walls).to_f64();
                         d += gq;
                         jx += CX[q] as f64 * gq;
                         jy += CY[q] as f64 * gq;
@@ -702,37 +859,23 @@ impl<T: Storage> Fluid<T> {
                     dr[i] = d;
                     ux[i] = (jx - 0.5 * fx) / rho;
                     uy[i] = (jy - 0.5 * fy) / rho;
-                };
-                for run in &row.bulk {
-                    (run.start as usize..run.end as usize).for_each(&mut visit);
-                }
-                for e in &row.edge {
-                    visit(e.i as usize);
-                }
+                });
             });
     }
 
     /// Total mass, `sum over fluid nodes of rho`, summed row by row in a fixed order.
     pub fn total_mass(&self) -> f64 {
-        let (nx, n) = (self.plan.nx, self.n);
-        let src = &self.src;
-        let per_row: Vec<f64> = self
-            .plan
-            .rows
-            .par_iter()
-            .enumerate()
-            .map(|(j, row)| {
-                let node = |i: usize| -> f64 {
-                    let idx = j * nx + i;
-                    1.0 + (0..Q).map(|q| src[q * n + idx].to_f64()).sum::<f64>()
-                };
-                let bulk: f64 = row
-                    .bulk
-                    .iter()
-                    .flat_map(|r| r.start as usize..r.end as usize)
-                    .map(node)
-                    .sum();
-                bulk + row.edge.iter().map(|e| node(e.i as usize)).sum::<f64>()
+        let per_row: Vec<f64> = (0..self.plan.ny)
+            .into_par_iter()
+            .map(|j| {
+                let mut sum = 0.0;
+                self.visit_row(j, |i, walls| {
+                    sum += 1.0
+                        + (0..Q)
+                            .map(|q| self.post(q, i, j, walls).to_f64())
+                            .sum::<f64>();
+                });
+                sum
             })
             .collect();
         per_row.iter().sum()

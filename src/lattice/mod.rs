@@ -9,7 +9,8 @@
 //! - [`plan`]: which nodes are streamed and how (fluid runs, wall links)
 //! - [`precision`]: f32 or f64 population storage
 //! - [`real`]: the arithmetic type (one node, or four at once)
-//! - [`fluid`]: the populations and the fused stream-collide kernel
+//! - [`fluid`]: the populations and the fused stream-collide kernel (two-grid)
+//! - [`inplace`]: the in-place (AA pattern) stream-collide kernel, the default
 
 pub mod boundary;
 pub mod bouzidi;
@@ -17,6 +18,7 @@ pub mod collision;
 pub mod equilibrium;
 pub mod fluid;
 pub mod forcing;
+pub mod inplace;
 pub mod plan;
 pub mod precision;
 pub mod real;
@@ -24,7 +26,8 @@ pub mod stencil;
 
 pub use collision::{Bgk, Collision, CollisionKind, Trt};
 pub use fluid::{
-    BodyForce, FieldForce, Fluid, Moments, NoVelocity, UniformForce, VelocityField, VelocitySink,
+    BodyForce, FieldForce, Fluid, Moments, NoVelocity, Streaming, UniformForce, VelocityField,
+    VelocitySink,
 };
 pub use plan::StreamPlan;
 pub use precision::{Precision, Storage};
