@@ -8,7 +8,7 @@ use crate::case::{
     ObserveSpec, OutputSpec, Scene, StopSpec,
 };
 use crate::geometry::{Region, Shape};
-use crate::lattice::{CollisionKind, Precision, Storage};
+use crate::lattice::{CollisionKind, Precision, Storage, Streaming};
 use crate::sim::Simulation;
 use serde::Serialize;
 use std::time::Instant;
@@ -35,6 +35,8 @@ pub struct BenchScene {
     pub name: &'static str,
     pub case: Case,
     pub steps: u64,
+    /// The streaming kernel, if not the default (in place).
+    pub streaming: Option<Streaming>,
 }
 
 fn base_case(name: &str, dx_m: f64, size_m: (f64, f64), geometry: Vec<Region>) -> Case {
@@ -108,8 +110,16 @@ pub fn scenes() -> Vec<BenchScene> {
         c.lattice.precision = p;
         v.push(BenchScene {
             name: "channel_2048",
+            case: c.clone(),
+            steps: 20,
+            streaming: None,
+        });
+        // The same with the two-grid pull kernel, for the ratio in one run.
+        v.push(BenchScene {
+            name: "channel_2048_twogrid",
             case: c,
             steps: 20,
+            streaming: Some(Streaming::TwoGrid),
         });
         let mut c = base_case(
             "bifurcation_asym",
@@ -122,6 +132,7 @@ pub fn scenes() -> Vec<BenchScene> {
             name: "bifurcation_asym",
             case: c,
             steps: 400,
+            streaming: None,
         });
         // 560 x 160 box, all fluid: the populations fit in cache.
         let mut c = base_case(
@@ -138,6 +149,7 @@ pub fn scenes() -> Vec<BenchScene> {
             name: "box_560x160",
             case: c,
             steps: 400,
+            streaming: None,
         });
         // The hematocrit-32 % asymmetric case (80 cells) as shipped, at its default dx.
         let mut c = Case::parse(include_str!("../cases/paper/asym_hct80.ron"), "asym_hct80")
@@ -149,6 +161,7 @@ pub fn scenes() -> Vec<BenchScene> {
             name: "hct32_asym",
             case: c,
             steps: 200,
+            streaming: None,
         });
     }
     v
@@ -166,9 +179,17 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Median wall time of `reps` repetitions of `steps` steps, and the IB share of the
 /// repetition that took that median time (the mean share if `reps` is even).
-fn time_scene<T: Storage>(scene: Scene, steps: u64, reps: usize) -> (usize, usize, f64, f64) {
+fn time_scene<T: Storage>(
+    scene: Scene,
+    streaming: Option<Streaming>,
+    steps: u64,
+    reps: usize,
+) -> (usize, usize, f64, f64) {
     let (nx, ny) = (scene.grid().nx, scene.grid().ny);
     let mut sim = Simulation::<T>::new(scene);
+    if let Some(s) = streaming {
+        sim.fluid_mut().set_streaming(s);
+    }
     sim.advance((steps / 4).max(2));
     let runs: Vec<(f64, f64)> = (0..reps)
         .map(|_| {
@@ -190,8 +211,8 @@ pub fn run_scene(b: &BenchScene, reps: usize) -> BenchRecord {
     let fluid = scene.geometry.fluid_nodes() as f64;
     let precision = scene.case.lattice.precision;
     let (nx, ny, seconds, ib_fraction) = match precision {
-        Precision::F32 => time_scene::<f32>(scene, b.steps, reps),
-        Precision::F64 => time_scene::<f64>(scene, b.steps, reps),
+        Precision::F32 => time_scene::<f32>(scene, b.streaming, b.steps, reps),
+        Precision::F64 => time_scene::<f64>(scene, b.streaming, b.steps, reps),
     };
     let updates = b.steps as f64 / seconds / 1e6;
     BenchRecord {

@@ -203,8 +203,8 @@ fn cmd_bench(a: BenchArgs) -> ExitCode {
         .collect();
     if scenes.is_empty() {
         return usage_error(
-            "--only names no benchmark scene (channel_2048, bifurcation_asym, box_560x160, \
-             hct32_asym)",
+            "--only names no benchmark scene (channel_2048, channel_2048_twogrid, bifurcation_asym, \
+             box_560x160, hct32_asym)",
         );
     }
     if a.reps == 0 {

@@ -104,13 +104,14 @@ def main():
          "counts fluid nodes only (solid nodes are never visited). `ib_fraction` is the share of the "
          "step time spent in membrane and contact forces, spreading, interpolation and moving.", "",
          "| scene | size | precision | threads | steps | median s | MLUPS | fluid MLUPS | ib_fraction "
-         "| share of the two-grid roofline |",
+         "| share of its kernel's roofline |",
          "|---|---|---|---|---|---|---|---|---|---|"]
     for r in ours:
         roof = ""
-        if r["name"] == "channel_2048":
+        if r["name"] in ("channel_2048", "channel_2048_twogrid"):
             bpp = 8 if r["precision"] == "f64" else 4
-            roof = f"{100 * r['mlups'] / roofline_mlups(bpp, False):.0f} %"
+            in_place = r["name"] == "channel_2048"
+            roof = f"{100 * r['mlups'] / roofline_mlups(bpp, in_place):.0f} %"
         L.append(f"| {r['name']} | {r['nx']}x{r['ny']} | {r['precision']} | {r['threads']} | "
                  f"{r['steps']} | {r['seconds']:.4f} | {r['mlups']:.1f} | {r['fluid_mlups']:.1f} | "
                  f"{r['ib_fraction']:.3f} | {roof} |")
@@ -119,8 +120,17 @@ def main():
           "moves 3 x 9 populations per node (read, write, write-allocate): "
           f"{roofline_mlups(8, False):.0f} MLUPS in f64, {roofline_mlups(4, False):.0f} in f32. "
           "An in-place kernel (AA pattern) moves 2 x 9: "
-          f"{roofline_mlups(8, True):.0f} and {roofline_mlups(4, True):.0f}. rbcflow's kernel is "
-          "two-grid (pull); `box_560x160` fits in cache and measures the arithmetic alone.", ""]
+          f"{roofline_mlups(8, True):.0f} and {roofline_mlups(4, True):.0f}. rbcflow streams in "
+          "place (AA pattern) by default; `channel_2048_twogrid` is the same scene on its two-grid "
+          "pull kernel (used for Bouzidi walls), in the same run. `box_560x160` fits in cache and "
+          "measures the arithmetic alone.", ""]
+    two = {r["precision"]: r for r in ours if r["name"] == "channel_2048_twogrid"}
+    one = {r["precision"]: r for r in ours if r["name"] == "channel_2048"}
+    for prec in ["f64", "f32"]:
+        if prec in two and prec in one:
+            L.append(f"- {prec}: in place / two-grid = {one[prec]['mlups'] / two[prec]['mlups']:.2f} "
+                     "on the 2048^2 channel.")
+    L.append("")
     if theirs:
         by = {(r["name"], r["precision"]): r for r in theirs}
         ver = theirs[0].get("lbmpy_version", "?")
@@ -143,8 +153,16 @@ def main():
                 m = o.get("mlups_median")
                 L.append(f"| {mine} | {prec} | {r['mlups']:.1f} | {what} | {fmt(m)} | "
                          f"{r['mlups'] / m:.2f} |")
-        L += ["", "The bar (issue 4) is rbcflow at least as fast as lbmpy's AA kernel. It is not met; "
-              "see \"What falls short\" below.", ""]
+        ratios = []
+        for prec in ["f64", "f32"]:
+            r = next((x for x in ours if x["name"] == "channel_2048" and x["precision"] == prec), None)
+            o = by.get(("aa_2048", prec))
+            if r and o:
+                ratios.append(f"{prec} {r['mlups'] / o['mlups_median']:.2f}")
+        met = all(float(x.split()[1]) >= 1.0 for x in ratios) and ratios
+        L += ["", "The bar (issue 4) is rbcflow at least as fast as lbmpy's AA kernel at 2048^2 "
+              f"(ratios {', '.join(ratios)}): " + ("met." if met else "not met; see \"What falls "
+              "short\" below."), ""]
     else:
         L += ["## Side by side with lbmpy", "", "lbmpy was not available when this report was "
               "written (`pip install lbmpy==2.0 pystencils==2.0`, then `report.py --run`).", ""]

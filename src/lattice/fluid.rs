@@ -616,6 +616,30 @@ impl<T: Storage> Fluid<T> {
         }
     }
 
+    /// Switch the streaming scheme, keeping the state. Interpolated walls need two grids.
+    pub fn set_streaming(&mut self, streaming: Streaming) {
+        if streaming == self.streaming() {
+            return;
+        }
+        assert!(
+            streaming == Streaming::TwoGrid || self.fractions.is_none(),
+            "interpolated (Bouzidi) walls need two-grid streaming"
+        );
+        let pops = self.canonical();
+        match streaming {
+            Streaming::TwoGrid => {
+                self.src = pops;
+                self.dst = vec![T::default(); Q * self.n];
+                self.layout = None;
+            }
+            Streaming::InPlace => {
+                self.dst = Vec::new();
+                self.layout = Some(Layout::Swapped);
+                self.put_canonical(&pops);
+            }
+        }
+    }
+
     pub fn streaming(&self) -> Streaming {
         if self.layout.is_some() {
             Streaming::InPlace
@@ -712,11 +736,7 @@ impl<T: Storage> Fluid<T> {
         for (f, r) in fractions.iter().zip(&self.plan.rows) {
             assert_eq!(f.len(), r.edge.len(), "one entry per edge node");
         }
-        if self.layout.is_some() {
-            self.src = self.canonical();
-            self.dst = vec![T::default(); Q * self.n];
-            self.layout = None;
-        }
+        self.set_streaming(Streaming::TwoGrid);
         self.fractions = Some(fractions);
     }
 
