@@ -299,7 +299,7 @@ impl Lcg {
 /// Minimal-image difference in x for a periodic box of length `l`.
 #[inline]
 fn wrap_dx(dx: f64, l: f64) -> f64 {
-    dx - l * (dx / l).round()
+    dx - l * crate::numeric::round(dx / l)
 }
 
 /// The contact force magnitude at distance `r`.
@@ -540,6 +540,7 @@ impl CellSystem {
             out.clear();
             out.resize(c.pos.len(), [0.0; 2]);
             let rc = contact.range_m;
+            let rc2 = rc * rc;
             // The wall distance changes by at most one metre per metre (and the bilinear
             // lookup adds at most a spacing of error), so a cell whose centroid is further
             // from the walls than its radius plus the range plus a margin has no node in
@@ -569,6 +570,10 @@ impl CellSystem {
                 let Some(shift) = boxes_within(me, ob, rc, l) else {
                     continue;
                 };
+                // When both cells and the range fit in half the box, the image `shift` that
+                // brings the boxes together is every in-range pair's minimal image, and no
+                // per-pair wrap is needed.
+                let one_image = (me[2] - me[0]) + (ob[2] - ob[0]) + 2.0 * rc < 0.5 * l;
                 for (k, p) in c.pos.iter().enumerate() {
                     // Only nodes within range of the other cell's box can feel it.
                     let px = p[0] + shift;
@@ -577,10 +582,14 @@ impl CellSystem {
                         continue;
                     }
                     for q in &other.pos {
-                        let dx = wrap_dx(p[0] - q[0], l);
+                        let dx = if one_image {
+                            px - q[0]
+                        } else {
+                            wrap_dx(p[0] - q[0], l)
+                        };
                         let dy = p[1] - q[1];
                         let r2 = dx * dx + dy * dy;
-                        if r2 < rc * rc {
+                        if r2 < rc2 {
                             let r = r2.sqrt().max(1e-30);
                             let f = repulsion(&contact, r);
                             out[k][0] += f * dx / r;
@@ -665,8 +674,13 @@ impl CellSystem {
             }
             let cen = c.centroid();
             let k = sys_crossings(cen[0], station.x_m, l);
-            while c.crossings < k {
-                c.crossings += 1;
+            // A centroid crosses the station at most once per step in any flow the lattice
+            // can carry (more is a box length per step). Only a membrane that has blown up
+            // since the last stability check jumps further, and the next check stops the
+            // run: record one passage for the jump, not one per box length, so that a
+            // runaway position cannot fill the memory with passages.
+            if c.crossings < k {
+                c.crossings = k;
                 c.passages_s.push(t_s);
                 if c.first_branch.is_none() {
                     c.first_branch = Some(if cen[1] > station.split_y_m {

@@ -399,7 +399,7 @@ impl WallDistance {
         // (A box one node high has nothing to interpolate between in y.)
         let fy =
             ((y_m - g.origin_m.1) / g.dx_m - 0.5).clamp(0.0, (g.ny as f64 - 1.0 - 1e-9).max(0.0));
-        let (i0, j0) = (fx.floor(), fy.floor());
+        let (i0, j0) = (crate::numeric::floor(fx), crate::numeric::floor(fy));
         let (tx, ty) = (fx - i0, fy - j0);
         let nx = g.nx as i64;
         let i0 = (i0 as i64).rem_euclid(nx) as usize;

@@ -55,6 +55,7 @@
 //! once per point and per axis, and allocate nothing.
 
 use crate::geometry::Grid;
+use crate::numeric;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -166,22 +167,28 @@ pub struct Weights1D {
     pub len: usize,
 }
 
+/// Positions further than this many spacings from node 0 are treated as if they were this
+/// far: only a membrane that has blown apart gets there (the next stability check stops the
+/// run), and it keeps the node indices, and sums of them, far from `i64` overflow.
+const MAX_R_LATTICE: f64 = 1.0e15;
+
 /// Weights for a point at `r` lattice spacings from node 0's centre.
 #[inline]
 fn weights_lattice(kernel: Kernel, r: f64) -> Weights1D {
+    let r = r.clamp(-MAX_R_LATTICE, MAX_R_LATTICE);
     let len = kernel.support();
     let first = match kernel {
         // Nearest node and its two neighbours.
-        Kernel::Roma3 => (r + 0.5).floor() as i64 - 1,
+        Kernel::Roma3 => numeric::floor(r + 0.5) as i64 - 1,
         // Floor-based: len / 2 nodes on each side.
-        _ => r.floor() as i64 - (len as i64 / 2 - 1),
+        _ => numeric::floor(r) as i64 - (len as i64 / 2 - 1),
     };
     let mut w = [0.0; 4];
     if kernel == Kernel::Cosine {
         // The four distances are 1 + f, f, 1 - f, 2 - f with f = r - floor(r), and
         // cos(pi (d - m) / 2) cycles through cos, sin, -cos, -sin of one angle: one sin_cos
         // call instead of four cos calls, and the weights sum to 1 by construction.
-        let (sn, cs) = (0.5 * PI * (r - r.floor())).sin_cos();
+        let (sn, cs) = numeric::sin_cos_half_pi(r - numeric::floor(r));
         w = [
             0.25 * (1.0 - sn),
             0.25 * (1.0 + cs),
@@ -385,11 +392,15 @@ impl Patch {
             self.height = 0;
             return;
         }
-        // A cell wider than the box would fold onto itself; the columns then wrap in
-        // `add_patches` like any other.
-        self.i0 = i_lo;
+        // Supports spanning more columns than the box (a cell wider than the box, or one
+        // whose nodes have flown apart since the last stability check) are folded onto the
+        // box's nx columns: the patch never holds more than nx * ny entries, however far
+        // apart the nodes are.
+        let nx = grid.nx as i64;
+        let folded = i_hi - i_lo > nx;
+        self.i0 = if folded { 0 } else { i_lo };
         self.j0 = j_lo as usize;
-        self.width = (i_hi - i_lo) as usize;
+        self.width = if folded { nx } else { i_hi - i_lo } as usize;
         self.height = (j_hi - j_lo) as usize;
         let len = self.width * self.height;
         self.fx.clear();
@@ -405,8 +416,16 @@ impl Patch {
                 if j < 0 || j >= ny {
                     continue;
                 }
-                let at = (j as usize - self.j0) * self.width + col0;
+                let row = (j as usize - self.j0) * self.width;
                 let (ax, ay) = (gx * wyn, gy * wyn);
+                if folded {
+                    for (&wxm, &i) in st.wx.w[..st.wx.len].iter().zip(&st.cols) {
+                        self.fx[row + i] += ax * wxm;
+                        self.fy[row + i] += ay * wxm;
+                    }
+                    continue;
+                }
+                let at = row + col0;
                 let (px, py) = (
                     &mut self.fx[at..at + st.wx.len],
                     &mut self.fy[at..at + st.wx.len],

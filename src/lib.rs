@@ -5,6 +5,7 @@
 //! SI/lattice conversion) -> [`geometry`] (wall mask) -> [`lattice`] (populations, kernel) ->
 //! [`sim`] (the step loop) -> [`observe`] (fluxes, profiles) -> [`output`] (JSON, CSV, VTK).
 
+pub mod accuracy;
 pub mod bench;
 pub mod case;
 pub mod cells;
@@ -14,6 +15,7 @@ pub mod geometry;
 pub mod ib;
 pub mod lattice;
 pub mod membrane;
+pub mod numeric;
 pub mod observe;
 pub mod output;
 pub mod sim;

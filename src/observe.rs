@@ -153,7 +153,9 @@ pub fn check_stability(m: &Moments, geometry: &Geometry, max_mach: f64) -> Optio
         }
         if 1.0 + d <= 0.0 {
             return Some(Divergence {
-                reason: format!("non-positive density (rho_lat = {:.4})", 1.0 + d),
+                // Scientific notation: a blown-up state reaches densities of 1e90 and more,
+                // which `{:.4}` would print as a hundred digits.
+                reason: format!("non-positive density (rho_lat = {:.4e})", 1.0 + d),
                 at_m,
             });
         }
