@@ -11,6 +11,8 @@ fn steady_fluxes(case: &str) -> (rbcflow::observe::Fluxes, f64) {
         case,
         Overrides {
             dx_m: Some(0.5e-6),
+            // Half-way walls: their exact mass conservation is part of what is checked.
+            boundary: Some(rbcflow::case::WallRule::HalfWay),
             ..Default::default()
         },
     );

@@ -48,6 +48,7 @@ fn mass_is_conserved_in_the_bifurcation() {
         "empty_asymmetric.ron",
         Overrides {
             dx_m: Some(1e-6),
+            boundary: Some(rbcflow::case::WallRule::HalfWay),
             ..Default::default()
         },
     );

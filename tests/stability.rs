@@ -194,7 +194,10 @@ fn parent_over_upper(s: &serde_json::Value) -> (f64, f64) {
 /// tau = 0.505, the low edge of the sweep, with TRT: 144 000 steps to the same physical time
 /// as 1440 steps at tau = 1, and it must hold and give the same flow (diffusive scaling keeps
 /// the physics; Lambda = 3/16 keeps the walls in place). BGK's tau-dependent wall slip moves
-/// its flow ratio by 2.5 % between these two tau (validation/stability.md).
+/// its flow ratio by 2.5 % between these two tau (validation/stability.md). Half-way walls:
+/// with TRT and Lambda = 3/16 their position does not depend on tau, while Bouzidi's linear
+/// interpolation does (measured here: the flow ratio moves by 1 % between these two tau at
+/// dx = 1 um), so the case's default Bouzidi walls are overridden.
 #[test]
 fn trt_at_tau_0505_holds_and_matches_tau_1() {
     let case = common::case_path("empty_asymmetric.ron");
@@ -211,6 +214,8 @@ fn trt_at_tau_0505_holds_and_matches_tau_1() {
                 tau,
                 "--collision",
                 "trt",
+                "--boundary",
+                "halfway",
                 "--until",
                 "2e-4",
             ],
