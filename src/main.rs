@@ -498,6 +498,7 @@ fn describe(scene: &Scene, est: &Estimate) -> String {
             100.0 * c.cell_area_m2() / scene.geometry.fluid_area_m2()
         );
     }
+    s += &rbcflow::accuracy::describe(scene);
     for w in &scene.warnings {
         s += &format!("warning     {w}\n");
     }
@@ -521,6 +522,7 @@ fn cmd_info(a: InfoArgs) -> ExitCode {
             "precision": scene.case.lattice.precision.name(),
             "force_lat": scene.force_lat,
             "estimate": est,
+            "expected_error": rbcflow::accuracy::expected(&scene),
             "warnings": scene.warnings,
         });
         println!(

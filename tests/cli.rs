@@ -249,6 +249,34 @@ fn info_json_reports_the_lattice() {
     assert!((v["dt_s"].as_f64().unwrap() - 3.4722e-8).abs() < 1e-11);
     assert!(v["estimate"]["steps"].as_u64().unwrap() > 0);
     assert!(v["estimate"]["memory_bytes"].as_u64().unwrap() > 0);
+    // The speed/accuracy study has this exact point (validation/pareto.csv).
+    let e = &v["expected_error"];
+    assert_eq!(e["exact"], true, "{e}");
+    assert!(e["quantity"].as_str().unwrap().contains("flow ratio"));
+    let err = e["error"].as_f64().unwrap();
+    assert!(err > 0.0 && err < 0.1, "{err}");
+}
+
+/// `info` quotes the nearest measured point when the settings were not measured exactly, and
+/// says so.
+#[test]
+fn info_quotes_the_nearest_measured_accuracy() {
+    let case = common::case_path("empty_asymmetric.ron");
+    let o = rbcflow(&[
+        "info",
+        case.to_str().unwrap(),
+        "--tau",
+        "0.9",
+        "--dx",
+        "0.4e-6",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("accuracy"))
+        .expect("an accuracy line");
+    assert!(line.contains("nearest point"), "{line}");
 }
 
 /// A drive far too strong for the lattice: the Mach check stops it with exit code 3, a

@@ -1,0 +1,195 @@
+//! The expected error of a case's settings, from the speed/accuracy study.
+//!
+//! `validation/pareto.py` measures, for the empty asymmetric bifurcation, the flow-ratio and
+//! parent-flux errors against the finite-element Navier-Stokes solution over dx, tau, the
+//! collision model, the precision and the wall rule, and, for one cell through the same
+//! bifurcation, how far its speed moves from the finest run over dx, the IB kernel, the
+//! collision model and the precision. Its CSV is compiled in, and `rbcflow info` quotes the
+//! measured point nearest to the case's settings. These are the errors of those two scenes;
+//! another geometry has its own, and nothing here extrapolates.
+
+use crate::case::Scene;
+use serde::Serialize;
+
+/// The study's raw numbers, as committed.
+const STUDY_CSV: &str = include_str!("../validation/pareto.csv");
+
+/// What the study measured nearest to a case's settings.
+#[derive(Clone, Debug, Serialize)]
+pub struct Expected {
+    /// Which scene the figures come from.
+    pub scene: &'static str,
+    /// The settings of the measured point (which may differ from the case's in dx or tau).
+    pub measured_at: String,
+    /// Whether the measured point has exactly the case's settings.
+    pub exact: bool,
+    /// Flow-ratio error against the FEM (empty flow) or speed difference from the finest run
+    /// (one cell), relative.
+    pub error: f64,
+    /// What `error` is.
+    pub quantity: &'static str,
+    /// Parent-flux error against the FEM (empty flow only), relative.
+    pub parent_flux_error: Option<f64>,
+}
+
+struct Row<'a> {
+    part: &'a str,
+    dx_m: f64,
+    tau: f64,
+    collision: &'a str,
+    precision: &'a str,
+    boundary: &'a str,
+    kernel: &'a str,
+    ratio_err: Option<f64>,
+    parent_err: Option<f64>,
+    transit_err: Option<f64>,
+}
+
+fn rows() -> Vec<Row<'static>> {
+    let mut lines = STUDY_CSV.lines();
+    let Some(header) = lines.next() else {
+        return Vec::new();
+    };
+    let cols: Vec<&str> = header.split(',').collect();
+    let at = |name: &str| cols.iter().position(|c| *c == name);
+    let (
+        Some(part),
+        Some(dx),
+        Some(tau),
+        Some(coll),
+        Some(prec),
+        Some(bnd),
+        Some(ker),
+        Some(re),
+        Some(pe),
+        Some(te),
+    ) = (
+        at("part"),
+        at("dx_m"),
+        at("tau"),
+        at("collision"),
+        at("precision"),
+        at("boundary"),
+        at("kernel"),
+        at("ratio_err"),
+        at("parent_err"),
+        at("transit_err"),
+    )
+    else {
+        return Vec::new();
+    };
+    lines
+        .filter_map(|l| {
+            let f: Vec<&'static str> = l.split(',').collect();
+            let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok());
+            Some(Row {
+                part: f.get(part)?,
+                dx_m: num(dx)?,
+                tau: num(tau)?,
+                collision: f.get(coll)?,
+                precision: f.get(prec)?,
+                boundary: f.get(bnd)?,
+                kernel: f.get(ker)?,
+                ratio_err: num(re),
+                parent_err: num(pe),
+                transit_err: num(te),
+            })
+        })
+        .collect()
+}
+
+/// The measured point nearest to `scene`'s settings: same collision, precision and wall rule
+/// (and kernel, for a cell case), nearest dx and tau on a log scale. `None` when the study has
+/// no point with those discrete settings.
+pub fn expected(scene: &Scene) -> Option<Expected> {
+    let lat = &scene.case.lattice;
+    let cells = scene.case.cells.as_ref();
+    let (part, kernel) = match cells {
+        Some(c) => ("cell", c.kernel.name()),
+        None => ("flow", ""),
+    };
+    let all = rows();
+    let distance =
+        |r: &Row| (r.dx_m / lat.dx_m).ln().abs() + ((r.tau - 0.5) / (lat.tau - 0.5)).ln().abs();
+    let best = all
+        .iter()
+        .filter(|r| {
+            r.part == part
+                && r.collision == lat.collision.name()
+                && r.precision == lat.precision.name()
+                && (cells.is_some() || r.boundary == lat.boundary.name())
+                && (cells.is_none() || r.kernel == kernel)
+                && (if cells.is_some() {
+                    r.transit_err.is_some()
+                } else {
+                    r.ratio_err.is_some()
+                })
+        })
+        .min_by(|a, b| distance(a).total_cmp(&distance(b)))?;
+    let exact = distance(best) < 1e-9;
+    let mut at = format!(
+        "dx = {:e} m, tau = {}, {}, {}",
+        best.dx_m, best.tau, best.collision, best.precision
+    );
+    if cells.is_some() {
+        at += &format!(", {} kernel", best.kernel);
+    } else {
+        at += &format!(", {} walls", best.boundary);
+    }
+    Some(if cells.is_some() {
+        Expected {
+            scene: "one cell through the asymmetric bifurcation (validation/pareto.md)",
+            measured_at: at,
+            exact,
+            error: best.transit_err?,
+            quantity: "cell speed, relative difference from the finest run (dx 0.25 um)",
+            parent_flux_error: None,
+        }
+    } else {
+        Expected {
+            scene: "empty asymmetric bifurcation (validation/pareto.md)",
+            measured_at: at,
+            exact,
+            error: best.ratio_err?,
+            quantity: "flow ratio, relative error against the FEM Navier-Stokes solution",
+            parent_flux_error: best.parent_err,
+        }
+    })
+}
+
+/// One line for `rbcflow info`.
+pub fn describe(scene: &Scene) -> String {
+    match expected(scene) {
+        None => "accuracy    not measured for these settings (see validation/pareto.md)\n".into(),
+        Some(e) => {
+            let mut s = format!(
+                "accuracy    {:.1e} in the {} ({}{}), measured on the {}",
+                e.error,
+                e.quantity,
+                if e.exact {
+                    "at exactly "
+                } else {
+                    "nearest point "
+                },
+                e.measured_at,
+                e.scene
+            );
+            if let Some(p) = e.parent_flux_error {
+                s += &format!("; parent flux {p:.1e}");
+            }
+            s + "\n"
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_committed_study_parses() {
+        let r = rows();
+        assert!(r.iter().any(|r| r.part == "flow" && r.ratio_err.is_some()));
+        assert!(r.iter().all(|r| r.dx_m > 0.0 && r.tau > 0.5));
+    }
+}
