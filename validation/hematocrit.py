@@ -1,0 +1,136 @@
+#!/usr/bin/env python3
+"""Hematocrit series: 8, 16, 44 and 80 cells in both geometries (the paper's Fig. 9).
+
+    cargo build --release
+    python3 validation/hematocrit.py [--jobs 2] [--dx 0.5e-6] [--until 2.5e-3] [--k-b 3e-11]
+
+Runs cases/paper/{sym,asym}_hct{8,16,44,80}.ron through `rbcflow sweep` with the overrides
+given (by default dx = 0.5 um, a fixed end time of 2.5 ms and k_b = 3e-11 J/m: the paper's
+3e-13 tears the membranes, see the README's "Membrane stiffness"), plus the two empty
+geometries at the same dx and end time, and tabulates against the hematocrit (cell area over
+fluid area):
+- the cell-free layer thickness in the parent channel (paper Fig. 9a: it decreases with Hct);
+- the separation efficiency (the share of passed cells that took the branch with the larger
+  flux; asymmetric geometry only; Fig. 9b: it decreases with Hct);
+- the flow ratio, parent / smaller branch (paper: about 4:1 to 8:1 in the asymmetric geometry);
+- the velocity profiles at the four stations against the empty geometry's (RMS difference over
+  the empty profile's largest speed, from `rbcflow compare`).
+Writes validation/hematocrit.md and hematocrit.csv.
+"""
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+EXE = os.environ.get("RBCFLOW", os.path.join(ROOT, "target", "release", "rbcflow"))
+OUT = os.path.join(ROOT, "out", "hematocrit")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--dx", type=float, default=0.5e-6)
+    ap.add_argument("--until", type=float, default=2.5e-3)
+    ap.add_argument("--k-b", type=float, default=3e-11)
+    a = ap.parse_args()
+    if not os.path.exists(EXE):
+        sys.exit("build first: cargo build --release")
+    os.makedirs(OUT, exist_ok=True)
+    # Sweep points are named after their spec file: hct_<geometry>_<cells>, empty_<geometry>.
+    specs = {}
+    for g in ["sym", "asym"]:
+        for n in [8, 16, 44, 80]:
+            case = os.path.join(ROOT, "cases", "paper", f"{g}_hct{n}.ron")
+            specs[f"hct_{g}_{n}"] = (f"Sweep(base: {json.dumps(case)}, vary: (dx_m: [{a.dx:e}], "
+                                     f"until_s: [{a.until:e}], k_b: [{a.k_b:e}]))")
+        empty = os.path.join(ROOT, "cases", f"empty_{'symmetric' if g == 'sym' else 'asymmetric'}.ron")
+        specs[f"empty_{g}"] = (f"Sweep(base: {json.dumps(empty)}, vary: (dx_m: [{a.dx:e}], "
+                               f"until_s: [{a.until:e}]))")
+    files = []
+    for name, text in specs.items():
+        p = os.path.join(OUT, f"{name}.ron")
+        open(p, "w").write("// written by validation/hematocrit.py\n" + text + "\n")
+        files.append(p)
+    d = os.path.join(OUT, "runs")
+    subprocess.run([EXE, "sweep", *files, "--out", d, "--jobs", str(a.jobs),
+                    "--threads", str(a.jobs)], check=True)
+    idx = list(csv.DictReader(open(os.path.join(d, "index.csv"))))
+    geom = lambda r: r["case"].split("_")[1]
+    empty = {geom(r): r for r in idx if r["case"].startswith("empty_")}
+    rows = []
+    for r in idx:
+        if not r["case"].startswith("hct_"):
+            continue
+        g = geom(r)
+        summ = json.load(open(os.path.join(d, r["case"], "summary.json")))
+        cells = summ.get("cells") or {}
+        prof = {}
+        if g in empty:
+            c = json.loads(subprocess.run(
+                [EXE, "compare", os.path.join(d, empty[g]["case"]), os.path.join(d, r["case"]),
+                 "--json"], check=True, capture_output=True, text=True).stdout)
+            prof = {s["station"]: s for s in c["stations"]}
+        num = lambda v: float(v) if v not in ("", None) else None
+        rows.append({
+            "geometry": g, "cells": int(r["cells"] or 0), "hematocrit": cells.get("hematocrit"),
+            "status": r["status"], "reason": r["reason"], "time_s": num(r["time_s"]),
+            "upper": r["upper"], "lower": r["lower"], "pending": r["pending"],
+            "cfl_thickness_um": (num(r["cfl_thickness_m"]) or 0) * 1e6 if r["cfl_thickness_m"] else None,
+            "separation_efficiency": num(r["separation_efficiency"]),
+            "flow_ratio": num(r["flow_ratio"]),
+            "empty_flow_ratio": num(empty[g]["flow_ratio"]) if g in empty else None,
+            **{f"profile_{k}": v["l2_rel"] for k, v in prof.items()},
+            "wall_s": num(r["wall_s"]),
+        })
+    rows.sort(key=lambda r: (r["geometry"], r["cells"]))
+    keys = sorted({k for r in rows for k in r}, key=lambda k: list(rows[0]).index(k)
+                  if k in rows[0] else 99)
+    with open(os.path.join(HERE, "hematocrit.csv"), "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    stations = sorted({k[8:] for r in rows for k in r if k.startswith("profile_")})
+    f = lambda v, p="{:.3g}": "" if v is None else p.format(v)
+    L = ["# Hematocrit series (paper Fig. 9)", "",
+         f"Generated by `cargo build --release && python3 validation/hematocrit.py --dx {a.dx:g} "
+         f"--until {a.until:g} --k-b {a.k_b:g}` (raw numbers in `hematocrit.csv`).", "",
+         f"dx = {a.dx * 1e6:g} um, TRT, tau = 1, cosine kernel, k_b = {a.k_b:g} J/m (the paper "
+         "writes 3e-13; see the README's \"Membrane stiffness\"), every run to the same end time "
+         f"t = {a.until * 1e3:g} ms. Cell-free layer: parent channel, second half of the run. "
+         "Separation efficiency: share of passed cells in the branch with the larger flux "
+         "(asymmetric only). Profile columns: RMS difference from the empty geometry's profile at "
+         "that station, over the empty profile's largest speed.", "",
+         "| geometry | cells | Hct | status | upper/lower (pending) | cell-free layer (um) | "
+         "separation efficiency | flow ratio (empty) | "
+         + " | ".join(f"profile {s}" for s in stations) + " |",
+         "|" + "---|" * (8 + len(stations))]
+    for r in rows:
+        L.append(f"| {r['geometry']} | {r['cells']} | {f(r['hematocrit'], '{:.1%}')} | "
+                 f"{r['status']} | {r['upper']}/{r['lower']} ({r['pending']}) | "
+                 f"{f(r['cfl_thickness_um'])} | {f(r['separation_efficiency'])} | "
+                 f"{f(r['flow_ratio'], '{:.3f}')} ({f(r['empty_flow_ratio'], '{:.3f}')}) | "
+                 + " | ".join(f(r.get(f"profile_{s}")) for s in stations) + " |")
+    L += [""]
+    for g in ["sym", "asym"]:
+        gr = [r for r in rows if r["geometry"] == g and r["cfl_thickness_um"] is not None]
+        if len(gr) >= 2:
+            trend = "decreases" if all(b["cfl_thickness_um"] <= a_["cfl_thickness_um"]
+                                       for a_, b in zip(gr, gr[1:])) else "does not decrease monotonically"
+            L.append(f"- {g}: the cell-free layer {trend} with Hct "
+                     f"({', '.join(f(r['cfl_thickness_um']) for r in gr)} um).")
+        ge = [r for r in rows if r["geometry"] == g and r["separation_efficiency"] is not None]
+        if len(ge) >= 2:
+            trend = "decreases" if all(b["separation_efficiency"] <= a_["separation_efficiency"]
+                                       for a_, b in zip(ge, ge[1:])) else "does not decrease monotonically"
+            L.append(f"- {g}: the separation efficiency {trend} with Hct "
+                     f"({', '.join(f(r['separation_efficiency']) for r in ge)}).")
+    open(os.path.join(HERE, "hematocrit.md"), "w").write("\n".join(L) + "\n")
+    print("\n".join(L))
+
+
+if __name__ == "__main__":
+    main()
