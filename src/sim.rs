@@ -308,15 +308,23 @@ impl<T: Storage> Simulation<T> {
     pub fn check(&mut self) -> Option<Divergence> {
         self.update_moments();
         let max_mach = self.scene.case.monitor.max_mach;
-        if let Some(d) = observe::check_stability(&self.moments, &self.scene.geometry, max_mach) {
-            return Some(d);
+        let fluid = observe::check_stability(&self.moments, &self.scene.geometry, max_mach);
+        let cell = self.cells().and_then(|cells| {
+            cells
+                .check_walls()
+                .or_else(|| cells.check_stretch(self.scene.case.monitor.max_stretch))
+                .or_else(|| cells.check_overlap())
+        });
+        match (fluid, cell) {
+            (f, None) => f,
+            (None, Some(reason)) => Some(Divergence { reason, at_m: None }),
+            // A membrane that blew up between two checks drags the fluid with it: name the
+            // cells first, and keep where the fluid failed.
+            (Some(f), Some(c)) => Some(Divergence {
+                reason: format!("{c}; the fluid too: {}", f.reason),
+                at_m: f.at_m,
+            }),
         }
-        let cells = self.cells()?;
-        let found = cells
-            .check_walls()
-            .or_else(|| cells.check_stretch(self.scene.case.monitor.max_stretch))
-            .or_else(|| cells.check_overlap());
-        found.map(|reason| Divergence { reason, at_m: None })
     }
 
     pub fn mass(&self) -> f64 {

@@ -384,7 +384,9 @@ fn a_membrane_too_stiff_for_the_step_stops_cleanly_and_quickly() {
     );
     let s = assert_stopped_cleanly(&o, &out);
     let reason = s["reason"].as_str().unwrap();
-    assert!(reason.len() < 80, "{reason}");
+    // The membrane is named first (it dragged the fluid with it), and the numbers are short.
+    assert!(reason.starts_with("cell 0"), "{reason}");
+    assert!(reason.len() < 200, "{reason}");
     let csv = std::fs::read_to_string(out.join("cells.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
