@@ -8,6 +8,8 @@ fraction, the IB share, and pointers to the physics validations.
     python3 validation/report.py           # rewrites REPORT.md from the saved files
 
 `--full` first runs, one after the other (about an hour and a half on two cores):
+    python3 validation/end_to_end.py
+    python3 validation/ensembles.py --cases sym_s0.481_h0,sym_s0.7_h0,asym_s0.481_h5
     python3 validation/shapes.py
     python3 validation/fluid_convergence.py
     python3 validation/lbm_vs_fem.py
@@ -31,22 +33,53 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
-# STREAM triad on this machine class (issue 4): real traffic sustained with 2 threads.
+# STREAM triad on this machine class as issue 4 quotes it (real traffic, 2 threads); replaced
+# by the measurement of validation/stream_triad.c (stream.json) when one was made.
 STREAM_GB_S_2T = 46.0
 Q = 9
+
+
+def stream_gb_s():
+    """Real memory traffic of a 2-thread triad (GB/s) and where the figure comes from."""
+    st = load("stream.json")
+    if st:
+        # STREAM counts 3 arrays; the write-allocate read of the destination is real traffic too.
+        return st["triad_gb_s"] * 4.0 / 3.0, (
+            f"measured in the same run by validation/stream_triad.c: triad {st['triad_gb_s']:.1f} "
+            f"GB/s as STREAM counts it, {st['triad_gb_s'] * 4 / 3:.1f} GB/s of real traffic with "
+            "the write-allocate read")
+    return STREAM_GB_S_2T, "issue 4's figure for this machine class (not measured here)"
 
 
 def roofline_mlups(bytes_per_pop, in_place):
     """MLUPS at the memory roofline: reading and writing 9 populations per node, plus the
     write-allocate read of the destination for a two-grid scheme."""
     passes = 2 if in_place else 3
-    return STREAM_GB_S_2T * 1e9 / (passes * Q * bytes_per_pop) / 1e6
+    return stream_gb_s()[0] * 1e9 / (passes * Q * bytes_per_pop) / 1e6
+
+
+def run_stream():
+    """Compile and run the triad (2 threads) into stream.json, where gcc is available."""
+    import shutil
+    import tempfile
+    if not shutil.which("gcc"):
+        return
+    with tempfile.TemporaryDirectory() as d:
+        exe = os.path.join(d, "stream_triad")
+        r = subprocess.run(["gcc", "-O3", "-fopenmp", os.path.join(HERE, "stream_triad.c"), "-o",
+                            exe])
+        if r.returncode != 0:
+            return
+        out = subprocess.run([exe], capture_output=True, text=True, check=True,
+                             env={**os.environ, "OMP_NUM_THREADS": "2"}).stdout
+        open(os.path.join(HERE, "stream.json"), "w").write(out)
 
 
 def run_benchmarks():
     exe = os.path.join(ROOT, "target", "release", "rbcflow")
     if not os.path.exists(exe):
         sys.exit("build first: cargo build --release")
+    run_stream()
     out = subprocess.run([exe, "bench", "--json", "--threads", "2"], capture_output=True,
                          text=True, check=True).stdout
     open(os.path.join(HERE, "bench.json"), "w").write(out)
@@ -57,6 +90,8 @@ def run_benchmarks():
 
 
 STUDIES = [
+    ["end_to_end.py"],
+    ["ensembles.py", "--cases", "sym_s0.481_h0,sym_s0.7_h0,asym_s0.481_h5"],
     ["shapes.py"],
     ["fluid_convergence.py"],
     ["lbm_vs_fem.py"],
@@ -157,6 +192,7 @@ def main():
         L += ["## LBM against Navier-Stokes", ""] + body.strip().split("\n") + [""]
     L += embed("shapes.md", "Equilibrium shapes")
     L += embed("paper_tables.md", "The paper's Tables 2 and 3")
+    L += embed("ensembles.md", "Ensembles for the near-tie entries")
     L += embed("hematocrit.md", "Hematocrit series")
     L += embed("pareto.md", "The speed/accuracy trade")
     L += embed("stability.md", "Stability at the extremes", sections=["Findings"])
@@ -178,14 +214,19 @@ def main():
                  f"{r['steps']} | {r['seconds']:.4f} | {r['mlups']:.1f} | {r['fluid_mlups']:.1f} | "
                  f"{r['ib_fraction']:.3f} | {roof} |")
     L += ["",
-          f"Roofline: STREAM triad {STREAM_GB_S_2T:.0f} GB/s with 2 threads. A two-grid kernel "
+          f"Roofline: {stream_gb_s()[0]:.1f} GB/s of memory traffic with 2 threads "
+          f"({stream_gb_s()[1]}). A two-grid kernel "
           "moves 3 x 9 populations per node (read, write, write-allocate): "
           f"{roofline_mlups(8, False):.0f} MLUPS in f64, {roofline_mlups(4, False):.0f} in f32. "
           "An in-place kernel (AA pattern) moves 2 x 9: "
           f"{roofline_mlups(8, True):.0f} and {roofline_mlups(4, True):.0f}. rbcflow streams in "
           "place (AA pattern) by default; `channel_2048_twogrid` is the same scene on its two-grid "
           "pull kernel (used for Bouzidi walls), in the same run. `box_560x160` fits in cache and "
-          "measures the arithmetic alone.", ""]
+          "measures the arithmetic alone. An in-place kernel reads each cache line and writes it "
+          "back while it is still in cache, so it can move more than a triad (whose destination "
+          "lines must first be fetched) and its share can pass 100 %. This machine is shared: "
+          "repeated runs of the same binary vary by up to 30 % over minutes, which is why the "
+          "comparisons with lbmpy are made in one run, straight after each other.", ""]
     two = {r["precision"]: r for r in ours if r["name"] == "channel_2048_twogrid"}
     one = {r["precision"]: r for r in ours if r["name"] == "channel_2048"}
     for prec in ["f64", "f32"]:
@@ -228,19 +269,36 @@ def main():
     else:
         L += ["## Side by side with lbmpy", "", "lbmpy was not available when this report was "
               "written (`pip install lbmpy==2.0 pystencils==2.0`, then `report.py --run`).", ""]
-    L += ["## What falls short", "",
-          "- rbcflow's kernel is a two-grid pull kernel: the in-place (AA) pattern is not implemented. "
-          "Non-temporal stores, tried as the other way to avoid write-allocate traffic, made the "
-          "2048^2 channel 3-5x slower on this machine and were dropped.",
-          "- The arithmetic is done in f64 for both storage precisions (f32 storage halves the "
-          "traffic but not the work), in 4-wide AVX2 packs; lbmpy generates AVX-512 with common "
-          "subexpressions eliminated and compiles with -Ofast. An 8-wide AVX-512 pack was tried and "
-          "was 2.5x slower (LLVM spilled it).",
-          "- `ib_fraction` for hct32_asym is above the 0.15 target.",
-          "- End to end, the 18 shipped Table 2-3 cases (`rbcflow sweep cases/paper/sym_s*_h*.ron "
-          "cases/paper/asym_s*_h*.ron --out out/tables18 --jobs 2 --threads 2`) took 858 s "
-          "(14.3 min; target 10), measured 2026-12-13 on this machine; every case stops as "
-          "diverged at 0.65-0.93 ms (see the README's \"Membrane stiffness\").", ""]
+    L += embed("end_to_end.md", "End to end: the 18 Table 2-3 cases")
+    short = []
+    if theirs:
+        by = {(r["name"], r["precision"]): r for r in theirs}
+        for prec in ["f64", "f32"]:
+            r = next((x for x in ours if x["name"] == "channel_2048" and x["precision"] == prec),
+                     None)
+            o = by.get(("aa_2048", prec))
+            if r and o and r["mlups"] < o["mlups_median"]:
+                short.append(f"- {prec}: rbcflow's in-place kernel runs the 2048^2 channel at "
+                             f"{r['mlups']:.0f} MLUPS, lbmpy's AA kernel at "
+                             f"{o['mlups_median']:.0f} ({r['mlups'] / o['mlups_median']:.2f}). "
+                             "The remaining gap is arithmetic: the cache-resident box shows "
+                             "it (lbmpy generates AVX-512 with common subexpressions eliminated "
+                             "and compiles with -Ofast; rbcflow's loops are auto-vectorised "
+                             "AVX2 with FMA, and LLVM spills registers in them; an AVX-512 "
+                             "build was slower).")
+    hct = next((x for x in ours if x["name"] == "hct32_asym" and x["precision"] == "f64"), None)
+    if hct and hct["ib_fraction"] > 0.15:
+        short.append(f"- `ib_fraction` for hct32_asym is {hct['ib_fraction']:.2f} (target 0.15): "
+                     "80 cells of 76 nodes cost about as much as the fluid several times over; "
+                     "the cosine kernel's 4 x 4 stencil is spread and interpolated per node and "
+                     "step, and the wall-distance lookup and contact add to it.")
+    e2e = load("end_to_end.json")
+    if e2e and e2e["wall_s"] > 600:
+        short.append(f"- End to end, the 18 Table 2-3 cases took {e2e['wall_s']:.0f} s "
+                     f"({e2e['wall_s'] / 60:.1f} min; target 10), see above.")
+    short.append("- Bouzidi walls (the empty cases' default) run on the two-grid kernel: the "
+                 "in-place kernel does not do interpolated bounce-back.")
+    L += ["## What falls short", ""] + short + [""]
     open(os.path.join(HERE, "REPORT.md"), "w").write("\n".join(L) + "\n")
     print("\n".join(L))
 
