@@ -16,6 +16,7 @@ fraction, the IB share, and pointers to the physics validations.
     python3 validation/pareto.py
     python3 validation/stability.py
     python3 validation/hematocrit.py
+    python3 validation/transit.py
     python3 validation/paper_tables.py --dx 0.5e-6 --k-b 3e-11 --jobs 2
 
 `--run` executes, in this order and on the same machine:
@@ -98,6 +99,7 @@ STUDIES = [
     ["pareto.py"],
     ["stability.py"],
     ["hematocrit.py"],
+    ["transit.py"],
     ["paper_tables.py", "--dx", "0.5e-6", "--k-b", "3e-11", "--jobs", "2"],
 ]
 
@@ -194,6 +196,7 @@ def main():
     L += embed("paper_tables.md", "The paper's Tables 2 and 3")
     L += embed("ensembles.md", "Ensembles for the near-tie entries")
     L += embed("hematocrit.md", "Hematocrit series")
+    L += embed("transit.md", "Cell speed against membrane stiffness")
     L += embed("pareto.md", "The speed/accuracy trade")
     L += embed("stability.md", "Stability at the extremes", sections=["Findings"])
     L += ["## Speed", "",
