@@ -126,6 +126,15 @@ pub struct Divergence {
     pub at_m: Option<(f64, f64)>,
 }
 
+/// `v` with 3 decimals, or as many more as it takes to show that it exceeds `limit`
+/// (0.3004 against 0.3 reads "0.3004", not "0.300").
+fn digits_above(v: f64, limit: f64) -> String {
+    (3..=15)
+        .map(|d| format!("{v:.d$}"))
+        .find(|s| s.parse::<f64>().is_ok_and(|x| x > limit))
+        .unwrap_or_else(|| format!("{v:e}"))
+}
+
 /// Largest lattice speed over the fluid.
 pub fn max_speed_lat(m: &Moments, geometry: &Geometry) -> f64 {
     let solid = geometry.solid_slice();
@@ -162,7 +171,10 @@ pub fn check_stability(m: &Moments, geometry: &Geometry, max_mach: f64) -> Optio
         let ma = (ux * ux + uy * uy).sqrt() / cs;
         if ma > max_mach {
             return Some(Divergence {
-                reason: format!("Mach number {ma:.3} above the limit {max_mach}"),
+                reason: format!(
+                    "Mach number {} above the limit {max_mach}",
+                    digits_above(ma, max_mach)
+                ),
                 at_m,
             });
         }
@@ -313,5 +325,17 @@ impl CflAccumulator {
             .map(|(_, d)| *d)
             .collect();
         (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_exceeded_limit_reads_as_exceeded() {
+        assert_eq!(digits_above(0.3004, 0.3), "0.3004");
+        assert_eq!(digits_above(0.35, 0.3), "0.350");
+        assert_eq!(digits_above(0.30000002, 0.3), "0.30000002");
     }
 }
