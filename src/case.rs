@@ -666,7 +666,13 @@ impl Scene {
             box_nodes: nodes,
             fluid_updates: steps as f64 * fluid as f64,
             memory_bytes: bytes,
-            wall_s_at_nominal: steps as f64 * fluid as f64 / (NOMINAL_MLUPS * 1e6),
+            wall_s_one_thread: one_thread_wall_s(
+                steps,
+                fluid,
+                self.cells.as_ref().map_or(0, |c| c.node_count()),
+                self.case.lattice.precision,
+                self.case.lattice.boundary,
+            ),
         }
     }
 }
@@ -703,9 +709,34 @@ pub fn available_memory_bytes() -> Option<u64> {
     Some(kib * 1024)
 }
 
-/// Fluid-node updates per second assumed for the wall-time estimate before a run (a
-/// conservative figure for this code on two laptop cores; `rbcflow bench` measures it).
-pub const NOMINAL_MLUPS: f64 = 50.0;
+/// Fluid-node updates per second (millions) of one thread, by kernel, for the wall-time
+/// estimate before a run: `rbcflow bench`'s medians on this project's 2-core benchmark machine
+/// (validation/REPORT.md), halved from 2 threads. `[in place f64, in place f32, two-grid f64,
+/// two-grid f32]`; Bouzidi walls use the two-grid kernel.
+pub const ONE_THREAD_FLUID_MLUPS: [f64; 4] = [160.0, 320.0, 75.0, 155.0];
+/// Immersed-boundary work per membrane node and step on one thread (membrane and contact
+/// forces, weights, spreading, interpolation): hct32_asym's IB share on the same machine.
+pub const ONE_THREAD_IB_NS_PER_NODE: f64 = 200.0;
+
+/// One thread's wall time for `steps` steps of `fluid` fluid nodes and `membrane_nodes`
+/// membrane nodes, with the given kernel.
+pub fn one_thread_wall_s(
+    steps: u64,
+    fluid: usize,
+    membrane_nodes: usize,
+    precision: Precision,
+    boundary: WallRule,
+) -> f64 {
+    let k = match (boundary, precision) {
+        (WallRule::HalfWay, Precision::F64) => 0,
+        (WallRule::HalfWay, Precision::F32) => 1,
+        (WallRule::Bouzidi, Precision::F64) => 2,
+        (WallRule::Bouzidi, Precision::F32) => 3,
+    };
+    steps as f64
+        * (fluid as f64 / (ONE_THREAD_FLUID_MLUPS[k] * 1e6)
+            + membrane_nodes as f64 * ONE_THREAD_IB_NS_PER_NODE * 1e-9)
+}
 
 /// What a run is expected to cost and reach, before it starts.
 #[derive(Clone, Debug, Serialize)]
@@ -723,5 +754,24 @@ pub struct Estimate {
     pub box_nodes: usize,
     pub fluid_updates: f64,
     pub memory_bytes: usize,
-    pub wall_s_at_nominal: f64,
+    /// Expected wall time on one thread of the benchmark machine ([`one_thread_wall_s`]).
+    pub wall_s_one_thread: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_wall_time_estimate_follows_the_kernel_and_the_cells() {
+        let t = |m, p, b| one_thread_wall_s(1000, 50_000, m, p, b);
+        let base = t(0, Precision::F64, WallRule::HalfWay);
+        // 1000 steps of 50 000 nodes at 160 MLUPS.
+        assert!((base - 1000.0 * 50_000.0 / 160e6).abs() < 1e-12);
+        assert!(t(0, Precision::F32, WallRule::HalfWay) < base);
+        assert!(t(0, Precision::F64, WallRule::Bouzidi) > base);
+        // 608 membrane nodes add 1000 x 608 x 200 ns.
+        let cells = t(608, Precision::F64, WallRule::HalfWay) - base;
+        assert!((cells - 1000.0 * 608.0 * 200e-9).abs() < 1e-12);
+    }
 }

@@ -482,12 +482,12 @@ fn describe(scene: &Scene, est: &Estimate) -> String {
     );
     s += &format!("stop        {stop}\n");
     s += &format!(
-        "cost        {} steps, {:.3e} fluid-node updates, {:.1} MiB, about {:.0} s at {} MLUPS\n",
+        "cost        {} steps, {:.3e} fluid-node updates, {:.1} MiB, about {:.0} s on one thread \
+         of the benchmark machine (fluid and IB rates measured by rbcflow bench)\n",
         est.steps,
         est.fluid_updates,
         est.memory_bytes as f64 / (1 << 20) as f64,
-        est.wall_s_at_nominal,
-        rbcflow::case::NOMINAL_MLUPS
+        est.wall_s_one_thread,
     );
     if let Some(c) = &scene.cells {
         s += &format!(
