@@ -3,7 +3,7 @@
 
     cargo build --release
     python3 validation/ensembles.py [--members 8] [--perturb 0.05e-6] [--jobs 2]
-                                    [--cases sym_s0.481_h0,sym_s0.7_h0,asym_s0.481_h5]
+                                    [--cases sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5]
 
 A single run of a chaotic case proves nothing: for each listed paper case this runs
 `rbcflow sweep --ensemble N --perturb M` (every member's cells shifted by a seeded random
@@ -30,7 +30,7 @@ def main():
     ap.add_argument("--members", type=int, default=8)
     ap.add_argument("--perturb", type=float, default=0.05e-6)
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--cases", default="sym_s0.481_h0,sym_s0.7_h0,asym_s0.481_h5")
+    ap.add_argument("--cases", default="sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5")
     ap.add_argument("--dx", default="0.5e-6")
     ap.add_argument("--k-b", default="3e-11")
     a = ap.parse_args()
@@ -48,9 +48,10 @@ def main():
         open(p, "w").write("// written by validation/ensembles.py\n" + src)
         files.append(p)
     d = os.path.join(OUT, "runs")
+    # A diverged member makes the sweep exit non-zero; it is in the index like the others.
     subprocess.run([EXE, "sweep", *files, "--out", d, "--jobs", str(a.jobs), "--threads",
                     str(a.jobs), "--dx", a.dx, "--ensemble", str(a.members), "--perturb",
-                    str(a.perturb)], check=True)
+                    str(a.perturb)])
     idx = list(csv.DictReader(open(os.path.join(d, "index.csv"))))
     paper = {}
     for r in csv.DictReader(open(os.path.join(HERE, "paper_tables.csv"))):
