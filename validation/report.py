@@ -9,7 +9,7 @@ fraction, the IB share, and pointers to the physics validations.
 
 `--full` first runs, one after the other (about an hour and a half on two cores):
     python3 validation/end_to_end.py
-    python3 validation/ensembles.py --cases sym_s0.481_h0,sym_s0.7_h0,asym_s0.481_h5
+    python3 validation/ensembles.py --cases sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5
     python3 validation/shapes.py
     python3 validation/fluid_convergence.py
     python3 validation/lbm_vs_fem.py
@@ -92,7 +92,7 @@ def run_benchmarks():
 
 STUDIES = [
     ["end_to_end.py"],
-    ["ensembles.py", "--cases", "sym_s0.481_h0,sym_s0.7_h0,asym_s0.481_h5"],
+    ["ensembles.py", "--cases", "sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5"],
     ["shapes.py"],
     ["fluid_convergence.py"],
     ["lbm_vs_fem.py"],
