@@ -40,6 +40,10 @@ pub trait Collision: Copy + Send + Sync {
 
     /// The even and odd relaxation rates `(omega_plus, omega_minus)`; BGK has them equal.
     fn rates(&self) -> (f64, f64);
+
+    /// Whether the two rates are always equal (BGK): the kernel then uses
+    /// [`relax_forced_single`], which needs no even/odd split of the populations.
+    const SINGLE_RATE: bool = false;
 }
 
 /// The same collision as [`Collision::collide`] with the Guo source of force `(fx, fy)`, in the
@@ -105,6 +109,58 @@ pub fn relax_forced<R: Real>(
     }
 }
 
+/// [`relax_forced`] for equal rates (BGK): with `omega+ = omega- = omega` the even/odd split of
+/// the populations cancels, and each direction pair is
+///   g*_q = (1 - omega) g_q + w (A + cu (B cu + C cf)) + w (D cu + E cf),
+///   g*_o = (1 - omega) g_o + w (A + cu (B cu + C cf)) - w (D cu + E cf),
+/// with A..E as in [`relax_forced`]: a third fewer operations. Equal to the textbook form to
+/// round-off (see the tests).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn relax_forced_single<R: Real>(
+    g: &mut [R; Q],
+    drho: R,
+    ux: R,
+    uy: R,
+    fx: R,
+    fy: R,
+    omega: f64,
+) {
+    let rho = R::splat(1.0) + drho;
+    let usq = R::splat(1.5) * (ux * ux + uy * uy);
+    let uf = ux * fx + uy * fy;
+    let w = R::splat(omega);
+    let base = drho - rho * usq;
+    let a = w * base - R::splat(3.0 * (1.0 - 0.5 * omega)) * uf;
+    let b = R::splat(4.5 * omega) * rho;
+    let d = R::splat(3.0 * omega) * rho;
+    let c = 9.0 * (1.0 - 0.5 * omega);
+    let e = 3.0 * (1.0 - 0.5 * omega);
+    let keep = R::splat(1.0 - omega);
+    let class = |wq: f64| {
+        (
+            R::splat(wq) * a,
+            R::splat(wq) * b,
+            R::splat(wq * c),
+            R::splat(wq) * d,
+            R::splat(wq * e),
+        )
+    };
+    let axis = class(W[1]);
+    let diag = class(W[5]);
+    g[0] = keep.mul_add(g[0], R::splat(W[0]) * a);
+    for &q in &HALF {
+        let o = OPP[q];
+        let (wa, wb, wc, wd, we) = if q < 5 { axis } else { diag };
+        let cu = c_dot(q, ux, uy);
+        let cf = c_dot(q, fx, fy);
+        let even = cu.mul_add(wb.mul_add(cu, wc * cf), wa);
+        let odd = wd.mul_add(cu, we * cf);
+        g[q] = keep.mul_add(g[q], even + odd);
+        g[o] = keep.mul_add(g[o], even - odd);
+    }
+}
+
 /// BGK: `f* = f - omega (f - f^eq) + (1 - omega/2) S`.
 #[derive(Clone, Copy, Debug)]
 pub struct Bgk {
@@ -130,6 +186,7 @@ impl Collision for Bgk {
     fn rates(&self) -> (f64, f64) {
         (self.omega, self.omega)
     }
+    const SINGLE_RATE: bool = true;
 }
 
 /// TRT: even parts relax with `omega+ = 1/tau`, odd parts with `omega-`, chosen so that
@@ -203,6 +260,13 @@ mod tests {
                         bgk.collide(&mut a, drho, ux, uy, &src);
                     }
                     relax_forced(&mut b, drho, ux, uy, fx, fy, wp, wm);
+                    if c == 1 {
+                        let mut s = g0;
+                        relax_forced_single(&mut s, drho, ux, uy, fx, fy, wp);
+                        for q in 0..Q {
+                            assert!((a[q] - s[q]).abs() < 1e-16, "bgk single, tau {tau} q {q}");
+                        }
+                    }
                     for q in 0..Q {
                         assert!(
                             (a[q] - b[q]).abs() < 1e-16,

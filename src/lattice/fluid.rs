@@ -12,7 +12,7 @@
 //! results do not depend on the number of threads.
 
 use super::bouzidi;
-use super::collision::{Collision, relax_forced};
+use super::collision::{Collision, relax_forced, relax_forced_single};
 use super::forcing;
 use super::inplace;
 use super::plan::{RowPlan, StreamPlan};
@@ -280,7 +280,11 @@ pub(super) fn update_node<R: Real, C: Collision>(g: &mut [R; Q], coll: &C, fx: R
     }
     let (ux, uy) = forcing::velocity(R::splat(1.0) + drho, jx, jy, fx, fy);
     let (wp, wm) = coll.rates();
-    relax_forced(g, drho, ux, uy, fx, fy, wp, wm);
+    if C::SINGLE_RATE {
+        relax_forced_single(g, drho, ux, uy, fx, fy, wp);
+    } else {
+        relax_forced(g, drho, ux, uy, fx, fy, wp, wm);
+    }
     (ux, uy)
 }
 
