@@ -68,42 +68,19 @@ pub fn relax_forced<R: Real>(
     //   de = -w+ (even - w (base + 4.5 rho cu^2)) + s+ w (9 cu cf - 3 u.F)
     //   dd = -w- (odd - 3 w rho cu) + s- 3 w cf
     // with base = drho - 1.5 rho u^2 and s± = 1 - w±/2. Collected by what they multiply:
-    //   de = w (A + cu (B cu + C cf)) - (w+/2)(g_q + g_o),  A = w+ base - 3 s+ u.F,
-    //   dd = w (D cu + E cf) - (w-/2)(g_q - g_o),           B = 4.5 w+ rho, D = 3 w- rho,
-    // with C = 9 s+ and E = 3 s- constant. A, B, D are built once per node and scaled once
-    // per weight class, so each pair costs a handful of operations.
-    let rho = R::splat(1.0) + drho;
-    let usq = R::splat(1.5) * (ux * ux + uy * uy);
-    let uf = ux * fx + uy * fy;
+    //   de = w (A + cu (B cu + C cf)) - (w+/2)(g_q + g_o),
+    //   dd = w (D cu + E cf) - (w-/2)(g_q - g_o),
+    // with A..E from [`PairTerms`].
+    let t = PairTerms::new(drho, ux, uy, fx, fy, omega_plus, omega_minus);
     let wp = R::splat(omega_plus);
-    let base = drho - rho * usq;
-    let a = wp * base - R::splat(3.0 * (1.0 - 0.5 * omega_plus)) * uf;
-    let b = R::splat(4.5 * omega_plus) * rho;
-    let d = R::splat(3.0 * omega_minus) * rho;
-    let c = 9.0 * (1.0 - 0.5 * omega_plus);
-    let e = 3.0 * (1.0 - 0.5 * omega_minus);
     let (hwp, hwm) = (R::splat(0.5 * omega_plus), R::splat(0.5 * omega_minus));
-    // Per weight class (axis 1/9, diagonal 1/36): w A, w B, w C, w D, w E.
-    let class = |w: f64| {
-        (
-            R::splat(w) * a,
-            R::splat(w) * b,
-            R::splat(w * c),
-            R::splat(w) * d,
-            R::splat(w * e),
-        )
-    };
-    let axis = class(W[1]);
-    let diag = class(W[5]);
     // Rest population: even only; its equilibrium and source give w0 A.
-    g[0] = (-wp).mul_add(g[0], R::splat(W[0]).mul_add(a, g[0]));
+    g[0] = (-wp).mul_add(g[0], R::splat(W[0]).mul_add(t.a, g[0]));
     for &q in &HALF {
         let o = OPP[q];
-        let (wa, wb, wc, wd, we) = if q < 5 { axis } else { diag };
-        let cu = c_dot(q, ux, uy);
-        let cf = c_dot(q, fx, fy);
-        let de = (-hwp).mul_add(g[q] + g[o], cu.mul_add(wb.mul_add(cu, wc * cf), wa));
-        let dd = (-hwm).mul_add(g[q] - g[o], wd.mul_add(cu, we * cf));
+        let (even, odd) = t.pair(q, ux, uy, fx, fy);
+        let de = (-hwp).mul_add(g[q] + g[o], even);
+        let dd = (-hwm).mul_add(g[q] - g[o], odd);
         g[q] += de + dd;
         g[o] += de - dd;
     }
@@ -113,7 +90,7 @@ pub fn relax_forced<R: Real>(
 /// the populations cancels, and each direction pair is
 ///   g*_q = (1 - omega) g_q + w (A + cu (B cu + C cf)) + w (D cu + E cf),
 ///   g*_o = (1 - omega) g_o + w (A + cu (B cu + C cf)) - w (D cu + E cf),
-/// with A..E as in [`relax_forced`]: a third fewer operations. Equal to the textbook form to
+/// with A..E from [`PairTerms`]: a third fewer operations. Equal to the textbook form to
 /// round-off (see the tests).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -126,38 +103,66 @@ pub fn relax_forced_single<R: Real>(
     fy: R,
     omega: f64,
 ) {
-    let rho = R::splat(1.0) + drho;
-    let usq = R::splat(1.5) * (ux * ux + uy * uy);
-    let uf = ux * fx + uy * fy;
-    let w = R::splat(omega);
-    let base = drho - rho * usq;
-    let a = w * base - R::splat(3.0 * (1.0 - 0.5 * omega)) * uf;
-    let b = R::splat(4.5 * omega) * rho;
-    let d = R::splat(3.0 * omega) * rho;
-    let c = 9.0 * (1.0 - 0.5 * omega);
-    let e = 3.0 * (1.0 - 0.5 * omega);
+    let t = PairTerms::new(drho, ux, uy, fx, fy, omega, omega);
     let keep = R::splat(1.0 - omega);
-    let class = |wq: f64| {
-        (
-            R::splat(wq) * a,
-            R::splat(wq) * b,
-            R::splat(wq * c),
-            R::splat(wq) * d,
-            R::splat(wq * e),
-        )
-    };
-    let axis = class(W[1]);
-    let diag = class(W[5]);
-    g[0] = keep.mul_add(g[0], R::splat(W[0]) * a);
+    g[0] = keep.mul_add(g[0], R::splat(W[0]) * t.a);
     for &q in &HALF {
         let o = OPP[q];
-        let (wa, wb, wc, wd, we) = if q < 5 { axis } else { diag };
-        let cu = c_dot(q, ux, uy);
-        let cf = c_dot(q, fx, fy);
-        let even = cu.mul_add(wb.mul_add(cu, wc * cf), wa);
-        let odd = wd.mul_add(cu, we * cf);
+        let (even, odd) = t.pair(q, ux, uy, fx, fy);
         g[q] = keep.mul_add(g[q], even + odd);
         g[o] = keep.mul_add(g[o], even - odd);
+    }
+}
+
+/// The equilibrium-plus-source parts shared by both relaxations, built once per node: with
+/// `A = w+ base - 3 s+ u.F`, `B = 4.5 w+ rho`, `C = 9 s+`, `D = 3 w- rho`, `E = 3 s-`
+/// (`base = drho - 1.5 rho u^2`, `s± = 1 - w±/2`), the pair of direction q and its opposite
+/// gets the even part `w (A + cu (B cu + C cf))` and the odd part `w (D cu + E cf)`. The five
+/// products are scaled once per weight class (axis 1/9, diagonal 1/36).
+struct PairTerms<R> {
+    a: R,
+    axis: [R; 5],
+    diag: [R; 5],
+}
+
+impl<R: Real> PairTerms<R> {
+    #[inline(always)]
+    fn new(drho: R, ux: R, uy: R, fx: R, fy: R, omega_plus: f64, omega_minus: f64) -> Self {
+        let rho = R::splat(1.0) + drho;
+        let usq = R::splat(1.5) * (ux * ux + uy * uy);
+        let uf = ux * fx + uy * fy;
+        let base = drho - rho * usq;
+        let a = R::splat(omega_plus) * base - R::splat(3.0 * (1.0 - 0.5 * omega_plus)) * uf;
+        let b = R::splat(4.5 * omega_plus) * rho;
+        let d = R::splat(3.0 * omega_minus) * rho;
+        let c = 9.0 * (1.0 - 0.5 * omega_plus);
+        let e = 3.0 * (1.0 - 0.5 * omega_minus);
+        let class = |w: f64| {
+            [
+                R::splat(w) * a,
+                R::splat(w) * b,
+                R::splat(w * c),
+                R::splat(w) * d,
+                R::splat(w * e),
+            ]
+        };
+        PairTerms {
+            a,
+            axis: class(W[1]),
+            diag: class(W[5]),
+        }
+    }
+
+    /// `(even, odd)` for the pair of direction `q` (one of [`HALF`]).
+    #[inline(always)]
+    fn pair(&self, q: usize, ux: R, uy: R, fx: R, fy: R) -> (R, R) {
+        let [wa, wb, wc, wd, we] = if q < 5 { self.axis } else { self.diag };
+        let cu = c_dot(q, ux, uy);
+        let cf = c_dot(q, fx, fy);
+        (
+            cu.mul_add(wb.mul_add(cu, wc * cf), wa),
+            wd.mul_add(cu, we * cf),
+        )
     }
 }
 
