@@ -259,6 +259,34 @@ pub(super) fn has_avx2_fma() -> bool {
     }
 }
 
+/// Run `f(j, row, avx2)` for every row of `plan` in parallel, in chunks of at least an
+/// eighth of a thread's share of rows (scheduling stays cheap next to a row's work); `avx2`
+/// says whether the CPU has AVX2 and FMA, for the caller's dispatch.
+fn for_each_row(plan: &StreamPlan, f: impl Fn(usize, &RowPlan, bool) + Sync) {
+    let min_rows = (plan.ny / (8 * rayon::current_num_threads().max(1))).max(1);
+    let avx2 = has_avx2_fma();
+    plan.rows
+        .par_iter()
+        .enumerate()
+        .with_min_len(min_rows)
+        .for_each(|(j, row)| f(j, row, avx2));
+}
+
+/// One bulk node of the immersed-boundary step, in the storage's arithmetic: collide under the
+/// uniform force `g0` plus this node's field force `(fx, fy)`, and return the velocity in f64.
+#[inline(always)]
+pub(super) fn field_node<T: Storage, C: Collision>(
+    g: &mut [T::Calc; Q],
+    coll: &C,
+    g0: (f64, f64),
+    fx: f64,
+    fy: f64,
+) -> (f64, f64) {
+    let (fx, fy) = (T::Calc::of(g0.0 + fx), T::Calc::of(g0.1 + fy));
+    let (ux, uy) = update_node(g, coll, fx, fy);
+    (ux.to_f64(), uy.to_f64())
+}
+
 /// One node's (or one pack of nodes') collision: moments, force-corrected velocity, Guo
 /// source, relaxation. Returns the velocity.
 #[inline(always)]
@@ -492,11 +520,7 @@ fn field_run_9<T: Storage, C: Collision>(
     let len = d0.len();
     let (fxs, fys, vx, vy) = (&fxs[..len], &fys[..len], &mut vx[..len], &mut vy[..len]);
     node_loop!(s, [d0, d1, d2, d3, d4, d5, d6, d7, d8], |k, g| {
-        let fx = T::Calc::of(g0.0 + fxs[k]);
-        let fy = T::Calc::of(g0.1 + fys[k]);
-        let (ux, uy) = update_node(&mut g, coll, fx, fy);
-        vx[k] = ux.to_f64();
-        vy[k] = uy.to_f64();
+        (vx[k], vy[k]) = field_node::<T, C>(&mut g, coll, g0, fxs[k], fys[k]);
     });
 }
 
@@ -793,34 +817,27 @@ impl<T: Storage> Fluid<T> {
             self.step_in_place(layout == Layout::Swapped, coll, force, vel);
             return;
         }
-        let (nx, ny, n) = (self.plan.nx, self.plan.ny, self.n);
+        let (nx, n) = (self.plan.nx, self.n);
         let src: &[T] = &self.src;
         let out = RowWriter(self.dst.as_mut_ptr());
-        let min_rows = (ny / (8 * rayon::current_num_threads().max(1))).max(1);
-        let avx2 = has_avx2_fma();
         let fractions = self.fractions.as_deref();
-        self.plan
-            .rows
-            .par_iter()
-            .enumerate()
-            .with_min_len(min_rows)
-            .for_each(|(j, row)| {
-                let args = RowArgs {
-                    j,
-                    nx,
-                    n,
-                    src,
-                    out,
-                    frac: fractions.map(|f| f[j].as_slice()),
-                };
-                #[cfg(target_arch = "x86_64")]
-                if avx2 {
-                    // SAFETY: `has_avx2_fma` checked that the CPU has AVX2 and FMA.
-                    unsafe { stream_row_avx2(row, &args, coll, force, vel) };
-                    return;
-                }
-                stream_row(row, &args, coll, force, vel);
-            });
+        for_each_row(&self.plan, |j, row, avx2| {
+            let args = RowArgs {
+                j,
+                nx,
+                n,
+                src,
+                out,
+                frac: fractions.map(|f| f[j].as_slice()),
+            };
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                // SAFETY: `avx2` is `has_avx2_fma()`: the CPU has AVX2 and FMA.
+                unsafe { stream_row_avx2(row, &args, coll, force, vel) };
+                return;
+            }
+            stream_row(row, &args, coll, force, vel);
+        });
         std::mem::swap(&mut self.src, &mut self.dst);
     }
 
@@ -832,25 +849,18 @@ impl<T: Storage> Fluid<T> {
         force: &F,
         vel: &V,
     ) {
-        let (nx, ny, n) = (self.plan.nx, self.plan.ny, self.n);
+        let (nx, n) = (self.plan.nx, self.n);
         let a = RowWriter(self.src.as_mut_ptr());
-        let min_rows = (ny / (8 * rayon::current_num_threads().max(1))).max(1);
-        let avx2 = has_avx2_fma();
-        self.plan
-            .rows
-            .par_iter()
-            .enumerate()
-            .with_min_len(min_rows)
-            .for_each(|(j, row)| {
-                let args = inplace::RowArgs { j, nx, n, a, odd };
-                #[cfg(target_arch = "x86_64")]
-                if avx2 {
-                    // SAFETY: `has_avx2_fma` checked that the CPU has AVX2 and FMA.
-                    unsafe { inplace::row_avx2(row, &args, coll, force, vel) };
-                    return;
-                }
-                inplace::row(row, &args, coll, force, vel);
-            });
+        for_each_row(&self.plan, |j, row, avx2| {
+            let args = inplace::RowArgs { j, nx, n, a, odd };
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                // SAFETY: `avx2` is `has_avx2_fma()`: the CPU has AVX2 and FMA.
+                unsafe { inplace::row_avx2(row, &args, coll, force, vel) };
+                return;
+            }
+            inplace::row(row, &args, coll, force, vel);
+        });
         self.layout = Some(if odd { Layout::Pushed } else { Layout::Swapped });
     }
 

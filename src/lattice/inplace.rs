@@ -25,7 +25,7 @@
 //! bounce-back needs the previous step's populations of a second node, so it keeps the
 //! two-grid kernel.
 
-use super::fluid::{BodyForce, RowWriter, VelocitySink, update_node};
+use super::fluid::{BodyForce, RowWriter, VelocitySink, field_node, update_node};
 use super::plan::RowPlan;
 use super::precision::Storage;
 use super::real::Scalar;
@@ -135,11 +135,7 @@ fn field_run<T: Storage, C: super::Collision>(
     let len = a[0].len();
     let (fxs, fys, vx, vy) = (&fxs[..len], &fys[..len], &mut vx[..len], &mut vy[..len]);
     both_parities!(odd, a, len, |k, g| {
-        let fx = T::Calc::of(g0.0 + fxs[k]);
-        let fy = T::Calc::of(g0.1 + fys[k]);
-        let (ux, uy) = update_node(&mut g, coll, fx, fy);
-        vx[k] = ux.to_f64();
-        vy[k] = uy.to_f64();
+        (vx[k], vy[k]) = field_node::<T, C>(&mut g, coll, g0, fxs[k], fys[k]);
     });
 }
 
