@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{rbcflow, stderr};
+use common::{rbcflow, stderr, summary};
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -13,28 +13,12 @@ fn tmp(name: &str) -> PathBuf {
     common::fresh_tmp("rel", name)
 }
 
-fn summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
-}
-
 /// One cell in the straight channel at dx = 0.5 um: cells, contact and IB all take part.
 fn run(out: &Path, until: &str, threads: &str, extra: &[&str]) -> Output {
     let case = common::case_path("single_cell_channel.ron");
-    let mut args = vec![
-        "run",
-        case.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--dx",
-        "0.5e-6",
-        "--until",
-        until,
-        "--threads",
-        threads,
-    ];
+    let mut args = vec!["--dx", "0.5e-6", "--until", until, "--threads", threads];
     args.extend_from_slice(extra);
-    rbcflow(&args)
+    common::run_case(&case, out, &args)
 }
 
 #[test]

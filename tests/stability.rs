@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{fresh_tmp, rbcflow, stderr};
+use common::{fresh_tmp, stderr, summary};
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -34,21 +34,8 @@ fn write_case(dir: &Path, text: &str) -> PathBuf {
 
 /// `rbcflow run CASE --out OUT --quiet --threads 1 EXTRA...`.
 fn run(case: &Path, out: &Path, extra: &[&str]) -> Output {
-    let mut args = vec![
-        "run",
-        case.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--threads",
-        "1",
-    ];
-    args.extend_from_slice(extra);
-    rbcflow(&args)
-}
-
-fn summary(out: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+    let args: Vec<&str> = ["--threads", "1"].iter().chain(extra).copied().collect();
+    common::run_case(case, out, &args)
 }
 
 fn is_nonfinite_word(t: &str) -> bool {

@@ -85,6 +85,24 @@ pub fn rbcflow(args: &[&str]) -> Output {
         .expect("binary runs")
 }
 
+/// `rbcflow run CASE --out OUT --quiet EXTRA...`.
+pub fn run_case(case: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "run",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    rbcflow(&args)
+}
+
+/// A run directory's `summary.json`.
+pub fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
 /// A process's standard error as text.
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
