@@ -136,18 +136,13 @@ def main():
                  + " | ".join(f(r.get(f"profile_{s}")) for s in stations) + " |")
     L += [""]
     for g in ["sym", "asym"]:
-        gr = [r for r in rows if r["geometry"] == g and r["cfl_thickness_um"] is not None]
-        if len(gr) >= 2:
-            trend = "decreases" if all(b["cfl_thickness_um"] <= a_["cfl_thickness_um"]
-                                       for a_, b in zip(gr, gr[1:])) else "does not decrease monotonically"
-            L.append(f"- {g}: the cell-free layer {trend} with Hct "
-                     f"({', '.join(f(r['cfl_thickness_um']) for r in gr)} um).")
-        ge = [r for r in rows if r["geometry"] == g and r["separation_efficiency"] is not None]
-        if len(ge) >= 2:
-            trend = "decreases" if all(b["separation_efficiency"] <= a_["separation_efficiency"]
-                                       for a_, b in zip(ge, ge[1:])) else "does not decrease monotonically"
-            L.append(f"- {g}: the separation efficiency {trend} with Hct "
-                     f"({', '.join(f(r['separation_efficiency']) for r in ge)}).")
+        for key, what, unit in [("cfl_thickness_um", "the cell-free layer", " um"),
+                                ("separation_efficiency", "the separation efficiency", "")]:
+            v = [r[key] for r in rows if r["geometry"] == g and r[key] is not None]
+            if len(v) >= 2:
+                trend = ("decreases" if all(b <= a_ for a_, b in zip(v, v[1:]))
+                         else "does not decrease monotonically")
+                L.append(f"- {g}: {what} {trend} with Hct ({', '.join(f(x) for x in v)}{unit}).")
     L.append("- Runs end at the same time, so at higher Hct more cells are still pending: the "
              "passed cells are the leading ones of each file, and the partition counts are theirs.")
     open(os.path.join(HERE, "hematocrit.md"), "w").write("\n".join(L) + "\n")
