@@ -395,7 +395,10 @@ impl CellSystem {
         // Computed in f64 and bounded before the conversion, so no range can overflow it.
         let band =
             ((range.max(2.0 * g.dx_m) / g.dx_m).ceil() + 3.0).min(g.nx.max(g.ny) as f64) as usize;
-        let wall = WallDistance::new(geometry, band);
+        let mut wall = WallDistance::new(geometry, band);
+        if spec.contact.enabled {
+            wall.set_near(spec.contact.range_m);
+        }
         let clearance = if spec.contact.enabled {
             spec.contact.range_m
         } else {
@@ -522,7 +525,15 @@ impl CellSystem {
     pub fn compute_forces(&mut self) {
         let parallel = self.node_count() >= PARALLEL_NODES;
         for_each_cell(&mut self.cells, parallel, |c| {
-            membrane::forces(&c.params, &c.pos, &mut c.force);
+            // One scratch per worker thread, not per cell: it stays in L1 from one cell to the
+            // next, where 80 cells' own scratch would come in from memory every step.
+            thread_local! {
+                static SCRATCH: std::cell::RefCell<membrane::ForceScratch> =
+                    std::cell::RefCell::new(membrane::ForceScratch::default());
+            }
+            SCRATCH.with(|s| {
+                membrane::forces_with(&c.params, &c.pos, &mut c.force, &mut s.borrow_mut());
+            });
         });
         if !self.contact.enabled {
             return;
@@ -551,7 +562,9 @@ impl CellSystem {
             let (dc, _) = wall.at(cen[0], cen[1]);
             if dc <= radius + rc + 2.0 * wall.spacing_m() {
                 for (k, p) in c.pos.iter().enumerate() {
-                    let (d, n) = wall.at(p[0], p[1]);
+                    let Some((d, n)) = wall.at_if_closer(p[0], p[1]) else {
+                        continue; // at least rc from the walls: no force
+                    };
                     if d < rc {
                         let nn = (n[0] * n[0] + n[1] * n[1]).sqrt();
                         if nn > 0.0 {

@@ -334,6 +334,11 @@ pub struct WallDistance {
     /// Row-major, metres.
     d: Vec<f64>,
     band_m: f64,
+    /// Per node (i, j): whether the smallest of `d` at the corners of the bilinear cell that
+    /// starts there, (i, j) to (i + 1, j + 1) as [`WallDistance::at`] picks them, is below
+    /// `near_m`. Where it is not, every point of that cell is at least `near_m` from the walls.
+    near: Vec<bool>,
+    near_m: f64,
 }
 
 impl WallDistance {
@@ -368,11 +373,64 @@ impl WallDistance {
                 d[(j * nx + i) as usize] = if me { -dist } else { dist };
             }
         }
-        WallDistance {
+        let mut w = WallDistance {
             grid: g,
             d,
             band_m: r as f64 * g.dx_m,
+            near: vec![],
+            near_m: f64::INFINITY,
+        };
+        w.set_near(f64::INFINITY);
+        w
+    }
+
+    /// Mark where a point can be closer to the walls than `range_m` (see
+    /// [`WallDistance::at_if_closer`]).
+    pub fn set_near(&mut self, range_m: f64) {
+        let g = self.grid;
+        let mut near = vec![true; g.nodes()];
+        if range_m.is_finite() {
+            for j0 in 0..g.ny {
+                let j1 = (j0 + 1).min(g.ny - 1);
+                for i0 in 0..g.nx {
+                    let i1 = if i0 + 1 == g.nx { 0 } else { i0 + 1 };
+                    let v = |i: usize, j: usize| self.d[j * g.nx + i];
+                    let lo = v(i0, j0).min(v(i1, j0)).min(v(i0, j1)).min(v(i1, j1));
+                    near[j0 * g.nx + i0] = lo < range_m;
+                }
+            }
         }
+        self.near = near;
+        self.near_m = range_m;
+    }
+
+    /// The bilinear cell of a point: its corner columns and rows and the weights in it.
+    #[inline]
+    fn cell_of(&self, x_m: f64, y_m: f64) -> (usize, usize, usize, usize, f64, f64) {
+        let g = &self.grid;
+        let fx = (x_m - g.origin_m.0) / g.dx_m - 0.5;
+        // (A box one node high has nothing to interpolate between in y.)
+        let fy =
+            ((y_m - g.origin_m.1) / g.dx_m - 0.5).clamp(0.0, (g.ny as f64 - 1.0 - 1e-9).max(0.0));
+        let (i0, j0) = (crate::numeric::floor(fx), crate::numeric::floor(fy));
+        let (tx, ty) = (fx - i0, fy - j0);
+        let i0 = crate::numeric::wrap_index(i0 as i64, g.nx);
+        let i1 = if i0 + 1 == g.nx { 0 } else { i0 + 1 };
+        let j0 = j0 as usize;
+        let j1 = (j0 + 1).min(g.ny - 1);
+        (i0, i1, j0, j1, tx, ty)
+    }
+
+    /// [`WallDistance::at`], or `None` where the point is surely at least the range given
+    /// to [`WallDistance::set_near`] from the walls: one flag is read instead of four
+    /// distances, and where it returns a value, the value is `at`'s to the bit.
+    #[inline]
+    pub fn at_if_closer(&self, x_m: f64, y_m: f64) -> Option<(f64, [f64; 2])> {
+        let c = self.cell_of(x_m, y_m);
+        if !self.near[c.2 * self.grid.nx + c.0] {
+            return None;
+        }
+        Some(self.bilinear(c))
     }
 
     /// Distances beyond this are reported as this.
@@ -394,18 +452,15 @@ impl WallDistance {
     /// Signed distance (m, positive in the fluid) and its gradient (unit-ish outward normal
     /// from the wall) at a point; x wraps periodically, y is clamped into the box.
     pub fn at(&self, x_m: f64, y_m: f64) -> (f64, [f64; 2]) {
+        self.bilinear(self.cell_of(x_m, y_m))
+    }
+
+    #[inline]
+    fn bilinear(
+        &self,
+        (i0, i1, j0, j1, tx, ty): (usize, usize, usize, usize, f64, f64),
+    ) -> (f64, [f64; 2]) {
         let g = &self.grid;
-        let fx = (x_m - g.origin_m.0) / g.dx_m - 0.5;
-        // (A box one node high has nothing to interpolate between in y.)
-        let fy =
-            ((y_m - g.origin_m.1) / g.dx_m - 0.5).clamp(0.0, (g.ny as f64 - 1.0 - 1e-9).max(0.0));
-        let (i0, j0) = (crate::numeric::floor(fx), crate::numeric::floor(fy));
-        let (tx, ty) = (fx - i0, fy - j0);
-        let nx = g.nx as i64;
-        let i0 = (i0 as i64).rem_euclid(nx) as usize;
-        let i1 = (i0 + 1) % g.nx;
-        let j0 = j0 as usize;
-        let j1 = (j0 + 1).min(g.ny - 1);
         let v = |i: usize, j: usize| self.d[j * g.nx + i];
         let (a, b, c, e) = (v(i0, j0), v(i1, j0), v(i0, j1), v(i1, j1));
         let d =
@@ -447,5 +502,64 @@ mod wall_distance_tests {
         // inside the wall it is negative
         let (d, _) = w.at(1.3 * um, 4.5 * um);
         assert!(d < 0.0);
+    }
+
+    #[test]
+    fn at_if_closer_skips_only_points_beyond_the_range() {
+        let um = 1e-6;
+        let grid = Grid {
+            nx: 40,
+            ny: 40,
+            dx_m: 0.5 * um,
+            origin_m: (0.0, 0.0),
+        };
+        let g = Geometry::sample(
+            grid,
+            &[
+                Region::Union(Shape::Strip {
+                    y_min_m: 2.0 * um,
+                    y_max_m: 18.0 * um,
+                }),
+                Region::Difference(Shape::Ellipse {
+                    centre_m: (10.0 * um, 10.0 * um),
+                    semi_axes_m: (4.0 * um, 2.5 * um),
+                }),
+            ],
+        );
+        let mut w = WallDistance::new(&g, 8);
+        let range = 1.1 * um;
+        w.set_near(range);
+        let (mut skipped, mut kept) = (0, 0);
+        for a in 0..157 {
+            for b in 0..149 {
+                // x runs past both ends of the box, y past its edges.
+                let (x, y) = (
+                    (-2.0 + 0.157 * a as f64) * um,
+                    (-0.5 + 0.137 * b as f64) * um,
+                );
+                let exact = w.at(x, y);
+                match w.at_if_closer(x, y) {
+                    None => {
+                        skipped += 1;
+                        assert!(
+                            exact.0 >= range,
+                            "({x:e}, {y:e}) skipped at d = {:e}",
+                            exact.0
+                        );
+                    }
+                    Some(v) => {
+                        kept += 1;
+                        assert_eq!(v.0.to_bits(), exact.0.to_bits());
+                        assert_eq!(v.1[0].to_bits(), exact.1[0].to_bits());
+                        assert_eq!(v.1[1].to_bits(), exact.1[1].to_bits());
+                    }
+                }
+            }
+        }
+        // Both outcomes occur, so the test can fail either way.
+        assert!(
+            skipped > 1000 && kept > 1000,
+            "skipped {skipped}, kept {kept}"
+        );
     }
 }

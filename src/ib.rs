@@ -207,6 +207,7 @@ fn weights_lattice(kernel: Kernel, r: f64) -> Weights1D {
 
 /// Weights for a position along one axis, given the coordinate of node 0's centre and the
 /// spacing (all in metres, or any one length unit).
+#[inline]
 pub fn weights_1d(kernel: Kernel, pos_m: f64, node0_m: f64, dx_m: f64) -> Weights1D {
     weights_lattice(kernel, (pos_m - node0_m) / dx_m)
 }
@@ -219,10 +220,12 @@ fn point_weights(kernel: Kernel, grid: &Grid, p: [f64; 2]) -> (Weights1D, [usize
     let y0 = grid.origin_m.1 + 0.5 * dx;
     let wx = weights_1d(kernel, p[0], x0, dx);
     let wy = weights_1d(kernel, p[1], y0, dx);
-    let nx = grid.nx as i64;
+    let nx = grid.nx;
     let mut cols = [0usize; 4];
-    for (m, c) in cols.iter_mut().enumerate().take(wx.len) {
-        *c = (wx.first + m as i64).rem_euclid(nx) as usize;
+    let mut i = numeric::wrap_index(wx.first, nx);
+    for c in cols.iter_mut().take(wx.len) {
+        *c = i;
+        i = if i + 1 == nx { 0 } else { i + 1 };
     }
     (wx, cols, wy)
 }
@@ -317,7 +320,68 @@ impl Stencil {
 /// Overwrite `out` with the kernel stencils of `points`.
 pub fn stencils(kernel: Kernel, grid: &Grid, points: &[[f64; 2]], out: &mut Vec<Stencil>) {
     out.clear();
-    out.extend(points.iter().map(|p| Stencil::new(kernel, grid, *p)));
+    if kernel == Kernel::Cosine {
+        cosine_stencils(grid, points, out);
+    } else {
+        out.extend(points.iter().map(|p| Stencil::new(kernel, grid, *p)));
+    }
+}
+
+/// [`stencils`] for the cosine kernel, the same numbers as [`Stencil::new`], computed in
+/// blocks: the lattice coordinates, their floors and the sin_cos polynomials of a block run as
+/// unit-stride loops over arrays (which the compiler vectorises), and only the assembly of each
+/// stencil is per point.
+fn cosine_stencils(grid: &Grid, points: &[[f64; 2]], out: &mut Vec<Stencil>) {
+    const B: usize = 64;
+    let dx = grid.dx_m;
+    let x0 = grid.origin_m.0 + 0.5 * dx;
+    let y0 = grid.origin_m.1 + 0.5 * dx;
+    let nx = grid.nx;
+    for block in points.chunks(B) {
+        let n = block.len();
+        // r, floor(r), then (sin, cos) of the fraction, per axis.
+        let mut r = [[0.0f64; B]; 2];
+        let mut fl = [[0.0f64; B]; 2];
+        let mut sn = [[0.0f64; B]; 2];
+        let mut cs = [[0.0f64; B]; 2];
+        for a in 0..2 {
+            let o = if a == 0 { x0 } else { y0 };
+            for (rk, p) in r[a][..n].iter_mut().zip(block) {
+                *rk = ((p[a] - o) / dx).clamp(-MAX_R_LATTICE, MAX_R_LATTICE);
+            }
+            for (f, &rk) in fl[a][..n].iter_mut().zip(&r[a][..n]) {
+                *f = numeric::floor(rk);
+            }
+            for (((s, c), &rk), &f) in sn[a][..n]
+                .iter_mut()
+                .zip(&mut cs[a][..n])
+                .zip(&r[a][..n])
+                .zip(&fl[a][..n])
+            {
+                (*s, *c) = numeric::sin_cos_half_pi(rk - f);
+            }
+        }
+        for k in 0..n {
+            let w1 = |a: usize| Weights1D {
+                first: fl[a][k] as i64 - 1,
+                w: [
+                    0.25 * (1.0 - sn[a][k]),
+                    0.25 * (1.0 + cs[a][k]),
+                    0.25 * (1.0 + sn[a][k]),
+                    0.25 * (1.0 - cs[a][k]),
+                ],
+                len: 4,
+            };
+            let (wx, wy) = (w1(0), w1(1));
+            let mut cols = [0usize; 4];
+            let mut i = numeric::wrap_index(wx.first, nx);
+            for c in &mut cols {
+                *c = i;
+                i = if i + 1 == nx { 0 } else { i + 1 };
+            }
+            out.push(Stencil { wx, cols, wy });
+        }
+    }
 }
 
 /// [`interpolate`] from precomputed stencils.
@@ -334,6 +398,29 @@ pub fn interpolate_stencils(
     assert_eq!(uy.len(), nx * ny, "uy must have nx * ny entries");
     for (st, o) in stencils.iter().zip(out.iter_mut()) {
         let (mut sx, mut sy) = (0.0, 0.0);
+        // A full 4 x 4 support inside the rows and not wrapping in x (nearly every node):
+        // fixed-length loops over contiguous runs, the same sums in the same order.
+        if st.wx.len == 4
+            && st.wy.len == 4
+            && st.wy.first >= 0
+            && st.wy.first + 4 <= ny as i64
+            && st.cols[0] + 3 == st.cols[3]
+        {
+            let (i0, j0) = (st.cols[0], st.wy.first as usize);
+            for n in 0..4 {
+                let at = (j0 + n) * nx + i0;
+                let (row, rowy) = (&ux[at..at + 4], &uy[at..at + 4]);
+                let (mut rx, mut ry) = (0.0, 0.0);
+                for m in 0..4 {
+                    rx += row[m] * st.wx.w[m];
+                    ry += rowy[m] * st.wx.w[m];
+                }
+                sx += rx * st.wy.w[n];
+                sy += ry * st.wy.w[n];
+            }
+            *o = [sx, sy];
+            continue;
+        }
         for (n, &wyn) in st.wy.w[..st.wy.len].iter().enumerate() {
             let j = st.wy.first + n as i64;
             if j < 0 || j >= ny as i64 {
@@ -426,6 +513,15 @@ impl Patch {
                     continue;
                 }
                 let at = row + col0;
+                if st.wx.len == 4 {
+                    // Fixed length, so the four updates unroll without bounds checks.
+                    let (px, py) = (&mut self.fx[at..at + 4], &mut self.fy[at..at + 4]);
+                    for m in 0..4 {
+                        px[m] += ax * st.wx.w[m];
+                        py[m] += ay * st.wx.w[m];
+                    }
+                    continue;
+                }
                 let (px, py) = (
                     &mut self.fx[at..at + st.wx.len],
                     &mut self.fy[at..at + st.wx.len],
@@ -875,6 +971,63 @@ mod tests {
                 interpolate(k, &g, &ux, &uy, &[[inside, y]], &mut u_in);
                 assert!((u_out[0][0] - u_in[0][0]).abs() < 1e-9);
                 assert!((u_out[0][1] - u_in[0][1]).abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn block_stencils_and_fast_interpolation_equal_the_point_forms_bit_for_bit() {
+        let g = grid();
+        let l = box_len(&g);
+        let (x_lo, y_lo) = g.origin_m;
+        let h = g.ny as f64 * g.dx_m;
+        let mut rng = Rng(777);
+        // More than one block of 64, past both x ends and both y edges, and far away.
+        let mut pts: Vec<[f64; 2]> = (0..150)
+            .map(|_| {
+                [
+                    rng.range(x_lo - 0.5 * l, x_lo + 1.5 * l),
+                    rng.range(y_lo - 3.0 * g.dx_m, y_lo + h + 3.0 * g.dx_m),
+                ]
+            })
+            .collect();
+        pts.push([x_lo + 7.0 * g.dx_m, y_lo + 5.5 * g.dx_m]); // on a node centre in x
+        pts.push([x_lo + 1e9 * l, y_lo + 0.5 * h]);
+        let ux: Vec<f64> = (0..g.nodes()).map(|_| rng.range(-1.0, 1.0)).collect();
+        let uy: Vec<f64> = (0..g.nodes()).map(|_| rng.range(-1.0, 1.0)).collect();
+        for k in Kernel::all() {
+            let mut st = Vec::new();
+            stencils(k, &g, &pts, &mut st);
+            for (s, p) in st.iter().zip(&pts) {
+                let r = Stencil::new(k, &g, *p);
+                assert_eq!(
+                    (s.wx.first, s.wx.len, s.cols),
+                    (r.wx.first, r.wx.len, r.cols)
+                );
+                assert_eq!((s.wy.first, s.wy.len), (r.wy.first, r.wy.len));
+                for m in 0..4 {
+                    assert_eq!(
+                        s.wx.w[m].to_bits(),
+                        r.wx.w[m].to_bits(),
+                        "{} x {p:?}",
+                        k.name()
+                    );
+                    assert_eq!(
+                        s.wy.w[m].to_bits(),
+                        r.wy.w[m].to_bits(),
+                        "{} y {p:?}",
+                        k.name()
+                    );
+                }
+            }
+            let (mut a, mut b) = (vec![[0.0; 2]; pts.len()], vec![[0.0; 2]; pts.len()]);
+            interpolate(k, &g, &ux, &uy, &pts, &mut a);
+            interpolate_stencils(&g, &ux, &uy, &st, &mut b);
+            for (x, y) in a.iter().zip(&b) {
+                assert_eq!(
+                    (x[0].to_bits(), x[1].to_bits()),
+                    (y[0].to_bits(), y[1].to_bits())
+                );
             }
         }
     }

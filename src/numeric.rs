@@ -37,6 +37,23 @@ pub fn round(x: f64) -> f64 {
     if r == 0.0 { r.copysign(x) } else { r }
 }
 
+/// `i.rem_euclid(n)` as an index, without the integer division when `i` is already in
+/// `[-n, 2n)`, which is every membrane node of a cell that has not left the box by more than
+/// a box length since its last wrap.
+#[inline(always)]
+pub fn wrap_index(i: i64, n: usize) -> usize {
+    let n_i = n as i64;
+    if (0..n_i).contains(&i) {
+        i as usize
+    } else if (-n_i..0).contains(&i) {
+        (i + n_i) as usize
+    } else if (n_i..2 * n_i).contains(&i) {
+        (i - n_i) as usize
+    } else {
+        i.rem_euclid(n_i) as usize
+    }
+}
+
 /// `(sin(pi f / 2), cos(pi f / 2))` for `f` in [0, 1], to within 4e-16 (two ulps), inline: the
 /// minimax kernels of fdlibm (`__kernel_sin`, `__kernel_cos`) on `phi = pi/2 (f - 1/2)` in
 /// [-pi/4, pi/4], turned by pi/4. The cosine IB kernel calls this twice per membrane node and
@@ -74,6 +91,20 @@ pub fn sin_cos_half_pi(f: f64) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn wrap_index_is_rem_euclid() {
+        for n in [1usize, 2, 7, 560] {
+            let n_i = n as i64;
+            for i in (-3 * n_i - 2..3 * n_i + 2).chain([i64::MIN, i64::MAX, -1_000_000_007]) {
+                assert_eq!(
+                    wrap_index(i, n),
+                    i.rem_euclid(n_i) as usize,
+                    "i = {i}, n = {n}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn sin_cos_half_pi_matches_std() {

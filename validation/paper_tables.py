@@ -18,7 +18,7 @@ import tempfile
 from concurrent.futures import ThreadPoolExecutor
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-BIN = os.path.join(ROOT, "target", "release", "rbcflow")
+BIN = os.environ.get("RBCFLOW", os.path.join(ROOT, "target", "release", "rbcflow"))
 
 
 def load_paper():
@@ -81,7 +81,9 @@ def main():
             "status": r["status"], "reason": r["reason"], "time_s": r["time_s"], "wall_s": r["wall_s"],
             "flow_ratio": r.get("flow_ratio"),
         })
-    suffix = (f"_stretch{args.max_stretch}" if args.max_stretch else "") + (f"_{args.geometry}" if args.geometry else "")
+    dx_um = float(args.dx) * 1e6
+    suffix = ("" if abs(dx_um - 0.5) < 1e-12 else f"_dx{dx_um:g}")
+    suffix += (f"_stretch{args.max_stretch}" if args.max_stretch else "") + (f"_{args.geometry}" if args.geometry else "")
     with open(os.path.join(ROOT, "validation", f"paper_tables{suffix}.csv"), "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0].keys()))
         w.writeheader()
