@@ -643,10 +643,11 @@ impl Scene {
                 tolerance_per_s,
                 max_time_s,
             } => {
-                // The slowest viscous mode of the widest section decays at rate
+                // The slowest viscous mode of the typical channel section decays at rate
                 // lambda = nu pi^2 / w^2; from rest the relative change rate is about
                 // lambda exp(-lambda t), which reaches the tolerance at ln(lambda/tol)/lambda.
-                let lambda = nu * std::f64::consts::PI.powi(2) / (w * w);
+                let wt = self.geometry.typical_cross_section_m();
+                let lambda = nu * std::f64::consts::PI.powi(2) / (wt * wt);
                 let t = (lambda / tolerance_per_s).max(1.0).ln() / lambda;
                 t.min(max_time_s)
             }

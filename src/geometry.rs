@@ -164,19 +164,38 @@ impl Geometry {
     /// Length of the longest vertical run of fluid in any column (m): the widest channel
     /// cross-section, used to estimate velocities and relaxation times before a run.
     pub fn widest_cross_section_m(&self) -> f64 {
-        let mut best = 0usize;
-        for i in 0..self.grid.nx {
-            let mut run = 0usize;
-            for j in 0..self.grid.ny {
-                if self.solid[[j, i]] {
-                    run = 0;
-                } else {
-                    run += 1;
-                    best = best.max(run);
-                }
-            }
+        self.column_runs().into_iter().max().unwrap_or(0) as f64 * self.grid.dx_m
+    }
+
+    /// Median over the columns that hold fluid of their longest vertical fluid run (m): the
+    /// width of the channel most of the length has, used for the time a flow takes to settle.
+    /// (In the bifurcations the widest run is a short stretch where the branches open, and
+    /// its slow viscous mode would make the estimate three times too long.)
+    pub fn typical_cross_section_m(&self) -> f64 {
+        let mut runs: Vec<usize> = self.column_runs().into_iter().filter(|&r| r > 0).collect();
+        if runs.is_empty() {
+            return 0.0;
         }
-        best as f64 * self.grid.dx_m
+        runs.sort_unstable();
+        runs[runs.len() / 2] as f64 * self.grid.dx_m
+    }
+
+    /// Per column, the length (in nodes) of its longest vertical run of fluid.
+    fn column_runs(&self) -> Vec<usize> {
+        (0..self.grid.nx)
+            .map(|i| {
+                let (mut best, mut run) = (0usize, 0usize);
+                for j in 0..self.grid.ny {
+                    if self.solid[[j, i]] {
+                        run = 0;
+                    } else {
+                        run += 1;
+                        best = best.max(run);
+                    }
+                }
+                best
+            })
+            .collect()
     }
 
     /// Whether fluid connects the left edge to the right edge (4-connected, not wrapping).
@@ -263,6 +282,19 @@ mod tests {
             for i in 0..g.grid.nx {
                 assert_eq!(g.solid[[j, i]], g.solid[[ny - 1 - j, i]]);
             }
+        }
+    }
+
+    #[test]
+    fn typical_section_is_the_parent_and_the_widest_is_where_the_branches_open() {
+        for cy in [20.0, 23.0] {
+            let g = paper(cy, 0.25);
+            let (typical, widest) = (g.typical_cross_section_m(), g.widest_cross_section_m());
+            assert!(
+                (typical - 20e-6).abs() < 1e-9,
+                "island at {cy}: typical {typical:e}"
+            );
+            assert!(widest > 25e-6, "island at {cy}: widest {widest:e}");
         }
     }
 

@@ -22,7 +22,7 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-EXE = os.path.join(ROOT, "target", "release", "rbcflow")
+EXE = os.environ.get("RBCFLOW", os.path.join(ROOT, "target", "release", "rbcflow"))
 OUT = os.path.join(ROOT, "out", "lbm_vs_fem")
 GEOMS = {"sym": "empty_symmetric.ron", "asym": "empty_asymmetric.ron"}
 
