@@ -25,7 +25,7 @@
 //! bounce-back needs the previous step's populations of a second node, so it keeps the
 //! two-grid kernel.
 
-use super::fluid::{BodyForce, RowWriter, VelocitySink, field_node, update_node};
+use super::node::{BodyForce, RowWriter, VelocitySink, field_node, update_node};
 use super::plan::RowPlan;
 use super::precision::Storage;
 use super::real::Scalar;

@@ -1,0 +1,225 @@
+//! What one node's update needs and gives, shared by both stream-collide kernels
+//! ([`super::fluid`], two-grid, and [`super::inplace`], AA pattern): the body force it feels
+//! ([`BodyForce`]), where its velocity goes ([`VelocitySink`]), and the collision of one node or
+//! one pack of nodes ([`update_node`], [`field_node`]).
+
+use super::collision::{Collision, relax_forced, relax_forced_single};
+use super::forcing;
+use super::precision::Storage;
+use super::real::{LANES, Real, Scalar};
+use super::stencil::{CX, CY, Q};
+
+/// Body force density on the lattice (lattice units), looked up per node.
+pub trait BodyForce: Sync {
+    fn at(&self, idx: usize) -> (f64, f64);
+    /// The force, if it is the same at every node.
+    #[inline(always)]
+    fn uniform(&self) -> Option<(f64, f64)> {
+        None
+    }
+    /// A uniform part and per-node fields, if the force is that ([`FieldForce`]).
+    #[inline(always)]
+    fn field(&self) -> Option<(f64, f64, &[f64], &[f64])> {
+        None
+    }
+}
+
+/// The same force everywhere: the driving pressure gradient.
+#[derive(Clone, Copy, Debug)]
+pub struct UniformForce {
+    pub fx: f64,
+    pub fy: f64,
+}
+
+impl BodyForce for UniformForce {
+    #[inline(always)]
+    fn at(&self, _idx: usize) -> (f64, f64) {
+        (self.fx, self.fy)
+    }
+    #[inline(always)]
+    fn uniform(&self) -> Option<(f64, f64)> {
+        Some((self.fx, self.fy))
+    }
+}
+
+/// A uniform force plus a per-node field (the immersed-boundary force, for example).
+#[derive(Clone, Copy, Debug)]
+pub struct FieldForce<'a> {
+    pub uniform: UniformForce,
+    pub fx: &'a [f64],
+    pub fy: &'a [f64],
+}
+
+impl BodyForce for FieldForce<'_> {
+    #[inline(always)]
+    fn field(&self) -> Option<(f64, f64, &[f64], &[f64])> {
+        Some((self.uniform.fx, self.uniform.fy, self.fx, self.fy))
+    }
+    #[inline(always)]
+    fn at(&self, idx: usize) -> (f64, f64) {
+        (
+            self.uniform.fx + self.fx[idx],
+            self.uniform.fy + self.fy[idx],
+        )
+    }
+}
+
+/// Where the kernel puts the force-corrected velocity it computes for each fluid node.
+///
+/// The immersed boundary interpolates from this field; a cell-free scene uses
+/// [`NoVelocity`] and pays nothing.
+pub trait VelocitySink: Sync {
+    /// True for a sink that keeps nothing ([`NoVelocity`]).
+    const DISCARDS: bool = false;
+    fn put(&self, idx: usize, ux: f64, uy: f64);
+    /// The destination fields for nodes `start .. start + len`, if the sink is two fields
+    /// ([`VelocityField`]).
+    ///
+    /// # Safety
+    /// The caller must be the only one writing these nodes while the slices live (the kernel
+    /// calls it for a run of its own row).
+    #[inline(always)]
+    // A raw-pointer sink shared by row tasks: the exclusivity is the caller's contract.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn run_slices(&self, _start: usize, _len: usize) -> Option<(&mut [f64], &mut [f64])> {
+        None
+    }
+    /// Nodes `idx .. idx + LANES` at once.
+    #[inline(always)]
+    fn put_lanes(&self, idx: usize, ux: &[f64; LANES], uy: &[f64; LANES]) {
+        for l in 0..LANES {
+            self.put(idx + l, ux[l], uy[l]);
+        }
+    }
+}
+
+/// Discard the velocity.
+#[derive(Clone, Copy, Debug)]
+pub struct NoVelocity;
+
+impl VelocitySink for NoVelocity {
+    const DISCARDS: bool = true;
+    #[inline(always)]
+    fn put(&self, _idx: usize, _ux: f64, _uy: f64) {}
+    #[inline(always)]
+    fn put_lanes(&self, _idx: usize, _ux: &[f64; LANES], _uy: &[f64; LANES]) {}
+}
+
+/// Write the velocity (lattice units) into two row-major fields.
+pub struct VelocityField<'a> {
+    ux: RowWriter<f64>,
+    uy: RowWriter<f64>,
+    len: usize,
+    _borrow: std::marker::PhantomData<&'a mut [f64]>,
+}
+
+impl<'a> VelocityField<'a> {
+    pub fn new(ux: &'a mut [f64], uy: &'a mut [f64]) -> Self {
+        assert_eq!(ux.len(), uy.len());
+        VelocityField {
+            len: ux.len(),
+            ux: RowWriter(ux.as_mut_ptr()),
+            uy: RowWriter(uy.as_mut_ptr()),
+            _borrow: std::marker::PhantomData,
+        }
+    }
+}
+
+impl VelocitySink for VelocityField<'_> {
+    #[inline(always)]
+    fn put(&self, idx: usize, ux: f64, uy: f64) {
+        assert!(idx < self.len);
+        // SAFETY: idx is in bounds, and each node is written by the one task that owns its
+        // row; the fields are exclusively borrowed for the sink's lifetime.
+        unsafe {
+            self.ux.ptr().add(idx).write(ux);
+            self.uy.ptr().add(idx).write(uy);
+        }
+    }
+    #[inline(always)]
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn run_slices(&self, start: usize, len: usize) -> Option<(&mut [f64], &mut [f64])> {
+        assert!(start + len <= self.len);
+        // SAFETY: in bounds (checked above); the caller guarantees exclusive access.
+        unsafe {
+            Some((
+                std::slice::from_raw_parts_mut(self.ux.ptr().add(start), len),
+                std::slice::from_raw_parts_mut(self.uy.ptr().add(start), len),
+            ))
+        }
+    }
+    #[inline(always)]
+    fn put_lanes(&self, idx: usize, ux: &[f64; LANES], uy: &[f64; LANES]) {
+        assert!(idx + LANES <= self.len);
+        // SAFETY: as in `put`, for the LANES nodes from idx, all in bounds.
+        unsafe {
+            self.ux
+                .ptr()
+                .add(idx)
+                .cast::<[f64; LANES]>()
+                .write_unaligned(*ux);
+            self.uy
+                .ptr()
+                .add(idx)
+                .cast::<[f64; LANES]>()
+                .write_unaligned(*uy);
+        }
+    }
+}
+
+/// Raw pointer shared by row tasks that write disjoint indices.
+#[derive(Clone, Copy)]
+pub(super) struct RowWriter<T>(pub(super) *mut T);
+unsafe impl<T: Send> Send for RowWriter<T> {}
+unsafe impl<T: Send> Sync for RowWriter<T> {}
+
+impl<T> RowWriter<T> {
+    /// A method, not a field access, so that closures capture the whole (Sync) wrapper.
+    pub(super) fn ptr(&self) -> *mut T {
+        self.0
+    }
+}
+
+/// One bulk node of the immersed-boundary step, in the storage's arithmetic: collide under the
+/// uniform force `g0` plus this node's field force `(fx, fy)`, and return the velocity in f64.
+#[inline(always)]
+pub(super) fn field_node<T: Storage, C: Collision>(
+    g: &mut [T::Calc; Q],
+    coll: &C,
+    g0: (f64, f64),
+    fx: f64,
+    fy: f64,
+) -> (f64, f64) {
+    let (fx, fy) = (T::Calc::of(g0.0 + fx), T::Calc::of(g0.1 + fy));
+    let (ux, uy) = update_node(g, coll, fx, fy);
+    (ux.to_f64(), uy.to_f64())
+}
+
+/// One node's (or one pack of nodes') collision: moments, force-corrected velocity, Guo
+/// source, relaxation. Returns the velocity.
+#[inline(always)]
+pub(super) fn update_node<R: Real, C: Collision>(g: &mut [R; Q], coll: &C, fx: R, fy: R) -> (R, R) {
+    let zero = R::splat(0.0);
+    let (mut drho, mut jx, mut jy) = (zero, zero, zero);
+    for q in 0..Q {
+        drho += g[q];
+        match CX[q] {
+            1 => jx += g[q],
+            -1 => jx = jx - g[q],
+            _ => {}
+        }
+        match CY[q] {
+            1 => jy += g[q],
+            -1 => jy = jy - g[q],
+            _ => {}
+        }
+    }
+    let (ux, uy) = forcing::velocity(R::splat(1.0) + drho, jx, jy, fx, fy);
+    let (wp, wm) = coll.rates();
+    if C::SINGLE_RATE {
+        relax_forced_single(g, drho, ux, uy, fx, fy, wp);
+    } else {
+        relax_forced(g, drho, ux, uy, fx, fy, wp, wm);
+    }
+    (ux, uy)
+}
