@@ -367,10 +367,10 @@ pub struct WallDistance {
     d: Vec<f64>,
     band_m: f64,
     /// Per node (i, j): whether the smallest of `d` at the corners of the bilinear cell that
-    /// starts there, (i, j) to (i + 1, j + 1) as [`WallDistance::at`] picks them, is below
-    /// `near_m`. Where it is not, every point of that cell is at least `near_m` from the walls.
+    /// starts there, (i, j) to (i + 1, j + 1) as [`WallDistance::at`] picks them, is below the
+    /// range given to [`WallDistance::set_near`] (plus a rounding margin). Where it is not,
+    /// every point of that cell is at least that range from the walls.
     near: Vec<bool>,
-    near_m: f64,
 }
 
 impl WallDistance {
@@ -410,7 +410,6 @@ impl WallDistance {
             d,
             band_m: r as f64 * g.dx_m,
             near: vec![],
-            near_m: f64::INFINITY,
         };
         w.set_near(f64::INFINITY);
         w
@@ -421,6 +420,10 @@ impl WallDistance {
     pub fn set_near(&mut self, range_m: f64) {
         let g = self.grid;
         let mut near = vec![true; g.nodes()];
+        // The bilinear sum of four corners, each at most band_m in size, rounds to within a
+        // few ulps of band_m of the exact value, which is never below the smallest corner:
+        // the margin keeps every point whose computed distance is below the range flagged.
+        let range_m = range_m + 16.0 * f64::EPSILON * self.band_m.max(range_m.abs());
         if range_m.is_finite() {
             for j0 in 0..g.ny {
                 let j1 = (j0 + 1).min(g.ny - 1);
@@ -433,7 +436,6 @@ impl WallDistance {
             }
         }
         self.near = near;
-        self.near_m = range_m;
     }
 
     /// The bilinear cell of a point: its corner columns and rows and the weights in it.
@@ -559,7 +561,14 @@ mod wall_distance_tests {
             ],
         );
         let mut w = WallDistance::new(&g, 8);
-        let range = 1.1 * um;
+        // 0.75 um is a node distance ((sqrt(4) - 1/2) dx): corners exactly at the range.
+        for range in [1.1 * um, 0.75 * um] {
+            check_at_if_closer(&mut w, range);
+        }
+    }
+
+    fn check_at_if_closer(w: &mut WallDistance, range: f64) {
+        let um = 1e-6;
         w.set_near(range);
         let (mut skipped, mut kept) = (0, 0);
         for a in 0..157 {
@@ -591,7 +600,7 @@ mod wall_distance_tests {
         // Both outcomes occur, so the test can fail either way.
         assert!(
             skipped > 1000 && kept > 1000,
-            "skipped {skipped}, kept {kept}"
+            "range {range:e}: skipped {skipped}, kept {kept}"
         );
     }
 }

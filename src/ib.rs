@@ -405,6 +405,7 @@ pub fn interpolate_stencils(
             && st.wy.first >= 0
             && st.wy.first + 4 <= ny as i64
             && st.cols[0] + 3 == st.cols[3]
+            && st.cols[3] < nx
         {
             let (i0, j0) = (st.cols[0], st.wy.first as usize);
             for n in 0..4 {

@@ -634,6 +634,7 @@ fn integrate(
 
     let mut h_ref = f64::INFINITY;
     let mut window_vmax2 = 0.0f64;
+    let mut scratch = ForceScratch::default();
     for step in 0..step_budget {
         if step <= ramp_steps {
             let x = if ramp_steps == 0 {
@@ -643,7 +644,7 @@ fn integrate(
             };
             q.area_eq_m2 = s_start + (s_end - s_start) * x * x * (3.0 - 2.0 * x);
         }
-        let e = forces(&q, pos, &mut f).total();
+        let e = forces_with(&q, pos, &mut f, &mut scratch).total();
         if !e.is_finite() {
             return (Outcome::Diverged, step);
         }

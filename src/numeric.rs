@@ -43,12 +43,17 @@ pub fn round(x: f64) -> f64 {
 #[inline(always)]
 pub fn wrap_index(i: i64, n: usize) -> usize {
     let n_i = n as i64;
-    if (0..n_i).contains(&i) {
-        i as usize
-    } else if (-n_i..0).contains(&i) {
+    // (No sum or difference here can overflow: i - n_i only for i >= 0, i + n_i only for i < 0.)
+    if i >= 0 {
+        if i < n_i {
+            i as usize
+        } else if i - n_i < n_i {
+            (i - n_i) as usize
+        } else {
+            i.rem_euclid(n_i) as usize
+        }
+    } else if i >= -n_i {
         (i + n_i) as usize
-    } else if (n_i..2 * n_i).contains(&i) {
-        (i - n_i) as usize
     } else {
         i.rem_euclid(n_i) as usize
     }
@@ -94,9 +99,14 @@ mod tests {
 
     #[test]
     fn wrap_index_is_rem_euclid() {
-        for n in [1usize, 2, 7, 560] {
+        for n in [1usize, 2, 7, 560, 1 << 62, (1 << 63) - 1] {
             let n_i = n as i64;
-            for i in (-3 * n_i - 2..3 * n_i + 2).chain([i64::MIN, i64::MAX, -1_000_000_007]) {
+            let near = (-3 * n_i.min(1000) - 2..3 * n_i.min(1000) + 2).chain([
+                n_i - 1,
+                n_i,
+                2 * (n_i / 2),
+            ]);
+            for i in near.chain([i64::MIN, i64::MAX, -1_000_000_007, -n_i, 1 - n_i]) {
                 assert_eq!(
                     wrap_index(i, n),
                     i.rem_euclid(n_i) as usize,

@@ -1,7 +1,7 @@
 //! What one node's update needs and gives, shared by both stream-collide kernels
 //! ([`super::fluid`], two-grid, and [`super::inplace`], AA pattern): the body force it feels
-//! ([`BodyForce`]), where its velocity goes ([`VelocitySink`]), and the collision of one node or
-//! one pack of nodes ([`update_node`], [`field_node`]).
+//! ([`BodyForce`]), where its velocity goes ([`VelocitySink`]), and (crate-internal) the
+//! collision of one node or one pack of nodes, `update_node` and `field_node`.
 
 use super::collision::{Collision, relax_forced, relax_forced_single};
 use super::forcing;
