@@ -12,12 +12,14 @@ fraction, the IB share, and pointers to the physics validations.
     python3 validation/ensembles.py --cases sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5
     python3 validation/shapes.py
     python3 validation/fluid_convergence.py
-    python3 validation/lbm_vs_fem.py
+    python3 validation/lbm_vs_fem.py --fine
     python3 validation/pareto.py
     python3 validation/stability.py
     python3 validation/hematocrit.py
     python3 validation/transit.py
     python3 validation/paper_tables.py --dx 0.5e-6 --k-b 3e-11 --jobs 2
+    python3 validation/paper_tables.py --dx 0.25e-6 --k-b 3e-11 --jobs 2 --max-stretch 6
+    python3 validation/ensembles.py --dx 0.25e-6 --cases asym_s0.481_h5
 
 `--run` executes, in this order and on the same machine:
     ./target/release/rbcflow bench --json --threads 2 > validation/bench.json
@@ -95,12 +97,14 @@ STUDIES = [
     ["ensembles.py", "--cases", "sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5"],
     ["shapes.py"],
     ["fluid_convergence.py"],
-    ["lbm_vs_fem.py"],
+    ["lbm_vs_fem.py", "--fine"],
     ["pareto.py"],
     ["stability.py"],
     ["hematocrit.py"],
     ["transit.py"],
     ["paper_tables.py", "--dx", "0.5e-6", "--k-b", "3e-11", "--jobs", "2"],
+    ["paper_tables.py", "--dx", "0.25e-6", "--k-b", "3e-11", "--jobs", "2", "--max-stretch", "6"],
+    ["ensembles.py", "--dx", "0.25e-6", "--cases", "asym_s0.481_h5"],
 ]
 
 
@@ -184,17 +188,22 @@ def main():
          "- LBM against the finite-element Navier-Stokes reference (below, and "
          "[lbm_vs_fem.md](lbm_vs_fem.md)), from `python3 validation/lbm_vs_fem.py`; the FEM "
          "solution itself and its mesh convergence: [ns_reference/](ns_reference/README.md).",
-         "- The paper's Tables 2 and 3 side by side: [paper_tables.md](paper_tables.md), from "
-         "`python3 validation/paper_tables.py` (dx = 0.5 um, k_b = 3e-11 J/m; see the README's "
-         "\"Membrane stiffness\").", "",
+         "- The paper's Tables 2 and 3 side by side at the default dx = 0.25 um: "
+         "[paper_tables_dx0.25_stretch6.md](paper_tables_dx0.25_stretch6.md), from `python3 "
+         "validation/paper_tables.py --dx 0.25e-6 --k-b 3e-11 --jobs 2 --max-stretch 6`; at dx = "
+         "0.5 um: [paper_tables.md](paper_tables.md) (k_b = 3e-11 J/m throughout; see the "
+         "README's \"Membrane stiffness\").", "",
          ]
     fem_md = os.path.join(HERE, "lbm_vs_fem.md")
     if os.path.exists(fem_md):
         body = open(fem_md).read().split("\n", 1)[1]
         L += ["## LBM against Navier-Stokes", ""] + body.strip().split("\n") + [""]
     L += embed("shapes.md", "Equilibrium shapes")
-    L += embed("paper_tables.md", "The paper's Tables 2 and 3")
-    L += embed("ensembles.md", "Ensembles for the near-tie entries")
+    L += embed("paper_tables_dx0.25_stretch6.md",
+               "The paper's Tables 2 and 3 at the default resolution (dx = 0.25 um)")
+    L += embed("paper_tables.md", "The paper's Tables 2 and 3 at dx = 0.5 um")
+    L += embed("ensembles.md", "Ensembles for the near-tie entries (dx = 0.5 um)")
+    L += embed("ensembles_dx0.25.md", "An ensemble at the default resolution (dx = 0.25 um)")
     L += embed("hematocrit.md", "Hematocrit series")
     L += embed("transit.md", "Cell speed against membrane stiffness")
     L += embed("pareto.md", "The speed/accuracy trade")
