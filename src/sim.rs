@@ -684,9 +684,13 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     if let Some((_, rows)) = &cells_summary {
         crate::output::cells::write_csv(&opts.out_dir.join("cells.csv"), rows)?;
     }
-    let (flow_ratio, separation_efficiency) = match &cells_summary {
+    let ratios = match &cells_summary {
         Some((cs, _)) => crate::output::cells::partition_ratios(&fluxes, cs),
-        None => (None, None),
+        None => crate::output::cells::PartitionRatios {
+            flow_ratio: None,
+            separation_efficiency: None,
+            separation_efficiency_passed: None,
+        },
     };
     let summary = Summary {
         status,
@@ -719,8 +723,9 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             x_m: d.at_m.map(|p| p.0),
             y_m: d.at_m.map(|p| p.1),
         }),
-        flow_ratio,
-        separation_efficiency,
+        flow_ratio: ratios.flow_ratio,
+        separation_efficiency: ratios.separation_efficiency,
+        separation_efficiency_passed: ratios.separation_efficiency_passed,
         cells: cells_summary.map(|(c, _)| c),
         state_digest: sim.state_digest(),
     };

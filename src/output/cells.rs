@@ -113,11 +113,76 @@ pub fn summarize(
 /// (share of all cells that took the branch with the larger flux). The efficiency is left out
 /// when the branch fluxes differ by less than 10 % of the parent flux: then neither branch is
 /// "the bigger" (the symmetric geometry).
-pub fn partition_ratios(f: &Fluxes, c: &CellsSummary) -> (Option<f64>, Option<f64>) {
+pub fn partition_ratios(f: &Fluxes, c: &CellsSummary) -> PartitionRatios {
     let small = f.upper.min(f.lower);
     let ratio = (small > 0.0).then(|| f.parent / small);
     let distinct = (f.lower - f.upper).abs() >= 0.1 * f.parent.abs();
     let big_count = if f.lower >= f.upper { c.lower } else { c.upper };
-    let eff = (c.count > 0 && distinct).then(|| big_count as f64 / c.count as f64);
-    (ratio, eff)
+    let passed = c.upper + c.lower;
+    PartitionRatios {
+        flow_ratio: ratio,
+        separation_efficiency: (c.count > 0 && distinct).then(|| big_count as f64 / c.count as f64),
+        separation_efficiency_passed: (passed > 0 && distinct)
+            .then(|| big_count as f64 / passed as f64),
+    }
+}
+
+/// What [`partition_ratios`] returns.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PartitionRatios {
+    /// Parent flux over the smaller branch's.
+    pub flow_ratio: Option<f64>,
+    /// Cells in the larger-flux branch over all cells, pending ones included.
+    pub separation_efficiency: Option<f64>,
+    /// Cells in the larger-flux branch over the cells that have passed.
+    pub separation_efficiency_passed: Option<f64>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cells(upper: usize, lower: usize, pending: usize) -> CellsSummary {
+        CellsSummary {
+            count: upper + lower + pending,
+            upper,
+            lower,
+            pending,
+            hematocrit: 0.03,
+            area_drift_max_rel: 0.0,
+            mean_transit_velocity_m_s: None,
+            cfl_thickness_m: None,
+        }
+    }
+
+    #[test]
+    fn separation_efficiency_with_and_without_the_pending_cells() {
+        let asym = Fluxes {
+            parent: 6.0,
+            upper: 1.0,
+            lower: 5.0,
+        };
+        let r = partition_ratios(&asym, &cells(1, 3, 4));
+        assert_eq!(r.flow_ratio, Some(6.0));
+        assert_eq!(r.separation_efficiency, Some(3.0 / 8.0));
+        assert_eq!(r.separation_efficiency_passed, Some(3.0 / 4.0));
+        // Nothing passed yet: no share among the passed cells.
+        let r = partition_ratios(&asym, &cells(0, 0, 8));
+        assert_eq!(
+            (r.separation_efficiency, r.separation_efficiency_passed),
+            (Some(0.0), None)
+        );
+        // Equal branches (the symmetric geometry): no larger branch, no efficiency.
+        let sym = Fluxes {
+            parent: 2.0,
+            upper: 1.0,
+            lower: 1.0,
+        };
+        let r = partition_ratios(&sym, &cells(5, 3, 0));
+        assert_eq!(r.flow_ratio, Some(2.0));
+        assert_eq!(
+            (r.separation_efficiency, r.separation_efficiency_passed),
+            (None, None)
+        );
+    }
 }

@@ -54,9 +54,13 @@ pub struct Summary {
     /// Parent flux over the smaller branch's flux (the paper's flow ratio); cell runs only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub flow_ratio: Option<f64>,
-    /// Share of the cells that took the branch with the larger flux; cell runs only.
+    /// Share of the cells that took the branch with the larger flux, pending cells counted in
+    /// the denominator; cell runs only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub separation_efficiency: Option<f64>,
+    /// The same share among the cells that have passed the branch station.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub separation_efficiency_passed: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cells: Option<CellsSummary>,
     /// FNV-1a 64 (hex) of the bits of every population and membrane node position at the end:
