@@ -5,7 +5,7 @@
     python3 validation/lbm_vs_fem.py [--fine] [--jobs 2]
 
 Runs, through `rbcflow sweep`, the empty symmetric and asymmetric cases to steady state at
-dx = 0.5 and 0.25 um (and 0.125 um with --fine: about 10 minutes more), with BGK and TRT and
+dx = 0.5 and 0.25 um (and 0.125 um with --fine: about 20 minutes more on two cores), with BGK and TRT and
 with half-way and Bouzidi bounce-back; compares each run with the finest committed FEM
 solution (validation/ns_reference/{sym,asym}_h0.25*, Taylor-Hood P2/P1, scikit-fem) through
 `rbcflow compare --reference`; and writes validation/lbm_vs_fem.md and .csv: the relative
@@ -70,8 +70,10 @@ def main():
         w.writerows(rows)
 
     def order(g, coll, bnd, key):
-        pts = sorted((r["dx_m"], abs(r[key])) for r in rows
-                     if r["geometry"] == g and r["collision"] == coll and r["boundary"] == bnd)
+        # Coarsest first, so the k-th order is between the k-th and (k+1)-th dx of `dxs`.
+        pts = sorted(((r["dx_m"], abs(r[key])) for r in rows
+                      if r["geometry"] == g and r["collision"] == coll and r["boundary"] == bnd),
+                     reverse=True)
         return [math.log(pts[k + 1][1] / pts[k][1], pts[k + 1][0] / pts[k][0])
                 if pts[k][1] > 0 and pts[k + 1][1] > 0 else float("nan") for k in range(len(pts) - 1)]
 
@@ -94,8 +96,9 @@ def main():
                  f"{r['wall_s']:.1f} | {r['parent_rel']:+.2e} | {r['flow_ratio']:.5f} | "
                  f"{r['flow_ratio_rel']:+.2e} | {r['l2_parent']:.2e} | {r['l2_mid']:.2e} | "
                  f"{r['l2_diverging_apex']:.2e} | {r['max_all']:.2e} |")
+    pairs = ", ".join(f"{dxs[k] * 1e6:g} to {dxs[k + 1] * 1e6:g} um" for k in range(len(dxs) - 1))
     L += ["", "Observed order of the parent-flux error between successive dx:", "",
-          "| geometry | collision | walls | orders |", "|---|---|---|---|"]
+          f"| geometry | collision | walls | orders ({pairs}) |", "|---|---|---|---|"]
     for g in GEOMS:
         for coll in ["bgk", "trt"]:
             for bnd in ["halfway", "bouzidi"]:
@@ -104,10 +107,17 @@ def main():
     L += ["", "Half-way bounce-back puts each curved wall at the staircase of node centres, so its "
           "flux error is first order; Bouzidi's interpolated bounce-back uses the ellipses' true "
           "position (lattice.boundary: Bouzidi, or --boundary bouzidi). The symmetric flow ratio "
-          "is 2 by symmetry; the LBM's 1.9996-1.9999 is the small mismatch between the fluxes "
+          "is 2 by symmetry; the LBM's 1.9994-2.0000 is the small mismatch between the fluxes "
           "through the parent and the branch columns (the weakly compressible LBM at its "
           "steady-state tolerance). The apex stations sit where the island's tip is "
-          "resolved by a few nodes only, and both wall schemes leave a few per cent there."]
+          "resolved by a few nodes only, and both wall schemes leave a few per cent there.",
+          "",
+          "Where dx = 0.125 um is in the table, the observed order falls between 0.25 and 0.125 "
+          "um: to 1.2-1.4 with Bouzidi walls (from about 1.8) and to 0.8-0.9 with half-way walls "
+          "(from about 1.0). The FEM reference's own error (about 1e-6 in the fluxes) and the "
+          "steady-state stop (a relative change of 0.1 per second leaves about 3e-6) are far "
+          "below the 1.4e-4 to 2.2e-4 parent-flux errors there, so neither explains it; the "
+          "cause was not investigated."]
     open(os.path.join(HERE, "lbm_vs_fem.md"), "w").write("\n".join(L) + "\n")
     print("\n".join(L))
 

@@ -7,7 +7,7 @@ fraction, the IB share, and pointers to the physics validations.
     python3 validation/report.py --run     # runs both benchmarks back to back, then writes
     python3 validation/report.py           # rewrites REPORT.md from the saved files
 
-`--full` first runs, one after the other (about an hour and a half on two cores):
+`--full` first runs, one after the other (about three hours on two cores; the dx = 0.25 um tables and ensemble take 50 and 26 minutes of it):
     python3 validation/end_to_end.py
     python3 validation/ensembles.py --cases sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5
     python3 validation/shapes.py
@@ -186,7 +186,7 @@ def main():
          "0.25 / 0.125 um, order 2.3): [fluid_convergence.md](fluid_convergence.md), from "
          "`python3 validation/fluid_convergence.py`.",
          "- LBM against the finite-element Navier-Stokes reference (below, and "
-         "[lbm_vs_fem.md](lbm_vs_fem.md)), from `python3 validation/lbm_vs_fem.py`; the FEM "
+         "[lbm_vs_fem.md](lbm_vs_fem.md)), from `python3 validation/lbm_vs_fem.py --fine`; the FEM "
          "solution itself and its mesh convergence: [ns_reference/](ns_reference/README.md).",
          "- The paper's Tables 2 and 3 side by side at the default dx = 0.25 um: "
          "[paper_tables_dx0.25_stretch6.md](paper_tables_dx0.25_stretch6.md), from `python3 "
@@ -300,10 +300,18 @@ def main():
                              "build was slower).")
     hct = next((x for x in ours if x["name"] == "hct32_asym" and x["precision"] == "f64"), None)
     if hct and hct["ib_fraction"] > 0.15:
+        step_s = hct["seconds"] / hct["steps"]
+        ib_s, fluid_s = step_s * hct["ib_fraction"], step_s * (1 - hct["ib_fraction"])
+        nodes = 80 * 76
+        need_s = 0.15 / 0.85 * fluid_s
         short.append(f"- `ib_fraction` for hct32_asym is {hct['ib_fraction']:.2f} (target 0.15): "
-                     "80 cells of 76 nodes cost about as much as the fluid several times over; "
-                     "the cosine kernel's 4 x 4 stencil is spread and interpolated per node and "
-                     "step, and the wall-distance lookup and contact add to it.")
+                     f"the cells' part of a step takes {ib_s * 1e3:.3f} ms ({ib_s / nodes * 1e9:.0f} "
+                     f"ns per membrane node on {hct['threads']} threads) against the fluid's "
+                     f"{fluid_s * 1e3:.3f} ms; the target needs {need_s / nodes * 1e9:.1f} ns per node. "
+                     "Per node and step, the cosine kernel's 4 x 4 stencil is built, spread and "
+                     "interpolated, and the membrane, wall and contact forces are summed; profiles "
+                     "show these waiting on memory (80 cells' data are evicted by the lattice "
+                     "every step) and on divisions, not on vector width.")
     e2e = load("end_to_end.json")
     if e2e and e2e["wall_s"] > 600:
         short.append(f"- End to end, the 18 Table 2-3 cases took {e2e['wall_s']:.0f} s "
