@@ -39,8 +39,10 @@
 //!
 //! All three energies are invariant under translations and rotations, so the forces sum to zero
 //! and exert no net torque (checked by the tests, as is the match with finite differences).
-//! [`forces`] makes one cheap pass for the area and one pass over the ring for all forces, never
-//! allocates, and reuses each edge vector and length for both of its neighbours.
+//! [`forces_with`] makes one cheap pass for the area, then three unit-stride passes over the
+//! ring (edges, node terms, a gather of each node's three contributions), computes each edge
+//! vector and length once for both of its neighbours, and allocates nothing once its
+//! [`ForceScratch`] has grown; [`forces`] is the same with a scratch of its own.
 //!
 //! # Equilibrium shapes (eq. 13)
 //!

@@ -1,6 +1,6 @@
 //! The simulation: state, the time step, stop conditions and the run loop.
 //!
-//! One step, in one place ([`Simulation::advance_with`]), at time `t`:
+//! One step, in one place (`Simulation::advance_with`), at time `t`:
 //! 1. membrane forces (stretch, bending, area penalty) and contact forces from the node
 //!    positions `X(t)`;
 //! 2. spread the node forces onto the lattice force field (IB kernel), converted to lattice

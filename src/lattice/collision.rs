@@ -90,7 +90,7 @@ pub fn relax_forced<R: Real>(
 /// the populations cancels, and each direction pair is
 ///   g*_q = (1 - omega) g_q + w (A + cu (B cu + C cf)) + w (D cu + E cf),
 ///   g*_o = (1 - omega) g_o + w (A + cu (B cu + C cf)) - w (D cu + E cf),
-/// with A..E from [`PairTerms`]: a third fewer operations. Equal to the textbook form to
+/// with A..E from `PairTerms`: a third fewer operations. Equal to the textbook form to
 /// round-off (see the tests).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
