@@ -7,7 +7,7 @@ fraction, the IB share, and pointers to the physics validations.
     python3 validation/report.py --run     # runs both benchmarks back to back, then writes
     python3 validation/report.py           # rewrites REPORT.md from the saved files
 
-`--full` first runs, one after the other (about three hours on two cores; the dx = 0.25 um tables and ensemble take 50 and 26 minutes of it):
+`--full` first runs, one after the other (about three and a half hours on two cores; the dx = 0.25 um tables and ensembles take 50 and 51 minutes of it):
     python3 validation/end_to_end.py
     python3 validation/ensembles.py --cases sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5
     python3 validation/shapes.py
@@ -19,7 +19,7 @@ fraction, the IB share, and pointers to the physics validations.
     python3 validation/transit.py
     python3 validation/paper_tables.py --dx 0.5e-6 --k-b 3e-11 --jobs 2
     python3 validation/paper_tables.py --dx 0.25e-6 --k-b 3e-11 --jobs 2 --max-stretch 6
-    python3 validation/ensembles.py --dx 0.25e-6 --cases asym_s0.481_h5
+    python3 validation/ensembles.py --dx 0.25e-6 --cases asym_s0.481_h5,sym_s0.481_h0
 
 `--run` executes, in this order and on the same machine:
     ./target/release/rbcflow bench --json --threads 2 > validation/bench.json
@@ -104,7 +104,7 @@ STUDIES = [
     ["transit.py"],
     ["paper_tables.py", "--dx", "0.5e-6", "--k-b", "3e-11", "--jobs", "2"],
     ["paper_tables.py", "--dx", "0.25e-6", "--k-b", "3e-11", "--jobs", "2", "--max-stretch", "6"],
-    ["ensembles.py", "--dx", "0.25e-6", "--cases", "asym_s0.481_h5"],
+    ["ensembles.py", "--dx", "0.25e-6", "--cases", "asym_s0.481_h5,sym_s0.481_h0"],
 ]
 
 
@@ -203,7 +203,7 @@ def main():
                "The paper's Tables 2 and 3 at the default resolution (dx = 0.25 um)")
     L += embed("paper_tables.md", "The paper's Tables 2 and 3 at dx = 0.5 um")
     L += embed("ensembles.md", "Ensembles for the near-tie entries (dx = 0.5 um)")
-    L += embed("ensembles_dx0.25.md", "An ensemble at the default resolution (dx = 0.25 um)")
+    L += embed("ensembles_dx0.25.md", "Ensembles at the default resolution (dx = 0.25 um)")
     L += embed("hematocrit.md", "Hematocrit series")
     L += embed("transit.md", "Cell speed against membrane stiffness")
     L += embed("pareto.md", "The speed/accuracy trade")
