@@ -426,9 +426,8 @@ impl WallDistance {
         let range_m = range_m + 16.0 * f64::EPSILON * self.band_m.max(range_m.abs());
         if range_m.is_finite() {
             for j0 in 0..g.ny {
-                let j1 = (j0 + 1).min(g.ny - 1);
                 for i0 in 0..g.nx {
-                    let i1 = if i0 + 1 == g.nx { 0 } else { i0 + 1 };
+                    let (i1, j1) = self.far_corner(i0, j0);
                     let v = |i: usize, j: usize| self.d[j * g.nx + i];
                     let lo = v(i0, j0).min(v(i1, j0)).min(v(i0, j1)).min(v(i1, j1));
                     near[j0 * g.nx + i0] = lo < range_m;
@@ -449,10 +448,18 @@ impl WallDistance {
         let (i0, j0) = (crate::numeric::floor(fx), crate::numeric::floor(fy));
         let (tx, ty) = (fx - i0, fy - j0);
         let i0 = crate::numeric::wrap_index(i0 as i64, g.nx);
-        let i1 = if i0 + 1 == g.nx { 0 } else { i0 + 1 };
         let j0 = j0 as usize;
-        let j1 = (j0 + 1).min(g.ny - 1);
+        let (i1, j1) = self.far_corner(i0, j0);
         (i0, i1, j0, j1, tx, ty)
+    }
+
+    /// The corner opposite (i0, j0) of its bilinear cell: x wraps, y stops at the last row.
+    /// [`WallDistance::set_near`] and [`WallDistance::at`] both take the cell from here.
+    #[inline]
+    fn far_corner(&self, i0: usize, j0: usize) -> (usize, usize) {
+        let g = &self.grid;
+        let i1 = if i0 + 1 == g.nx { 0 } else { i0 + 1 };
+        (i1, (j0 + 1).min(g.ny - 1))
     }
 
     /// [`WallDistance::at`], or `None` where the point is surely at least the range given

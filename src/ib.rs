@@ -183,26 +183,48 @@ fn weights_lattice(kernel: Kernel, r: f64) -> Weights1D {
         // Floor-based: len / 2 nodes on each side.
         _ => numeric::floor(r) as i64 - (len as i64 / 2 - 1),
     };
-    let mut w = [0.0; 4];
     if kernel == Kernel::Cosine {
         // The four distances are 1 + f, f, 1 - f, 2 - f with f = r - floor(r), and
         // cos(pi (d - m) / 2) cycles through cos, sin, -cos, -sin of one angle: one sin_cos
         // call instead of four cos calls, and the weights sum to 1 by construction.
         let (sn, cs) = numeric::sin_cos_half_pi(r - numeric::floor(r));
-        w = [
-            0.25 * (1.0 - sn),
-            0.25 * (1.0 + cs),
-            0.25 * (1.0 + sn),
-            0.25 * (1.0 - cs),
-        ];
-        return Weights1D { first, w, len };
+        return cosine_weights(first, sn, cs);
     }
     // Distance from the first node, in [0, len); phi is even, so the sign of (r - k) is moot.
+    let mut w = [0.0; 4];
     let d0 = r - first as f64;
     for (m, wm) in w.iter_mut().enumerate().take(len) {
         *wm = kernel.phi(d0 - m as f64);
     }
     Weights1D { first, w, len }
+}
+
+/// The cosine kernel's four weights from `(sin, cos)` of `pi f / 2`, `f` the fraction past the
+/// second node (see [`weights_lattice`]).
+#[inline(always)]
+fn cosine_weights(first: i64, sn: f64, cs: f64) -> Weights1D {
+    Weights1D {
+        first,
+        w: [
+            0.25 * (1.0 - sn),
+            0.25 * (1.0 + cs),
+            0.25 * (1.0 + sn),
+            0.25 * (1.0 - cs),
+        ],
+        len: 4,
+    }
+}
+
+/// Columns `first .. first + len` wrapped into `[0, nx)` (the rest zero).
+#[inline(always)]
+fn wrapped_cols(first: i64, len: usize, nx: usize) -> [usize; 4] {
+    let mut cols = [0usize; 4];
+    let mut i = numeric::wrap_index(first, nx);
+    for c in cols.iter_mut().take(len) {
+        *c = i;
+        i = if i + 1 == nx { 0 } else { i + 1 };
+    }
+    cols
 }
 
 /// Weights for a position along one axis, given the coordinate of node 0's centre and the
@@ -220,13 +242,7 @@ fn point_weights(kernel: Kernel, grid: &Grid, p: [f64; 2]) -> (Weights1D, [usize
     let y0 = grid.origin_m.1 + 0.5 * dx;
     let wx = weights_1d(kernel, p[0], x0, dx);
     let wy = weights_1d(kernel, p[1], y0, dx);
-    let nx = grid.nx;
-    let mut cols = [0usize; 4];
-    let mut i = numeric::wrap_index(wx.first, nx);
-    for c in cols.iter_mut().take(wx.len) {
-        *c = i;
-        i = if i + 1 == nx { 0 } else { i + 1 };
-    }
+    let cols = wrapped_cols(wx.first, wx.len, grid.nx);
     (wx, cols, wy)
 }
 
@@ -362,23 +378,9 @@ fn cosine_stencils(grid: &Grid, points: &[[f64; 2]], out: &mut Vec<Stencil>) {
             }
         }
         for k in 0..n {
-            let w1 = |a: usize| Weights1D {
-                first: fl[a][k] as i64 - 1,
-                w: [
-                    0.25 * (1.0 - sn[a][k]),
-                    0.25 * (1.0 + cs[a][k]),
-                    0.25 * (1.0 + sn[a][k]),
-                    0.25 * (1.0 - cs[a][k]),
-                ],
-                len: 4,
-            };
+            let w1 = |a: usize| cosine_weights(fl[a][k] as i64 - 1, sn[a][k], cs[a][k]);
             let (wx, wy) = (w1(0), w1(1));
-            let mut cols = [0usize; 4];
-            let mut i = numeric::wrap_index(wx.first, nx);
-            for c in &mut cols {
-                *c = i;
-                i = if i + 1 == nx { 0 } else { i + 1 };
-            }
+            let cols = wrapped_cols(wx.first, 4, nx);
             out.push(Stencil { wx, cols, wy });
         }
     }

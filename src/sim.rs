@@ -686,11 +686,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     }
     let ratios = match &cells_summary {
         Some((cs, _)) => crate::output::cells::partition_ratios(&fluxes, cs),
-        None => crate::output::cells::PartitionRatios {
-            flow_ratio: None,
-            separation_efficiency: None,
-            separation_efficiency_passed: None,
-        },
+        None => Default::default(),
     };
     let summary = Summary {
         status,

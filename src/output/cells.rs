@@ -127,8 +127,8 @@ pub fn partition_ratios(f: &Fluxes, c: &CellsSummary) -> PartitionRatios {
     }
 }
 
-/// What [`partition_ratios`] returns.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// What [`partition_ratios`] returns (all `None` for a run without cells).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PartitionRatios {
     /// Parent flux over the smaller branch's.
     pub flow_ratio: Option<f64>,
