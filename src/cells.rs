@@ -277,9 +277,11 @@ pub struct CellSystem {
     pub station: BranchStation,
     /// Whether every cell's `stencils` match its current positions.
     stencils_fresh: bool,
-    /// Per-cell contact forces and bounding boxes (scratch, reused every step).
-    contact_force: Vec<Vec<[f64; 2]>>,
+    /// Bounding boxes and a copy of every cell's nodes, for contact (scratch, reused every
+    /// step): cell `k`'s nodes are `all_pos[starts[k]..starts[k + 1]]`.
     boxes: Vec<[f64; 4]>,
+    all_pos: Vec<[f64; 2]>,
+    starts: Vec<usize>,
 }
 
 /// Deterministic uniform numbers in [-1, 1) (64-bit LCG, Knuth's constants).
@@ -494,8 +496,9 @@ impl CellSystem {
             x0_m: g.origin_m.0,
             station,
             stencils_fresh: false,
-            contact_force: vec![],
             boxes: vec![],
+            all_pos: vec![],
+            starts: vec![],
         };
         for c in &mut sys.cells {
             c.crossings = sys_crossings(c.centroid()[0], station.x_m, l);
@@ -518,126 +521,17 @@ impl CellSystem {
         self.cells.iter().map(|c| c.params.area_eq_m2).sum()
     }
 
-    /// Membrane forces (eqs. 9-12) plus contact forces, into each cell's `force`.
+    /// Steps 1 and 2 of a time step, in one pass over the cells: the membrane forces (eqs.
+    /// 9-12) plus the contact forces into each cell's `force`, then the spread of those forces,
+    /// scaled by `scale` (N/m^3 -> lattice), into `fx`, `fy`.
     ///
-    /// Each cell's forces depend only on positions, and each cell sums what it receives in a
-    /// fixed order, so running cells in parallel changes nothing in the result.
-    pub fn compute_forces(&mut self) {
-        let parallel = self.node_count() >= PARALLEL_NODES;
-        for_each_cell(&mut self.cells, parallel, |c| {
-            // One scratch per worker thread, not per cell: it stays in L1 from one cell to the
-            // next, where 80 cells' own scratch would come in from memory every step.
-            thread_local! {
-                static SCRATCH: std::cell::RefCell<membrane::ForceScratch> =
-                    std::cell::RefCell::new(membrane::ForceScratch::default());
-            }
-            SCRATCH.with(|s| {
-                membrane::forces_with(&c.params, &c.pos, &mut c.force, &mut s.borrow_mut());
-            });
-        });
-        if !self.contact.enabled {
-            return;
-        }
-        self.boxes.clear();
-        self.boxes.extend(self.cells.iter().map(|c| bbox(&c.pos)));
-        self.contact_force.resize_with(self.cells.len(), Vec::new);
-        let contact = self.contact;
-        let l = self.box_length_m;
-        let wall = &self.wall;
-        let cells = &self.cells;
-        let boxes = &self.boxes;
-        let gather = |ci: usize, out: &mut Vec<[f64; 2]>| {
-            let c = &cells[ci];
-            out.clear();
-            out.resize(c.pos.len(), [0.0; 2]);
-            let rc = contact.range_m;
-            let rc2 = rc * rc;
-            // The wall distance changes by at most one metre per metre (and the bilinear
-            // lookup adds at most a spacing of error), so a cell whose centroid is further
-            // from the walls than its radius plus the range plus a margin has no node in
-            // range, and its nodes are not looked up.
-            let me = boxes[ci];
-            let cen = [0.5 * (me[0] + me[2]), 0.5 * (me[1] + me[3])];
-            let radius = 0.5 * (me[2] - me[0]).hypot(me[3] - me[1]);
-            let (dc, _) = wall.at(cen[0], cen[1]);
-            if dc <= radius + rc + 2.0 * wall.spacing_m() {
-                for (k, p) in c.pos.iter().enumerate() {
-                    let Some((d, n)) = wall.at_if_closer(p[0], p[1]) else {
-                        continue; // at least rc from the walls: no force
-                    };
-                    if d < rc {
-                        let nn = (n[0] * n[0] + n[1] * n[1]).sqrt();
-                        if nn > 0.0 {
-                            let f = repulsion(&contact, d);
-                            out[k][0] += f * n[0] / nn;
-                            out[k][1] += f * n[1] / nn;
-                        }
-                    }
-                }
-            }
-            for (oj, other) in cells.iter().enumerate() {
-                if oj == ci {
-                    continue;
-                }
-                let ob = boxes[oj];
-                let Some(shift) = boxes_within(me, ob, rc, l) else {
-                    continue;
-                };
-                // When both cells and the range fit in half the box, the image `shift` that
-                // brings the boxes together is every in-range pair's minimal image, and no
-                // per-pair wrap is needed.
-                let one_image = (me[2] - me[0]) + (ob[2] - ob[0]) + 2.0 * rc < 0.5 * l;
-                for (k, p) in c.pos.iter().enumerate() {
-                    // Only nodes within range of the other cell's box can feel it.
-                    let px = p[0] + shift;
-                    if px < ob[0] - rc || px > ob[2] + rc || p[1] < ob[1] - rc || p[1] > ob[3] + rc
-                    {
-                        continue;
-                    }
-                    for q in &other.pos {
-                        let dx = if one_image {
-                            px - q[0]
-                        } else {
-                            wrap_dx(p[0] - q[0], l)
-                        };
-                        let dy = p[1] - q[1];
-                        let r2 = dx * dx + dy * dy;
-                        if r2 < rc2 {
-                            let r = r2.sqrt().max(1e-30);
-                            let f = repulsion(&contact, r);
-                            out[k][0] += f * dx / r;
-                            out[k][1] += f * dy / r;
-                        }
-                    }
-                }
-            }
-        };
-        if parallel {
-            use rayon::prelude::*;
-            self.contact_force
-                .par_iter_mut()
-                .enumerate()
-                .for_each(|(ci, out)| gather(ci, out));
-        } else {
-            for (ci, out) in self.contact_force.iter_mut().enumerate() {
-                gather(ci, out);
-            }
-        }
-        for (c, extra) in self.cells.iter_mut().zip(&self.contact_force) {
-            for (f, e) in c.force.iter_mut().zip(extra) {
-                f[0] += e[0];
-                f[1] += e[1];
-            }
-        }
-    }
-
-    /// Set `fx`, `fy` to the spread of every node force, scaled by `scale` (N/m^3 ->
-    /// lattice). Each cell spreads onto its own patch (in parallel when there are many
-    /// nodes), and the patches are summed onto the lattice row by row in cell order, so the
-    /// result does not depend on the number of threads. `dirty` flags the rows the previous
-    /// call wrote: only those and the rows the cells cover are touched. The fields must be
-    /// zero wherever `dirty` is false.
-    pub fn spread(
+    /// A cell's forces depend only on positions: its own, and for contact the other cells',
+    /// read from a copy taken before the pass. Each cell sums what it receives in a fixed
+    /// order and spreads onto its own patch, and the patches are summed onto the lattice row
+    /// by row in cell order, so running cells in parallel changes nothing in the result.
+    /// `dirty` flags the rows the previous call wrote: only those and the rows the cells cover
+    /// are touched. The fields must be zero wherever `dirty` is false.
+    pub fn forces_and_spread(
         &mut self,
         grid: &crate::geometry::Grid,
         scale: f64,
@@ -645,15 +539,50 @@ impl CellSystem {
         fy: &mut [f64],
         dirty: &mut [bool],
     ) {
-        let kernel = self.kernel;
         let parallel = self.node_count() >= PARALLEL_NODES;
-        for_each_cell(&mut self.cells, parallel, |c| {
+        if self.contact.enabled {
+            self.boxes.clear();
+            self.boxes.extend(self.cells.iter().map(|c| bbox(&c.pos)));
+            self.all_pos.clear();
+            self.starts.clear();
+            for c in &self.cells {
+                self.starts.push(self.all_pos.len());
+                self.all_pos.extend_from_slice(&c.pos);
+            }
+            self.starts.push(self.all_pos.len());
+        }
+        let contact = self.contact.enabled.then(|| Contact {
+            spec: self.contact,
+            wall: &self.wall,
+            box_length_m: self.box_length_m,
+            boxes: &self.boxes,
+            pos: &self.all_pos,
+            starts: &self.starts,
+        });
+        let kernel = self.kernel;
+        for_each_cell(&mut self.cells, parallel, |ci, c| {
+            // One scratch per worker thread, not per cell: it stays in L1 from one cell to the
+            // next, where 80 cells' own scratch would come in from memory every step.
+            thread_local! {
+                static SCRATCH: std::cell::RefCell<(membrane::ForceScratch, Vec<[f64; 2]>)> =
+                    std::cell::RefCell::new(Default::default());
+            }
+            SCRATCH.with(|s| {
+                let (scratch, extra) = &mut *s.borrow_mut();
+                membrane::forces_with(&c.params, &c.pos, &mut c.force, scratch);
+                if let Some(contact) = &contact {
+                    contact.gather(ci, extra);
+                    for (f, e) in c.force.iter_mut().zip(extra.iter()) {
+                        f[0] += e[0];
+                        f[1] += e[1];
+                    }
+                }
+            });
             ib::stencils(kernel, grid, &c.pos, &mut c.stencils);
             c.patch.spread(grid, &c.stencils, &c.force, scale);
         });
         self.stencils_fresh = true;
-        let patches: Vec<&ib::Patch> = self.cells.iter().map(|c| &c.patch).collect();
-        ib::add_patches(grid, &patches, fx, fy, dirty);
+        ib::add_patches(grid, &self.cells, |c| &c.patch, fx, fy, dirty);
     }
 
     /// Interpolate node velocities from `ux`, `uy` (lattice units, times `vel_scale` gives
@@ -674,7 +603,7 @@ impl CellSystem {
         let parallel = self.node_count() >= PARALLEL_NODES;
         let fresh = self.stencils_fresh;
         self.stencils_fresh = false;
-        for_each_cell(&mut self.cells, parallel, |c| {
+        for_each_cell(&mut self.cells, parallel, |_, c| {
             if !fresh {
                 ib::stencils(kernel, grid, &c.pos, &mut c.stencils);
             }
@@ -802,12 +731,100 @@ impl CellSystem {
 /// than it saves. The result is the same either way.
 const PARALLEL_NODES: usize = 2048;
 
-fn for_each_cell(cells: &mut [Cell], parallel: bool, f: impl Fn(&mut Cell) + Sync + Send) {
+/// `f(index, cell)` for every cell, in parallel or not.
+fn for_each_cell(cells: &mut [Cell], parallel: bool, f: impl Fn(usize, &mut Cell) + Sync + Send) {
     if parallel {
         use rayon::prelude::*;
-        cells.par_iter_mut().for_each(f);
+        cells.par_iter_mut().enumerate().for_each(|(k, c)| f(k, c));
     } else {
-        cells.iter_mut().for_each(f);
+        cells.iter_mut().enumerate().for_each(|(k, c)| f(k, c));
+    }
+}
+/// What the contact forces of one cell read: every cell's positions (copied before the pass
+/// that writes the forces) and bounding boxes, and the walls.
+struct Contact<'a> {
+    spec: ContactSpec,
+    wall: &'a WallDistance,
+    box_length_m: f64,
+    boxes: &'a [[f64; 4]],
+    /// Every cell's nodes, cell after cell: cell `k`'s are `pos[starts[k]..starts[k + 1]]`.
+    pos: &'a [[f64; 2]],
+    starts: &'a [usize],
+}
+
+impl Contact<'_> {
+    fn nodes(&self, k: usize) -> &[[f64; 2]] {
+        &self.pos[self.starts[k]..self.starts[k + 1]]
+    }
+
+    /// The wall and cell-cell repulsion on each node of cell `ci`, into `out` (N/m): the
+    /// walls first, then the other cells in order.
+    fn gather(&self, ci: usize, out: &mut Vec<[f64; 2]>) {
+        let contact = &self.spec;
+        let (wall, l, boxes) = (self.wall, self.box_length_m, self.boxes);
+        let pos = self.nodes(ci);
+        out.clear();
+        out.resize(pos.len(), [0.0; 2]);
+        let rc = contact.range_m;
+        let rc2 = rc * rc;
+        // The wall distance changes by at most one metre per metre (and the bilinear lookup
+        // adds at most a spacing of error), so a cell whose centroid is further from the walls
+        // than its radius plus the range plus a margin has no node in range, and its nodes are
+        // not looked up.
+        let me = boxes[ci];
+        let cen = [0.5 * (me[0] + me[2]), 0.5 * (me[1] + me[3])];
+        let radius = 0.5 * (me[2] - me[0]).hypot(me[3] - me[1]);
+        let (dc, _) = wall.at(cen[0], cen[1]);
+        if dc <= radius + rc + 2.0 * wall.spacing_m() {
+            for (k, p) in pos.iter().enumerate() {
+                let Some((d, n)) = wall.at_if_closer(p[0], p[1]) else {
+                    continue; // at least rc from the walls: no force
+                };
+                if d < rc {
+                    let nn = (n[0] * n[0] + n[1] * n[1]).sqrt();
+                    if nn > 0.0 {
+                        let f = repulsion(contact, d);
+                        out[k][0] += f * n[0] / nn;
+                        out[k][1] += f * n[1] / nn;
+                    }
+                }
+            }
+        }
+        for (oj, &ob) in boxes.iter().enumerate() {
+            if oj == ci {
+                continue;
+            }
+            let Some(shift) = boxes_within(me, ob, rc, l) else {
+                continue;
+            };
+            let other = self.nodes(oj);
+            // When both cells and the range fit in half the box, the image `shift` that brings
+            // the boxes together is every in-range pair's minimal image, and no per-pair wrap
+            // is needed.
+            let one_image = (me[2] - me[0]) + (ob[2] - ob[0]) + 2.0 * rc < 0.5 * l;
+            for (k, p) in pos.iter().enumerate() {
+                // Only nodes within range of the other cell's box can feel it.
+                let px = p[0] + shift;
+                if px < ob[0] - rc || px > ob[2] + rc || p[1] < ob[1] - rc || p[1] > ob[3] + rc {
+                    continue;
+                }
+                for q in other {
+                    let dx = if one_image {
+                        px - q[0]
+                    } else {
+                        wrap_dx(p[0] - q[0], l)
+                    };
+                    let dy = p[1] - q[1];
+                    let r2 = dx * dx + dy * dy;
+                    if r2 < rc2 {
+                        let r = r2.sqrt().max(1e-30);
+                        let f = repulsion(contact, r);
+                        out[k][0] += f * dx / r;
+                        out[k][1] += f * dy / r;
+                    }
+                }
+            }
+        }
     }
 }
 

@@ -538,14 +538,16 @@ impl Patch {
     }
 }
 
-/// Set `fx`, `fy` (row-major, `nx * ny`) to the sum of `patches`, added in the order given.
+/// Set `fx`, `fy` (row-major, `nx * ny`) to the sum of the patches `patch(o)` of `owners` (for
+/// example the cells that hold them), added in the order given.
 /// Rows run in parallel; each row is written by one task and sums the patches in order, so the
 /// result does not depend on the number of threads. `dirty` (one flag per row) says which
 /// rows hold anything from the previous call: only those, and the rows the patches cover, are
 /// touched, so the cost follows the cells, not the lattice.
-pub fn add_patches(
+pub fn add_patches<T: Sync>(
     grid: &Grid,
-    patches: &[&Patch],
+    owners: &[T],
+    patch: impl Fn(&T) -> &Patch + Sync,
     fx: &mut [f64],
     fy: &mut [f64],
     dirty: &mut [bool],
@@ -566,7 +568,7 @@ pub fn add_patches(
                 ry.fill(0.0);
             }
             *d = false;
-            for p in patches.iter().filter(|p| p.rows().contains(&j)) {
+            for p in owners.iter().map(&patch).filter(|p| p.rows().contains(&j)) {
                 *d = true;
                 let at = (j - p.j0) * p.width;
                 let (sx, sy) = (&p.fx[at..at + p.width], &p.fy[at..at + p.width]);

@@ -155,10 +155,9 @@ impl<T: Storage> Simulation<T> {
         let units = self.scene.units;
         for _ in 0..n {
             let t0 = Instant::now();
-            // 1. forces at X(t)
-            ib.cells.compute_forces();
-            // 2. spread (this sets the whole field: rows without cells end up zero)
-            ib.cells.spread(
+            // 1. forces at X(t), 2. spread (this sets the whole field: rows without cells end
+            // up zero), in one pass over the cells
+            ib.cells.forces_and_spread(
                 &grid,
                 ib.force_scale,
                 &mut ib.fx,
