@@ -5,14 +5,18 @@
 //! collision model, the precision and the wall rule, and, for one cell through the same
 //! bifurcation, how far its speed moves from the finest run over dx, the IB kernel, the
 //! collision model and the precision. Its CSV is compiled in, and `rbcflow info` quotes the
-//! measured point nearest to the case's settings. These are the errors of those two scenes;
-//! another geometry has its own, and nothing here extrapolates.
+//! measured point nearest to the case's settings. `validation/lbm_vs_fem.py` adds the same
+//! errors at dx = 0.125 um (tau = 1, f64), which the speed/accuracy study does not run; its
+//! CSV is compiled in too. These are the errors of those two scenes; another geometry has its
+//! own, and nothing here extrapolates.
 
 use crate::case::Scene;
 use serde::Serialize;
 
 /// The study's raw numbers, as committed.
 const STUDY_CSV: &str = include_str!("../validation/pareto.csv");
+/// The LBM-against-FEM table (empty flows at tau = 1, f64, down to dx = 0.125 um), as committed.
+const FEM_CSV: &str = include_str!("../validation/lbm_vs_fem.csv");
 
 /// What the study measured nearest to a case's settings.
 #[derive(Clone, Debug, Serialize)]
@@ -33,6 +37,8 @@ pub struct Expected {
 }
 
 struct Row<'a> {
+    /// The report the row comes from.
+    source: &'static str,
     part: &'a str,
     dx_m: f64,
     tau: f64,
@@ -46,6 +52,55 @@ struct Row<'a> {
 }
 
 fn rows() -> Vec<Row<'static>> {
+    let mut all = study_rows();
+    all.extend(fem_rows());
+    all
+}
+
+/// The asymmetric rows of the LBM-against-FEM table. Its errors are signed; the study's, and
+/// these, are quoted as magnitudes.
+fn fem_rows() -> Vec<Row<'static>> {
+    let mut lines = FEM_CSV.lines();
+    let Some(header) = lines.next() else {
+        return Vec::new();
+    };
+    let cols: Vec<&str> = header.split(',').collect();
+    let at = |name: &str| cols.iter().position(|c| *c == name);
+    let (Some(geom), Some(dx), Some(coll), Some(bnd), Some(re), Some(pe)) = (
+        at("geometry"),
+        at("dx_m"),
+        at("collision"),
+        at("boundary"),
+        at("flow_ratio_rel"),
+        at("parent_rel"),
+    ) else {
+        return Vec::new();
+    };
+    lines
+        .filter_map(|l| {
+            let f: Vec<&'static str> = l.split(',').collect();
+            let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok());
+            if *f.get(geom)? != "asym" {
+                return None;
+            }
+            Some(Row {
+                source: "validation/lbm_vs_fem.md",
+                part: "flow",
+                dx_m: num(dx)?,
+                tau: 1.0,
+                collision: f.get(coll)?,
+                precision: "f64",
+                boundary: f.get(bnd)?,
+                kernel: "",
+                ratio_err: num(re).map(f64::abs),
+                parent_err: num(pe).map(f64::abs),
+                transit_err: None,
+            })
+        })
+        .collect()
+}
+
+fn study_rows() -> Vec<Row<'static>> {
     let mut lines = STUDY_CSV.lines();
     let Some(header) = lines.next() else {
         return Vec::new();
@@ -83,6 +138,7 @@ fn rows() -> Vec<Row<'static>> {
             let f: Vec<&'static str> = l.split(',').collect();
             let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok());
             Some(Row {
+                source: "validation/pareto.md",
                 part: f.get(part)?,
                 dx_m: num(dx)?,
                 tau: num(tau)?,
@@ -147,7 +203,11 @@ pub fn expected(scene: &Scene) -> Option<Expected> {
         }
     } else {
         Expected {
-            scene: "empty asymmetric bifurcation (validation/pareto.md)",
+            scene: if best.source.ends_with("pareto.md") {
+                "empty asymmetric bifurcation (validation/pareto.md)"
+            } else {
+                "empty asymmetric bifurcation (validation/lbm_vs_fem.md)"
+            },
             measured_at: at,
             exact,
             error: best.ratio_err?,
@@ -191,5 +251,10 @@ mod tests {
         let r = rows();
         assert!(r.iter().any(|r| r.part == "flow" && r.ratio_err.is_some()));
         assert!(r.iter().all(|r| r.dx_m > 0.0 && r.tau > 0.5));
+        // The FEM table adds the finest lattice, which the speed/accuracy study lacks.
+        assert!(
+            r.iter()
+                .any(|r| r.source.ends_with("lbm_vs_fem.md") && (r.dx_m - 1.25e-7).abs() < 1e-12)
+        );
     }
 }
