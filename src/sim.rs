@@ -166,13 +166,17 @@ impl<T: Storage> Simulation<T> {
             );
             let t1 = Instant::now();
             // 3. stream and collide; u(t) comes back in ux, uy
+            // Rows no cell reaches feel the drive alone, and step 4 reads no velocity there
+            // (it reads the rows of the stencils that spreading used, which are the rows it
+            // flagged): the kernel updates them as in a cell-free step.
             let force = FieldForce {
                 uniform: self.force,
                 fx: &ib.fx,
                 fy: &ib.fy,
+                rows: Some(&ib.dirty_rows),
             };
-            self.fluid
-                .step_with(coll, &force, &VelocityField::new(&mut ib.ux, &mut ib.uy));
+            let vel = VelocityField::new(&mut ib.ux, &mut ib.uy).only_rows(&ib.dirty_rows);
+            self.fluid.step_with(coll, &force, &vel);
             // 4. interpolate and move
             let t2 = Instant::now();
             self.step += 1;
@@ -273,6 +277,7 @@ impl<T: Storage> Simulation<T> {
                     uniform: self.force,
                     fx: &ib.fx,
                     fy: &ib.fy,
+                    rows: None,
                 };
                 self.fluid.moments(&force, &mut self.moments)
             }

@@ -150,6 +150,18 @@ fn streamed<T: Storage>(
     field: bool,
     steps: usize,
 ) -> (Vec<T>, Vec<f64>, Vec<f64>) {
+    streamed_band::<T>(streaming, field, None, steps)
+}
+
+/// [`streamed`], with `band = Some(flag)`: the force field is zero outside the middle third of
+/// the rows, and with `flag` the kernel is told so (the rows outside are flagged as feeling
+/// the drive alone, and their velocities as not wanted), as the IB step tells it.
+fn streamed_band<T: Storage>(
+    streaming: rbcflow::lattice::Streaming,
+    field: bool,
+    band: Option<bool>,
+    steps: usize,
+) -> (Vec<T>, Vec<f64>, Vec<f64>) {
     use rbcflow::lattice::{FieldForce, Fluid, StreamPlan, Trt, UniformForce, VelocityField};
     let sc = common::scene(
         "empty_asymmetric.ron",
@@ -176,8 +188,20 @@ fn streamed<T: Storage>(
         fx: sc.force_lat,
         fy: 0.0,
     };
-    let fx: Vec<f64> = (0..n).map(|_| 1e-5 * noise(&mut s)).collect();
-    let fy: Vec<f64> = (0..n).map(|_| 1e-5 * noise(&mut s)).collect();
+    let mut fx: Vec<f64> = (0..n).map(|_| 1e-5 * noise(&mut s)).collect();
+    let mut fy: Vec<f64> = (0..n).map(|_| 1e-5 * noise(&mut s)).collect();
+    let in_band: Vec<bool> = (0..g.ny)
+        .map(|j| 3 * j >= g.ny && 3 * j < 2 * g.ny)
+        .collect();
+    if band.is_some() {
+        for k in 0..n {
+            if !in_band[k / g.nx] {
+                fx[k] = 0.0;
+                fy[k] = 0.0;
+            }
+        }
+    }
+    let flags = (band == Some(true)).then_some(&in_band[..]);
     let coll = Trt::new(0.9, 3.0 / 16.0);
     let (mut ux, mut uy) = (vec![0.0; n], vec![0.0; n]);
     for _ in 0..steps {
@@ -186,8 +210,13 @@ fn streamed<T: Storage>(
                 uniform,
                 fx: &fx,
                 fy: &fy,
+                rows: flags,
             };
-            fluid.step_with(&coll, &f, &VelocityField::new(&mut ux, &mut uy));
+            let mut vel = VelocityField::new(&mut ux, &mut uy);
+            if let Some(rows) = flags {
+                vel = vel.only_rows(rows);
+            }
+            fluid.step_with(&coll, &f, &vel);
         } else {
             fluid.step(&coll, &uniform);
         }
@@ -236,4 +265,48 @@ fn in_place_streaming_equals_two_grid_streaming() {
     let (pa, _, _) = streamed::<f64>(InPlace, false, 7);
     let (pb, _, _) = streamed::<f64>(TwoGrid, false, 8);
     assert!(!same(&pa, &pb));
+}
+
+/// The rows an IB step flags as free of cells (no field force, no velocity wanted) take the
+/// cell-free path of the in-place kernel, with the same populations to the last bit as when
+/// every row takes the field path, and the same velocities in the rows that want them; the
+/// other rows' velocities are left untouched, which shows that the plain path ran.
+#[test]
+fn rows_without_cells_take_the_cell_free_path_with_the_same_bits() {
+    use rbcflow::lattice::Streaming::InPlace;
+    fn check<T: Storage>(steps: usize) {
+        let bits = |v: &[T]| v.iter().map(|x| x.to_f64().to_bits()).collect::<Vec<_>>();
+        let (pa, ua, va) = streamed_band::<T>(InPlace, true, Some(true), steps);
+        let (pb, ub, vb) = streamed_band::<T>(InPlace, true, Some(false), steps);
+        assert_eq!(bits(&pa), bits(&pb), "populations, {steps} steps");
+        let sc = common::scene(
+            "empty_asymmetric.ron",
+            Overrides {
+                dx_m: Some(1e-6),
+                ..Default::default()
+            },
+        );
+        let g = sc.grid();
+        let solid = sc.geometry.solid_slice();
+        let n = g.nodes();
+        // `streamed` appends the kernel's velocities after the moments' n entries.
+        let (mut wanted, mut skipped) = (0, 0);
+        for k in (0..n).filter(|&k| !solid[k]) {
+            let j = k / g.nx;
+            let (a, b) = ((ua[n + k], va[n + k]), (ub[n + k], vb[n + k]));
+            if 3 * j >= g.ny && 3 * j < 2 * g.ny {
+                assert_eq!(a, b, "velocity at node {k}, {steps} steps");
+                wanted += 1;
+            } else {
+                assert_eq!(a, (0.0, 0.0), "node {k} outside the band was written");
+                assert_ne!(b, (0.0, 0.0));
+                skipped += 1;
+            }
+        }
+        assert!(wanted > 0 && skipped > 0);
+    }
+    for steps in [1, 2, 7] {
+        check::<f64>(steps);
+        check::<f32>(steps);
+    }
 }

@@ -177,6 +177,7 @@ pub(super) fn row<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink
 ) {
     let RowArgs { j, nx, n, a, odd } = *args;
     let row_base = j * nx;
+    let (quiet, wanted) = (force.row_uniform(j), vel.wants_row(j));
     for run in &row.bulk {
         let start = row_base + run.start as usize;
         let len = (run.end - run.start) as usize;
@@ -193,7 +194,9 @@ pub(super) fn row<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink
             let at = ((q * n + start) as isize + off) as usize;
             std::slice::from_raw_parts_mut(a.ptr().add(at), len)
         });
-        if let (Some((fx, fy)), true) = (force.uniform(), V::DISCARDS) {
+        // A row under a uniform force whose velocities nobody wants (every row of a cell-free
+        // step; the rows no cell reaches in an immersed-boundary step) takes the plain path.
+        if let (Some((fx, fy)), false) = (quiet, wanted) {
             uniform_run(s, odd, coll, fx, fy);
             continue;
         }
@@ -235,7 +238,9 @@ pub(super) fn row<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink
         }
         let (fx, fy) = force.at(idx);
         let (ux, uy) = update_node(&mut g, coll, fx, fy);
-        vel.put(idx, ux, uy);
+        if wanted {
+            vel.put(idx, ux, uy);
+        }
         // SAFETY: as above.
         unsafe {
             for (q, &gq) in g.iter().enumerate() {

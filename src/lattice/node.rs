@@ -22,6 +22,11 @@ pub trait BodyForce: Sync {
     fn field(&self) -> Option<(f64, f64, &[f64], &[f64])> {
         None
     }
+    /// The force, if it is the same at every node of row `j`.
+    #[inline(always)]
+    fn row_uniform(&self, _j: usize) -> Option<(f64, f64)> {
+        self.uniform()
+    }
 }
 
 /// The same force everywhere: the driving pressure gradient.
@@ -48,6 +53,9 @@ pub struct FieldForce<'a> {
     pub uniform: UniformForce,
     pub fx: &'a [f64],
     pub fy: &'a [f64],
+    /// One flag per row, false where the field is zero along the whole row (the rows no cell
+    /// reaches), so the row feels the uniform force alone; `None`: any row may hold a field.
+    pub rows: Option<&'a [bool]>,
 }
 
 impl BodyForce for FieldForce<'_> {
@@ -62,6 +70,13 @@ impl BodyForce for FieldForce<'_> {
             self.uniform.fy + self.fy[idx],
         )
     }
+    #[inline(always)]
+    fn row_uniform(&self, j: usize) -> Option<(f64, f64)> {
+        match self.rows {
+            Some(rows) if !rows[j] => Some((self.uniform.fx, self.uniform.fy)),
+            _ => None,
+        }
+    }
 }
 
 /// Where the kernel puts the force-corrected velocity it computes for each fluid node.
@@ -71,6 +86,12 @@ impl BodyForce for FieldForce<'_> {
 pub trait VelocitySink: Sync {
     /// True for a sink that keeps nothing ([`NoVelocity`]).
     const DISCARDS: bool = false;
+    /// Whether any velocity of row `j` is wanted; where not, the kernel need not call
+    /// [`Self::put`] for the row's nodes.
+    #[inline(always)]
+    fn wants_row(&self, _j: usize) -> bool {
+        !Self::DISCARDS
+    }
     fn put(&self, idx: usize, ux: f64, uy: f64);
     /// The destination fields for nodes `start .. start + len`, if the sink is two fields
     /// ([`VelocityField`]).
@@ -110,6 +131,8 @@ pub struct VelocityField<'a> {
     ux: RowWriter<f64>,
     uy: RowWriter<f64>,
     len: usize,
+    /// The rows whose velocities are wanted (one flag per row); `None`: all.
+    rows: Option<&'a [bool]>,
     _borrow: std::marker::PhantomData<&'a mut [f64]>,
 }
 
@@ -120,12 +143,24 @@ impl<'a> VelocityField<'a> {
             len: ux.len(),
             ux: RowWriter(ux.as_mut_ptr()),
             uy: RowWriter(uy.as_mut_ptr()),
+            rows: None,
             _borrow: std::marker::PhantomData,
         }
+    }
+
+    /// Only the rows flagged in `rows` are wanted: a kernel may leave the others' entries as
+    /// they were.
+    pub fn only_rows(mut self, rows: &'a [bool]) -> Self {
+        self.rows = Some(rows);
+        self
     }
 }
 
 impl VelocitySink for VelocityField<'_> {
+    #[inline(always)]
+    fn wants_row(&self, j: usize) -> bool {
+        self.rows.is_none_or(|rows| rows[j])
+    }
     #[inline(always)]
     fn put(&self, idx: usize, ux: f64, uy: f64) {
         assert!(idx < self.len);
