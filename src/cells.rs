@@ -270,8 +270,11 @@ pub struct BranchStation {
 pub struct CellSystem {
     pub cells: Vec<Cell>,
     pub kernel: Kernel,
-    pub contact: ContactSpec,
-    pub wall: WallDistance,
+    /// The contact model and the wall distances. Private: the distances' near-wall flags are
+    /// built for the contact range (`WallDistance::set_near`), and must not outlive a change
+    /// of it.
+    contact: ContactSpec,
+    wall: WallDistance,
     pub box_length_m: f64,
     pub x0_m: f64,
     pub station: BranchStation,
