@@ -743,6 +743,7 @@ fn for_each_cell(cells: &mut [Cell], parallel: bool, f: impl Fn(usize, &mut Cell
         cells.iter_mut().enumerate().for_each(|(k, c)| f(k, c));
     }
 }
+
 /// What the contact forces of one cell read: every cell's positions (copied before the pass
 /// that writes the forces) and bounding boxes, and the walls.
 struct Contact<'a> {

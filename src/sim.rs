@@ -164,6 +164,14 @@ impl<T: Storage> Simulation<T> {
                 &mut ib.fy,
                 &mut ib.dirty_rows,
             );
+            // The kernel drops the field of unflagged rows: it must be zero there.
+            debug_assert!(ib.dirty_rows.iter().enumerate().all(|(j, &d)| {
+                let row = j * grid.nx..(j + 1) * grid.nx;
+                d || (ib.fx[row.clone()]
+                    .iter()
+                    .chain(&ib.fy[row])
+                    .all(|&v| v == 0.0))
+            }));
             let t1 = Instant::now();
             // 3. stream and collide; u(t) comes back in ux, uy
             // Rows no cell reaches feel the drive alone, and step 4 reads no velocity there

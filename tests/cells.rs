@@ -221,3 +221,73 @@ fn symmetric_h5_sends_every_cell_up() {
 fn asymmetric_h0_sends_every_cell_into_the_bigger_branch() {
     assert_eq!(partition("paper/asym_s0.481_h0.ron"), (0, 8));
 }
+
+/// The in-place kernel runs the rows no cell reaches through the cell-free path and writes no
+/// velocity there; the two-grid kernel runs every row through the field path. Both compute the
+/// same numbers node for node, so a cell run ends with the same membrane and the same flow to
+/// the last bit on either, which holds only if every row the interpolation read was written in
+/// that step.
+#[test]
+fn a_cell_run_is_the_same_on_both_streaming_kernels() {
+    use rbcflow::lattice::Streaming;
+    let scene = common::scene(
+        "paper/sym_s0.7_h5.ron",
+        rbcflow::case::Overrides {
+            dx_m: Some(0.5e-6),
+            ..Default::default()
+        },
+    );
+    let mut a = Simulation::<f64>::new(scene.clone());
+    let mut b = Simulation::<f64>::new(scene);
+    b.fluid_mut().set_streaming(Streaming::TwoGrid);
+    // Some rows hold no cell, so the in-place kernel does skip rows.
+    let ny = a.scene().grid().ny;
+    let rows_with_cells = |s: &Simulation<f64>| {
+        let g = s.scene().grid();
+        let mut rows = vec![false; g.ny];
+        for c in &s.cells().unwrap().cells {
+            for p in &c.pos {
+                let j = ((p[1] - g.origin_m.1) / g.dx_m).floor() as usize;
+                rows[j.min(g.ny - 1)] = true;
+            }
+        }
+        rows.iter().filter(|&&r| r).count()
+    };
+    assert!(rows_with_cells(&a) + 8 < ny);
+    for _ in 0..4 {
+        a.advance(150);
+        b.advance(150);
+        let (ca, cb) = (a.cells().unwrap(), b.cells().unwrap());
+        for (x, y) in ca.cells.iter().zip(&cb.cells) {
+            for (p, q) in x.pos.iter().zip(&y.pos) {
+                assert_eq!(
+                    p[0].to_bits(),
+                    q[0].to_bits(),
+                    "cell {} after {} steps",
+                    x.id,
+                    a.steps()
+                );
+                assert_eq!(
+                    p[1].to_bits(),
+                    q[1].to_bits(),
+                    "cell {} after {} steps",
+                    x.id,
+                    a.steps()
+                );
+            }
+        }
+        let (ma, mb) = (a.moments().clone(), b.moments().clone());
+        assert!(
+            ma.ux
+                .iter()
+                .zip(&mb.ux)
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        );
+        assert!(
+            ma.uy
+                .iter()
+                .zip(&mb.uy)
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        );
+    }
+}
