@@ -116,8 +116,13 @@ def main():
           "um: to 1.2-1.4 with Bouzidi walls (from about 1.8) and to 0.8-0.9 with half-way walls "
           "(from about 1.0). The FEM reference's own error (about 1e-6 in the fluxes) and the "
           "steady-state stop (a relative change of 0.1 per second leaves about 3e-6) are far "
-          "below the 1.4e-4 to 2.2e-4 parent-flux errors there, so neither explains it; the "
-          "cause was not investigated."]
+          "below the 1.4e-4 to 2.2e-4 parent-flux errors there, so neither explains it. "
+          "[corner_order.md](corner_order.md) (`python3 validation/corner_order.py`) runs eight "
+          "dx from 0.5 to 0.1 um: the error does not fall smoothly with dx (the lattice's "
+          "alignment with the curved walls changes from one dx to the next, and a corner-free "
+          "round island scatters too), the least-squares order of the Bouzidi error below "
+          "0.25 um is about 1.8, and the fall seen here between two dx is within that "
+          "scatter, not a change of order."]
     open(os.path.join(HERE, "lbm_vs_fem.md"), "w").write("\n".join(L) + "\n")
     print("\n".join(L))
 

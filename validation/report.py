@@ -98,13 +98,14 @@ STUDIES = [
     ["shapes.py"],
     ["fluid_convergence.py"],
     ["lbm_vs_fem.py", "--fine"],
+    ["corner_order.py"],
     ["pareto.py"],
     ["stability.py"],
     ["hematocrit.py"],
     ["transit.py"],
     ["paper_tables.py", "--dx", "0.5e-6", "--k-b", "3e-11", "--jobs", "2"],
     ["paper_tables.py", "--dx", "0.25e-6", "--k-b", "3e-11", "--jobs", "2", "--max-stretch", "6"],
-    ["ensembles.py", "--dx", "0.25e-6", "--cases", "asym_s0.481_h5,sym_s0.481_h0"],
+    ["ensembles.py", "--dx", "0.25e-6"],
 ]
 
 
@@ -198,6 +199,7 @@ def main():
     if os.path.exists(fem_md):
         body = open(fem_md).read().split("\n", 1)[1]
         L += ["## LBM against Navier-Stokes", ""] + body.strip().split("\n") + [""]
+    L += embed("corner_order.md", "The order of convergence at fine dx")
     L += embed("shapes.md", "Equilibrium shapes")
     L += embed("paper_tables_dx0.25_stretch6.md",
                "The paper's Tables 2 and 3 at the default resolution (dx = 0.25 um)")
