@@ -7,19 +7,22 @@ fraction, the IB share, and pointers to the physics validations.
     python3 validation/report.py --run     # runs both benchmarks back to back, then writes
     python3 validation/report.py           # rewrites REPORT.md from the saved files
 
-`--full` first runs, one after the other (about three and a half hours on two cores; the dx = 0.25 um tables and ensembles take 50 and 51 minutes of it):
+`--full` first runs, one after the other (about six hours on two cores; the dx = 0.25 um tables
+take 50 minutes of it, the dx = 0.25 um ensembles about two and a half hours, corner_order.py
+about one):
     python3 validation/end_to_end.py
     python3 validation/ensembles.py --cases sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5
     python3 validation/shapes.py
     python3 validation/fluid_convergence.py
     python3 validation/lbm_vs_fem.py --fine
+    python3 validation/corner_order.py
     python3 validation/pareto.py
     python3 validation/stability.py
     python3 validation/hematocrit.py
     python3 validation/transit.py
     python3 validation/paper_tables.py --dx 0.5e-6 --k-b 3e-11 --jobs 2
     python3 validation/paper_tables.py --dx 0.25e-6 --k-b 3e-11 --jobs 2 --max-stretch 6
-    python3 validation/ensembles.py --dx 0.25e-6 --cases asym_s0.481_h5,sym_s0.481_h0
+    python3 validation/ensembles.py --dx 0.25e-6
 
 `--run` executes, in this order and on the same machine:
     ./target/release/rbcflow bench --json --threads 2 > validation/bench.json
