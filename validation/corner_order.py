@@ -176,7 +176,7 @@ def main():
          f"Where the big ellipse leaves the parent strip's walls (x = 41.7 and 98.3 um, y = 10 "
          f"and 30 um) the fluid fills a corner of {angle:.1f} degrees. Stokes flow there goes as "
          f"r^lambda with lambda = {lam:.3f} (the smallest root of sin(lambda alpha) = -lambda "
-         f"sin(alpha)), so a flux computed by a second-order method converges at about "
+         f"sin(alpha)), so a flux computed by a second-order method would converge at about "
          f"2 lambda = {2 * lam:.2f}.", "",
          "## The asymmetric bifurcation against the FEM (h = 0.125 um)", "",
          "| walls | dx (um) | wall s | parent flux error | order | flow-ratio error | order |",
