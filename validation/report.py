@@ -8,7 +8,7 @@ fraction, the IB share, and pointers to the physics validations.
     python3 validation/report.py           # rewrites REPORT.md from the saved files
 
 `--full` first runs, one after the other (about six hours on two cores; the dx = 0.25 um tables
-take 50 minutes of it, the dx = 0.25 um ensembles about two and a half hours, corner_order.py
+take 41 minutes of it, the dx = 0.25 um ensembles about two and a half hours, corner_order.py
 about one):
     python3 validation/end_to_end.py
     python3 validation/ensembles.py --cases sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5
