@@ -260,20 +260,10 @@ fn a_cell_run_is_the_same_on_both_streaming_kernels() {
         let (ca, cb) = (a.cells().unwrap(), b.cells().unwrap());
         for (x, y) in ca.cells.iter().zip(&cb.cells) {
             for (p, q) in x.pos.iter().zip(&y.pos) {
-                assert_eq!(
-                    p[0].to_bits(),
-                    q[0].to_bits(),
-                    "cell {} after {} steps",
-                    x.id,
-                    a.steps()
-                );
-                assert_eq!(
-                    p[1].to_bits(),
-                    q[1].to_bits(),
-                    "cell {} after {} steps",
-                    x.id,
-                    a.steps()
-                );
+                for d in 0..2 {
+                    let (pd, qd) = (p[d].to_bits(), q[d].to_bits());
+                    assert_eq!(pd, qd, "cell {} after {} steps", x.id, a.steps());
+                }
             }
         }
         let (ma, mb) = (a.moments().clone(), b.moments().clone());

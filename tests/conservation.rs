@@ -153,6 +153,17 @@ fn streamed<T: Storage>(
     streamed_band::<T>(streaming, field, None, steps)
 }
 
+/// The lattice [`streamed_band`] runs on: the asymmetric bifurcation at dx = 1 um.
+fn streamed_scene() -> rbcflow::case::Scene {
+    common::scene(
+        "empty_asymmetric.ron",
+        Overrides {
+            dx_m: Some(1e-6),
+            ..Default::default()
+        },
+    )
+}
+
 /// [`streamed`], with `band = Some(flag)`: the force field is zero outside the middle third of
 /// the rows, and with `flag` the kernel is told so (the rows outside are flagged as feeling
 /// the drive alone, and their velocities as not wanted), as the IB step tells it.
@@ -163,13 +174,7 @@ fn streamed_band<T: Storage>(
     steps: usize,
 ) -> (Vec<T>, Vec<f64>, Vec<f64>) {
     use rbcflow::lattice::{FieldForce, Fluid, StreamPlan, Trt, UniformForce, VelocityField};
-    let sc = common::scene(
-        "empty_asymmetric.ron",
-        Overrides {
-            dx_m: Some(1e-6),
-            ..Default::default()
-        },
-    );
+    let sc = streamed_scene();
     let g = sc.grid();
     let solid = sc.geometry.solid_slice();
     let plan = StreamPlan::new(solid, g.nx, g.ny);
@@ -279,13 +284,7 @@ fn rows_without_cells_take_the_cell_free_path_with_the_same_bits() {
         let (pa, ua, va) = streamed_band::<T>(InPlace, true, Some(true), steps);
         let (pb, ub, vb) = streamed_band::<T>(InPlace, true, Some(false), steps);
         assert_eq!(bits(&pa), bits(&pb), "populations, {steps} steps");
-        let sc = common::scene(
-            "empty_asymmetric.ron",
-            Overrides {
-                dx_m: Some(1e-6),
-                ..Default::default()
-            },
-        );
+        let sc = streamed_scene();
         let g = sc.grid();
         let solid = sc.geometry.solid_slice();
         let n = g.nodes();
