@@ -1,7 +1,8 @@
 //! Fluid state and the fused stream-collide kernels.
 //!
-//! Layout: structure of arrays, `f[q * n + j * nx + i]`. What a step leaves is the
-//! *post-collision* state, weight-shifted (`g = f* - w`). The default kernel streams in place
+//! Layout: structure of arrays, `f[q * stride + j * nx + i]`, the stride a little more than
+//! `nx * ny` (`padded_stride`). What a step leaves is the *post-collision* state,
+//! weight-shifted (`g = f* - w`). The default kernel streams in place
 //! in one array (the AA pattern, [`super::inplace`]); the two-grid kernel here pulls each fluid
 //! node's populations from its neighbours in one array (or, across a wall, reflects its own:
 //! [`super::boundary`], [`super::bouzidi`]), collides with Guo forcing and writes the other,
@@ -67,9 +68,13 @@ enum Layout {
 /// The populations of a lattice and the plan that streams them.
 pub struct Fluid<T: Storage> {
     plan: StreamPlan,
+    /// Nodes in the box, `nx * ny`.
     n: usize,
-    /// The populations: for two-grid streaming the last collision's, `q * n + idx`; in place,
-    /// the one array in the arrangement `layout` says.
+    /// Distance between two directions' arrays in the storage ([`padded_stride`]): `n` and a
+    /// little more, so that the nine arrays do not start at the same offset in a page.
+    stride: usize,
+    /// The populations: for two-grid streaming the last collision's, `q * stride + idx`; in
+    /// place, the one array in the arrangement `layout` says.
     src: Vec<T>,
     /// Two-grid streaming's second array; empty in place.
     dst: Vec<T>,
@@ -78,6 +83,21 @@ pub struct Fluid<T: Storage> {
     /// Per row, per edge node: Bouzidi wall fractions ([`super::bouzidi`]); `None` for
     /// half-way bounce-back.
     fractions: Option<Vec<Vec<[f64; Q]>>>,
+}
+
+/// The storage distance between two directions' arrays for `n` nodes of `bytes` each.
+///
+/// With a plain `q * n` layout and `n` a multiple of 512 (every power-of-two box, and
+/// 560 x 160), the nine arrays start at the same offset within a 4 KiB page. A node then
+/// touches nine (eighteen, counting the stores) lines that map to the same L1 set, more than
+/// its ways, and loads alias the stores of other directions at 4 KiB distances. Padding each
+/// array to a multiple of the page plus seven cache lines spreads the nine starts over the
+/// page (9 x 448 B < 4 KiB).
+pub(super) fn padded_stride(n: usize, bytes: usize) -> usize {
+    const PAGE: usize = 4096;
+    const SHIFT: usize = 7 * 64;
+    let page = PAGE / bytes;
+    n.div_ceil(page) * page + SHIFT / bytes
 }
 
 pub(super) fn has_avx2_fma() -> bool {
@@ -317,7 +337,8 @@ fn field_run_9<T: Storage, C: Collision>(
 struct RowArgs<'a, T> {
     j: usize,
     nx: usize,
-    n: usize,
+    /// Distance between two directions' arrays ([`padded_stride`]).
+    stride: usize,
     src: &'a [T],
     out: RowWriter<T>,
     /// Bouzidi wall fractions of this row's edge nodes, when the case uses them.
@@ -335,7 +356,12 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
     vel: &V,
 ) {
     let RowArgs {
-        j, nx, n, src, out, ..
+        j,
+        nx,
+        stride: n,
+        src,
+        out,
+        ..
     } = *a;
     let row_base = j * nx;
     for run in &row.bulk {
@@ -349,7 +375,7 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
         });
         // SAFETY: the nodes start..start + len belong to row j alone, so these
         // nine destination ranges are disjoint from every other task's, and they
-        // lie inside the Q * n buffer, which `src` does not alias.
+        // lie inside the Q * stride buffer, which `src` does not alias.
         let d: [&mut [T]; Q] = std::array::from_fn(|q| unsafe {
             std::slice::from_raw_parts_mut(out.ptr().add(q * n + start), len)
         });
@@ -417,13 +443,15 @@ impl<T: Storage> Fluid<T> {
     /// A fluid at rest, streamed as asked.
     pub fn with_streaming(plan: StreamPlan, streaming: Streaming) -> Self {
         let n = plan.nx * plan.ny;
+        let stride = padded_stride(n, std::mem::size_of::<T>());
         let two = streaming == Streaming::TwoGrid;
         Fluid {
             plan,
             n,
-            src: vec![T::default(); Q * n],
+            stride,
+            src: vec![T::default(); Q * stride],
             dst: if two {
-                vec![T::default(); Q * n]
+                vec![T::default(); Q * stride]
             } else {
                 Vec::new()
             },
@@ -444,16 +472,17 @@ impl<T: Storage> Fluid<T> {
         let pops = self.canonical();
         match streaming {
             Streaming::TwoGrid => {
-                self.src = pops;
-                self.dst = vec![T::default(); Q * self.n];
+                self.dst = vec![T::default(); Q * self.stride];
                 self.layout = None;
             }
             Streaming::InPlace => {
                 self.dst = Vec::new();
                 self.layout = Some(Layout::Swapped);
-                self.put_canonical(&pops);
             }
         }
+        // Slots the new layout leaves unwritten (the padding, solid nodes) must be zero.
+        self.src.fill(T::default());
+        self.put_canonical(&pops);
     }
 
     pub fn streaming(&self) -> Streaming {
@@ -468,7 +497,7 @@ impl<T: Storage> Fluid<T> {
     /// `walls`, wherever the streaming scheme keeps it.
     #[inline(always)]
     fn post(&self, q: usize, i: usize, j: usize, walls: u16) -> T {
-        let (nx, n) = (self.plan.nx, self.n);
+        let (nx, n) = (self.plan.nx, self.stride);
         let idx = j * nx + i;
         match self.layout {
             None => self.src[q * n + idx],
@@ -513,16 +542,15 @@ impl<T: Storage> Fluid<T> {
 
     /// Lay `pops` (`q * n + idx`, the last collision's) into the storage.
     fn put_canonical(&mut self, pops: &[T]) {
-        let n = self.n;
-        match self.layout {
-            None => self.src.copy_from_slice(pops),
-            Some(_) => {
-                for q in 0..Q {
-                    self.src[OPP[q] * n..(OPP[q] + 1) * n]
-                        .copy_from_slice(&pops[q * n..(q + 1) * n]);
-                }
-                self.layout = Some(Layout::Swapped);
-            }
+        let (n, stride) = (self.n, self.stride);
+        // Two-grid storage keeps g*_q in slot q; in-place (swapped) storage in slot q'.
+        let in_place = self.layout.is_some();
+        for q in 0..Q {
+            let slot = if in_place { OPP[q] } else { q };
+            self.src[slot * stride..slot * stride + n].copy_from_slice(&pops[q * n..(q + 1) * n]);
+        }
+        if in_place {
+            self.layout = Some(Layout::Swapped);
         }
     }
 
@@ -540,7 +568,7 @@ impl<T: Storage> Fluid<T> {
         // Post-collision momentum is rho u + F/2; the shift above put it at rho u - F/2.
         for q in 0..Q {
             let cf = CX[q] as f64 * fx + CY[q] as f64 * fy;
-            self.src[slot(q) * self.n + idx] = T::from_f64(eq[q] + 3.0 * W[q] * cf);
+            self.src[slot(q) * self.stride + idx] = T::from_f64(eq[q] + 3.0 * W[q] * cf);
         }
     }
 
@@ -562,21 +590,24 @@ impl<T: Storage> Fluid<T> {
 
     /// The last collision's (weight-shifted) populations, `q * n + idx`, zero on solid
     /// nodes: the same numbers whichever streaming scheme runs.
-    pub fn populations(&self) -> std::borrow::Cow<'_, [T]> {
+    pub fn populations(&self) -> Vec<T> {
         match self.layout {
-            None => std::borrow::Cow::Borrowed(&self.src),
-            Some(_) => std::borrow::Cow::Owned(self.canonical()),
+            None => (0..Q)
+                .flat_map(|q| &self.src[q * self.stride..q * self.stride + self.n])
+                .copied()
+                .collect(),
+            Some(_) => self.canonical(),
         }
     }
 
     /// Replace the stored populations (from a checkpoint; same layout as
     /// [`Fluid::populations`]).
     pub fn restore(&mut self, populations: &[T]) -> Result<(), String> {
-        if populations.len() != self.src.len() {
+        if populations.len() != Q * self.n {
             return Err(format!(
                 "the checkpoint has {} populations, this lattice {}",
                 populations.len(),
-                self.src.len()
+                Q * self.n
             ));
         }
         self.put_canonical(populations);
@@ -605,7 +636,7 @@ impl<T: Storage> Fluid<T> {
             self.step_in_place(layout == Layout::Swapped, coll, force, vel);
             return;
         }
-        let (nx, n) = (self.plan.nx, self.n);
+        let (nx, stride) = (self.plan.nx, self.stride);
         let src: &[T] = &self.src;
         let out = RowWriter(self.dst.as_mut_ptr());
         let fractions = self.fractions.as_deref();
@@ -613,7 +644,7 @@ impl<T: Storage> Fluid<T> {
             let args = RowArgs {
                 j,
                 nx,
-                n,
+                stride,
                 src,
                 out,
                 frac: fractions.map(|f| f[j].as_slice()),
@@ -637,10 +668,16 @@ impl<T: Storage> Fluid<T> {
         force: &F,
         vel: &V,
     ) {
-        let (nx, n) = (self.plan.nx, self.n);
+        let (nx, stride) = (self.plan.nx, self.stride);
         let a = RowWriter(self.src.as_mut_ptr());
         for_each_row(&self.plan, |j, row, avx2| {
-            let args = inplace::RowArgs { j, nx, n, a, odd };
+            let args = inplace::RowArgs {
+                j,
+                nx,
+                stride,
+                a,
+                odd,
+            };
             #[cfg(target_arch = "x86_64")]
             if avx2 {
                 // SAFETY: `avx2` is `has_avx2_fma()`: the CPU has AVX2 and FMA.
@@ -701,5 +738,26 @@ impl<T: Storage> Fluid<T> {
             })
             .collect();
         per_row.iter().sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::padded_stride;
+
+    #[test]
+    fn the_nine_arrays_start_at_different_places_in_a_page() {
+        for bytes in [4, 8] {
+            for n in [1, 511, 512, 560 * 160, 2048 * 2048, 12345] {
+                let stride = padded_stride(n, bytes);
+                assert!(stride >= n);
+                let mut starts: Vec<usize> = (0..9).map(|q| q * stride * bytes % 4096).collect();
+                starts.sort();
+                // At least a cache line apart, so no two map to the same L1 set.
+                for w in starts.windows(2) {
+                    assert!(w[1] - w[0] >= 64, "n {n}, {bytes} B: {starts:?}");
+                }
+            }
+        }
     }
 }

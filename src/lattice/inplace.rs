@@ -36,7 +36,8 @@ use super::stencil::{CX, CY, OPP, Q};
 pub(super) struct RowArgs<T> {
     pub j: usize,
     pub nx: usize,
-    pub n: usize,
+    /// Distance between two directions' arrays (`fluid::padded_stride`).
+    pub stride: usize,
     pub a: RowWriter<T>,
     /// An odd step (gather from neighbours, scatter to neighbours); else an even (local) one.
     pub odd: bool,
@@ -175,7 +176,13 @@ pub(super) fn row<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink
     force: &F,
     vel: &V,
 ) {
-    let RowArgs { j, nx, n, a, odd } = *args;
+    let RowArgs {
+        j,
+        nx,
+        stride: n,
+        a,
+        odd,
+    } = *args;
     let row_base = j * nx;
     let (quiet, wanted) = (force.row_uniform(j), vel.wants_row(j));
     for run in &row.bulk {
@@ -222,7 +229,7 @@ pub(super) fn row<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink
         let p = a.ptr();
         let mut g = [0.0f64; Q];
         // SAFETY: every slot touched here belongs to this node (module docs) and lies in the
-        // Q * n array; no other task touches it during this step.
+        // Q * stride array; no other task touches it during this step.
         unsafe {
             for q in 0..Q {
                 let at = if !odd {
