@@ -28,6 +28,8 @@ pub struct BenchRecord {
     pub fluid_mlups: f64,
     /// Share of step time in membrane and IB work (0 for cell-free scenes).
     pub ib_fraction: f64,
+    /// The instruction set the lattice kernels ran (`crate::lattice::simd`).
+    pub simd: String,
 }
 
 /// A benchmark scene.
@@ -226,5 +228,6 @@ pub fn run_scene(b: &BenchScene, reps: usize) -> BenchRecord {
         mlups: updates * (nx * ny) as f64,
         fluid_mlups: updates * fluid,
         ib_fraction,
+        simd: crate::lattice::simd::Simd::active().name().into(),
     }
 }

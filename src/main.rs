@@ -213,6 +213,10 @@ fn cmd_bench(a: BenchArgs) -> ExitCode {
     let mut records = Vec::new();
     if !a.json {
         println!(
+            "lattice kernels: {} (cap with RBCFLOW_SIMD=generic|avx2|avx512)",
+            rbcflow::lattice::simd::Simd::active().name()
+        );
+        println!(
             "{:<18} {:>10} {:>5} {:>7} {:>6} {:>10} {:>8} {:>11} {:>11}",
             "scene",
             "size",

@@ -4,6 +4,7 @@ mod common;
 
 use common::poiseuille;
 use rbcflow::case::Overrides;
+use rbcflow::lattice::simd::Simd;
 use rbcflow::lattice::{CollisionKind, Storage};
 use rbcflow::sim::Simulation;
 
@@ -150,7 +151,7 @@ fn streamed<T: Storage>(
     field: bool,
     steps: usize,
 ) -> (Vec<T>, Vec<f64>, Vec<f64>) {
-    streamed_band::<T>(streaming, field, None, steps)
+    streamed_band::<T>(streaming, field, None, steps, Simd::active())
 }
 
 /// The lattice [`streamed_band`] runs on: the asymmetric bifurcation at dx = 1 um.
@@ -172,6 +173,7 @@ fn streamed_band<T: Storage>(
     field: bool,
     band: Option<bool>,
     steps: usize,
+    simd: Simd,
 ) -> (Vec<T>, Vec<f64>, Vec<f64>) {
     use rbcflow::lattice::{FieldForce, Fluid, StreamPlan, Trt, UniformForce, VelocityField};
     let sc = streamed_scene();
@@ -179,6 +181,7 @@ fn streamed_band<T: Storage>(
     let solid = sc.geometry.solid_slice();
     let plan = StreamPlan::new(solid, g.nx, g.ny);
     let mut fluid = Fluid::<T>::with_streaming(plan, streaming);
+    fluid.set_simd(simd);
     let n = g.nodes();
     let mut s = 5;
     for idx in (0..n).filter(|&k| !solid[k]) {
@@ -281,8 +284,8 @@ fn rows_without_cells_take_the_cell_free_path_with_the_same_bits() {
     use rbcflow::lattice::Streaming::InPlace;
     fn check<T: Storage>(steps: usize) {
         let bits = |v: &[T]| v.iter().map(|x| x.to_f64().to_bits()).collect::<Vec<_>>();
-        let (pa, ua, va) = streamed_band::<T>(InPlace, true, Some(true), steps);
-        let (pb, ub, vb) = streamed_band::<T>(InPlace, true, Some(false), steps);
+        let (pa, ua, va) = streamed_band::<T>(InPlace, true, Some(true), steps, Simd::active());
+        let (pb, ub, vb) = streamed_band::<T>(InPlace, true, Some(false), steps, Simd::active());
         assert_eq!(bits(&pa), bits(&pb), "populations, {steps} steps");
         let sc = streamed_scene();
         let g = sc.grid();
@@ -307,5 +310,48 @@ fn rows_without_cells_take_the_cell_free_path_with_the_same_bits() {
     for steps in [1, 2, 7] {
         check::<f64>(steps);
         check::<f32>(steps);
+    }
+}
+
+/// The kernels compiled for each instruction set this CPU has (none, AVX2, AVX-512) compute
+/// the same bits: both streaming schemes, with and without the IB force field, both
+/// precisions.
+#[test]
+fn every_instruction_set_computes_the_same_bits() {
+    use rbcflow::lattice::Streaming::{InPlace, TwoGrid};
+    fn bits<T: Storage>(r: &(Vec<T>, Vec<f64>, Vec<f64>)) -> Vec<u64> {
+        let p = r.0.iter().map(|x| x.to_f64().to_bits());
+        p.chain(r.1.iter().chain(&r.2).map(|x| x.to_bits()))
+            .collect()
+    }
+    let levels: Vec<Simd> = [Simd::Avx2, Simd::Avx512]
+        .into_iter()
+        .filter(|&s| s <= Simd::detected())
+        .collect();
+    println!("compared with generic code: {levels:?}");
+    for streaming in [InPlace, TwoGrid] {
+        for field in [false, true] {
+            let f64_ref = bits(&streamed_band::<f64>(
+                streaming,
+                field,
+                None,
+                7,
+                Simd::Generic,
+            ));
+            let f32_ref = bits(&streamed_band::<f32>(
+                streaming,
+                field,
+                None,
+                7,
+                Simd::Generic,
+            ));
+            for &simd in &levels {
+                let what = format!("{streaming:?}, field {field}, {simd:?}");
+                let a = bits(&streamed_band::<f64>(streaming, field, None, 7, simd));
+                assert!(a == f64_ref, "f64, {what}");
+                let b = bits(&streamed_band::<f32>(streaming, field, None, 7, simd));
+                assert!(b == f32_ref, "f32, {what}");
+            }
+        }
     }
 }

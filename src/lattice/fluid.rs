@@ -22,6 +22,7 @@ use super::node::{RowWriter, field_node, update_node};
 use super::plan::{RowPlan, StreamPlan};
 use super::precision::Storage;
 use super::real::{LANES, Lanes, Scalar, map_lanes};
+use super::simd::{Simd, dispatch};
 use super::stencil::{CX, CY, OPP, Q, W, map_q};
 use rayon::prelude::*;
 
@@ -80,6 +81,8 @@ pub struct Fluid<T: Storage> {
     dst: Vec<T>,
     /// `Some` when streaming in place.
     layout: Option<Layout>,
+    /// The instruction set the kernels run ([`Simd::active`] unless set).
+    simd: Simd,
     /// Per row, per edge node: Bouzidi wall fractions ([`super::bouzidi`]); `None` for
     /// half-way bounce-back.
     fractions: Option<Vec<Vec<[f64; Q]>>>,
@@ -93,6 +96,33 @@ pub struct Fluid<T: Storage> {
 /// its ways, and loads alias the stores of other directions at 4 KiB distances. Padding each
 /// array to a multiple of the page plus seven cache lines spreads the nine starts over the
 /// page (9 x 448 B < 4 KiB).
+/// A zeroed population buffer of `len` values, backed by transparent huge pages where the
+/// system allows them.
+///
+/// A step streams nine (in place) or eighteen (two grids) arrays far apart in memory; with
+/// 4 KiB pages each crosses a page every 512 f64 values, and the TLB misses and page-bounded
+/// hardware prefetch cost memory bandwidth on large lattices. On Linux the buffer is marked
+/// `MADV_HUGEPAGE` before its first touch (a hint: where THP is off it does nothing). The
+/// values are the same either way.
+pub(super) fn populations_buffer<T: Storage>(len: usize) -> Vec<T> {
+    let v = vec![T::default(); len];
+    #[cfg(target_os = "linux")]
+    if std::env::var_os("RBC_NOTHP").is_none() {
+        const HUGE: usize = 2 << 20;
+        let bytes = len * std::mem::size_of::<T>();
+        let start = v.as_ptr() as usize;
+        // The 2 MiB-aligned interior: only whole huge pages can be backed by one.
+        let (lo, hi) = (start.next_multiple_of(HUGE), (start + bytes) / HUGE * HUGE);
+        if hi > lo {
+            // SAFETY: [lo, hi) lies inside `v`'s allocation; the advice changes no contents.
+            unsafe {
+                libc::madvise(lo as *mut libc::c_void, hi - lo, libc::MADV_HUGEPAGE);
+            }
+        }
+    }
+    v
+}
+
 pub(super) fn padded_stride(n: usize, bytes: usize) -> usize {
     const PAGE: usize = 4096;
     const SHIFT: usize = 7 * 64;
@@ -100,28 +130,16 @@ pub(super) fn padded_stride(n: usize, bytes: usize) -> usize {
     n.div_ceil(page) * page + SHIFT / bytes
 }
 
-pub(super) fn has_avx2_fma() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
-/// Run `f(j, row, avx2)` for every row of `plan` in parallel, in chunks of at least an
-/// eighth of a thread's share of rows (scheduling stays cheap next to a row's work); `avx2`
-/// says whether the CPU has AVX2 and FMA, for the caller's dispatch.
-fn for_each_row(plan: &StreamPlan, f: impl Fn(usize, &RowPlan, bool) + Sync) {
+/// Run `f(j, row, simd)` for every row of `plan` in parallel, in chunks of at least an
+/// eighth of a thread's share of rows (scheduling stays cheap next to a row's work); `simd`
+/// is the instruction set to dispatch to.
+fn for_each_row(plan: &StreamPlan, simd: Simd, f: impl Fn(usize, &RowPlan, Simd) + Sync) {
     let min_rows = (plan.ny / (8 * rayon::current_num_threads().max(1))).max(1);
-    let avx2 = has_avx2_fma();
     plan.rows
         .par_iter()
         .enumerate()
         .with_min_len(min_rows)
-        .for_each(|(j, row)| f(j, row, avx2));
+        .for_each(|(j, row)| f(j, row, simd));
 }
 
 /// Stream and collide one bulk run: node k pulls direction q from `s[q][k]` and writes its
@@ -420,19 +438,13 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
     }
 }
 
-/// [`stream_row`] compiled for AVX2 and FMA: the same operations in the same order, on wider
-/// registers, with `mul_add` as one instruction.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn stream_row_avx2<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
-    row: &RowPlan,
-    a: &RowArgs<'_, T>,
-    coll: &C,
-    force: &F,
-    vel: &V,
-) {
-    stream_row(row, a, coll, force, vel)
-}
+dispatch!(
+    /// [`stream_row`] compiled for the instruction set `simd`: the same operations in the same
+    /// order, on wider registers.
+    fn stream_row_simd<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
+        row: &RowPlan, a: &RowArgs<'_, T>, coll: &C, force: &F, vel: &V
+    ) => stream_row
+);
 
 impl<T: Storage> Fluid<T> {
     /// A fluid at rest with unit density on every fluid node, streamed in place.
@@ -449,13 +461,14 @@ impl<T: Storage> Fluid<T> {
             plan,
             n,
             stride,
-            src: vec![T::default(); Q * stride],
+            src: populations_buffer(Q * stride),
             dst: if two {
-                vec![T::default(); Q * stride]
+                populations_buffer(Q * stride)
             } else {
                 Vec::new()
             },
             layout: (!two).then_some(Layout::Swapped),
+            simd: Simd::active(),
             fractions: None,
         }
     }
@@ -472,7 +485,7 @@ impl<T: Storage> Fluid<T> {
         let pops = self.canonical();
         match streaming {
             Streaming::TwoGrid => {
-                self.dst = vec![T::default(); Q * self.stride];
+                self.dst = populations_buffer(Q * self.stride);
                 self.layout = None;
             }
             Streaming::InPlace => {
@@ -483,6 +496,16 @@ impl<T: Storage> Fluid<T> {
         // Slots the new layout leaves unwritten (the padding, solid nodes) must be zero.
         self.src.fill(T::default());
         self.put_canonical(&pops);
+    }
+
+    /// Run the kernels compiled for `simd`, or the best level below it that the CPU has.
+    /// Every level computes the same bits; this is for tests and timing.
+    pub fn set_simd(&mut self, simd: Simd) {
+        self.simd = simd.min(Simd::detected());
+    }
+
+    pub fn simd(&self) -> Simd {
+        self.simd
     }
 
     pub fn streaming(&self) -> Streaming {
@@ -640,7 +663,7 @@ impl<T: Storage> Fluid<T> {
         let src: &[T] = &self.src;
         let out = RowWriter(self.dst.as_mut_ptr());
         let fractions = self.fractions.as_deref();
-        for_each_row(&self.plan, |j, row, avx2| {
+        for_each_row(&self.plan, self.simd, |j, row, simd| {
             let args = RowArgs {
                 j,
                 nx,
@@ -649,13 +672,7 @@ impl<T: Storage> Fluid<T> {
                 out,
                 frac: fractions.map(|f| f[j].as_slice()),
             };
-            #[cfg(target_arch = "x86_64")]
-            if avx2 {
-                // SAFETY: `avx2` is `has_avx2_fma()`: the CPU has AVX2 and FMA.
-                unsafe { stream_row_avx2(row, &args, coll, force, vel) };
-                return;
-            }
-            stream_row(row, &args, coll, force, vel);
+            stream_row_simd(simd, row, &args, coll, force, vel);
         });
         std::mem::swap(&mut self.src, &mut self.dst);
     }
@@ -670,7 +687,7 @@ impl<T: Storage> Fluid<T> {
     ) {
         let (nx, stride) = (self.plan.nx, self.stride);
         let a = RowWriter(self.src.as_mut_ptr());
-        for_each_row(&self.plan, |j, row, avx2| {
+        for_each_row(&self.plan, self.simd, |j, row, simd| {
             let args = inplace::RowArgs {
                 j,
                 nx,
@@ -678,13 +695,7 @@ impl<T: Storage> Fluid<T> {
                 a,
                 odd,
             };
-            #[cfg(target_arch = "x86_64")]
-            if avx2 {
-                // SAFETY: `avx2` is `has_avx2_fma()`: the CPU has AVX2 and FMA.
-                unsafe { inplace::row_avx2(row, &args, coll, force, vel) };
-                return;
-            }
-            inplace::row(row, &args, coll, force, vel);
+            inplace::row_simd(simd, row, &args, coll, force, vel);
         });
         self.layout = Some(if odd { Layout::Pushed } else { Layout::Swapped });
     }

@@ -29,6 +29,7 @@ use super::node::{BodyForce, RowWriter, VelocitySink, field_node, update_node};
 use super::plan::RowPlan;
 use super::precision::Storage;
 use super::real::Scalar;
+use super::simd::dispatch;
 use super::stencil::{CX, CY, OPP, Q};
 
 /// What one row's in-place update needs besides the operators.
@@ -263,18 +264,9 @@ pub(super) fn row<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink
     }
 }
 
-/// [`row`] compiled for AVX2 and FMA, like the two-grid kernel's.
-///
-/// # Safety
-/// The CPU must have AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-pub(super) unsafe fn row_avx2<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink>(
-    plan: &RowPlan,
-    args: &RowArgs<T>,
-    coll: &C,
-    force: &F,
-    vel: &V,
-) {
-    row(plan, args, coll, force, vel)
-}
+dispatch!(
+    /// [`row`] compiled for the instruction set `simd`, like the two-grid kernel's.
+    pub(super) fn row_simd<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink>(
+        plan: &RowPlan, args: &RowArgs<T>, coll: &C, force: &F, vel: &V
+    ) => row
+);

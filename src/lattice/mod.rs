@@ -9,6 +9,7 @@
 //! - [`plan`]: which nodes are streamed and how (fluid runs, wall links)
 //! - [`precision`]: f32 or f64 population storage
 //! - [`real`]: the arithmetic type (one node, or four at once)
+//! - [`simd`]: which instruction set the kernels run (AVX-512, AVX2 or none)
 //! - [`node`]: one node's update, its body force and where its velocity goes (both kernels)
 //! - [`fluid`]: the populations and the fused stream-collide kernel (two-grid)
 //! - [`inplace`]: the in-place (AA pattern) stream-collide kernel, the default
@@ -24,6 +25,7 @@ pub mod node;
 pub mod plan;
 pub mod precision;
 pub mod real;
+pub mod simd;
 pub mod stencil;
 
 pub use collision::{Bgk, Collision, CollisionKind, Trt};
