@@ -102,12 +102,12 @@ pub struct Fluid<T: Storage> {
 /// A step streams nine (in place) or eighteen (two grids) arrays far apart in memory; with
 /// 4 KiB pages each crosses a page every 512 f64 values, and the TLB misses and page-bounded
 /// hardware prefetch cost memory bandwidth on large lattices. On Linux the buffer is marked
-/// `MADV_HUGEPAGE` before its first touch (a hint: where THP is off it does nothing). The
-/// values are the same either way.
+/// `MADV_HUGEPAGE` before its first touch (a hint: where THP is off it does nothing), unless
+/// `RBCFLOW_NO_HUGEPAGES` is set (for A/B timing). The values are the same either way.
 pub(super) fn populations_buffer<T: Storage>(len: usize) -> Vec<T> {
     let v = vec![T::default(); len];
     #[cfg(target_os = "linux")]
-    if std::env::var_os("RBC_NOTHP").is_none() {
+    if std::env::var_os("RBCFLOW_NO_HUGEPAGES").is_none() {
         const HUGE: usize = 2 << 20;
         let bytes = len * std::mem::size_of::<T>();
         let start = v.as_ptr() as usize;
@@ -346,7 +346,7 @@ fn field_run_9<T: Storage, C: Collision>(
     let len = d0.len();
     let (fxs, fys, vx, vy) = (&fxs[..len], &fys[..len], &mut vx[..len], &mut vy[..len]);
     node_loop!(s, [d0, d1, d2, d3, d4, d5, d6, d7, d8], |k, g| {
-        (vx[k], vy[k]) = field_node::<T, C>(&mut g, coll, g0, fxs[k], fys[k]);
+        (vx[k], vy[k]) = field_node::<T::Calc, C>(&mut g, coll, g0, fxs[k], fys[k]);
     });
 }
 

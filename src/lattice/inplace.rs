@@ -18,8 +18,10 @@
 //! writes `f*_q` to `A[q'][x]`, where the next even step reads it as the reflected population.
 //!
 //! Every slot is read and then written by exactly one node in either step (in the odd step,
-//! slot q at `x + c_q` belongs to node x), so rows run in parallel without races, and within a
-//! bulk run the nine slots are nine disjoint `&mut` slices the compiler can vectorise. Each
+//! slot q at `x + c_q` belongs to node x), so rows run in parallel without races. Within a run
+//! of nodes that share a wall mask (a bulk run, or a wall run of a straight wall) and lie off
+//! the periodic seam, the slots are nine disjoint `&mut` slices the compiler can vectorise;
+//! only the seam nodes, which wrap in x, go node by node. Each
 //! node computes exactly what the two-grid kernel computes, in the same order, so the results
 //! are identical to the last bit (see the tests in `fluid.rs`). Interpolated (Bouzidi)
 //! bounce-back needs the previous step's populations of a second node, so it keeps the
@@ -44,89 +46,98 @@ pub(super) struct RowArgs<T> {
     pub odd: bool,
 }
 
-/// `[$l0..$l8]` are the slices the nine populations are loaded from, `[$s0..$s8]` those the
-/// nine post-collision populations are stored to (both orders indexed by direction). The
-/// slices must be separate `&mut` bindings of equal length, so that the vectoriser knows they
-/// do not alias.
-macro_rules! inplace_loop {
-    ([$l0:ident, $l1:ident, $l2:ident, $l3:ident, $l4:ident, $l5:ident, $l6:ident, $l7:ident,
-      $l8:ident] -> [$s0:ident, $s1:ident, $s2:ident, $s3:ident, $s4:ident, $s5:ident,
-      $s6:ident, $s7:ident, $s8:ident], $len:expr, |$k:ident, $g:ident| $body:block) => {
-        for $k in 0..$len {
+/// The arithmetic a run computes in: [`Native`] (the storage's, f32 for f32 runs) for bulk
+/// runs, [`Wide`] (f64) for wall runs, as the per-node edge code always has.
+trait Arith<T: Storage> {
+    type R: Scalar;
+    fn load(t: T) -> Self::R;
+    fn store(r: Self::R) -> T;
+}
+
+struct Native;
+impl<T: Storage> Arith<T> for Native {
+    type R = T::Calc;
+    #[inline(always)]
+    fn load(t: T) -> T::Calc {
+        t.to_calc()
+    }
+    #[inline(always)]
+    fn store(r: T::Calc) -> T {
+        T::from_calc(r)
+    }
+}
+
+struct Wide;
+impl<T: Storage> Arith<T> for Wide {
+    type R = f64;
+    #[inline(always)]
+    fn load(t: T) -> f64 {
+        t.to_f64()
+    }
+    #[inline(always)]
+    fn store(r: f64) -> T {
+        T::from_f64(r)
+    }
+}
+
+/// The per-node loop of a run: node k loads direction q from `r[q][k]`, runs `$body` on the
+/// nine values `$g`, and stores direction q to `r[q'][k]`. `$r` is an array of nine separate
+/// `&mut` slices of equal length, destructured into nine bindings so that the vectoriser
+/// knows they do not alias.
+macro_rules! run_loop {
+    ($r:expr, $a:ty, |$k:ident, $g:ident| $body:block) => {
+        let [r0, r1, r2, r3, r4, r5, r6, r7, r8] = $r;
+        let len = r0.len();
+        let (r1, r2, r3, r4) = (&mut r1[..len], &mut r2[..len], &mut r3[..len], &mut r4[..len]);
+        let (r5, r6, r7, r8) = (&mut r5[..len], &mut r6[..len], &mut r7[..len], &mut r8[..len]);
+        for $k in 0..len {
             #[allow(unused_mut)]
             let mut $g = [
-                $l0[$k].to_calc(),
-                $l1[$k].to_calc(),
-                $l2[$k].to_calc(),
-                $l3[$k].to_calc(),
-                $l4[$k].to_calc(),
-                $l5[$k].to_calc(),
-                $l6[$k].to_calc(),
-                $l7[$k].to_calc(),
-                $l8[$k].to_calc(),
+                <$a>::load(r0[$k]),
+                <$a>::load(r1[$k]),
+                <$a>::load(r2[$k]),
+                <$a>::load(r3[$k]),
+                <$a>::load(r4[$k]),
+                <$a>::load(r5[$k]),
+                <$a>::load(r6[$k]),
+                <$a>::load(r7[$k]),
+                <$a>::load(r8[$k]),
             ];
             $body
-            $s0[$k] = T::from_calc($g[0]);
-            $s1[$k] = T::from_calc($g[1]);
-            $s2[$k] = T::from_calc($g[2]);
-            $s3[$k] = T::from_calc($g[3]);
-            $s4[$k] = T::from_calc($g[4]);
-            $s5[$k] = T::from_calc($g[5]);
-            $s6[$k] = T::from_calc($g[6]);
-            $s7[$k] = T::from_calc($g[7]);
-            $s8[$k] = T::from_calc($g[8]);
+            // Direction q goes to r[q'] (OPP = [0, 3, 4, 1, 2, 7, 8, 5, 6]).
+            r0[$k] = <$a>::store($g[0]);
+            r3[$k] = <$a>::store($g[1]);
+            r4[$k] = <$a>::store($g[2]);
+            r1[$k] = <$a>::store($g[3]);
+            r2[$k] = <$a>::store($g[4]);
+            r7[$k] = <$a>::store($g[5]);
+            r8[$k] = <$a>::store($g[6]);
+            r5[$k] = <$a>::store($g[7]);
+            r6[$k] = <$a>::store($g[8]);
         }
     };
 }
 
-/// Both step kinds of one bulk run with `$body` as the per-node work: the even step loads slot
-/// q and stores to slot q', the odd step the other way round (its slices are already shifted
-/// by `c_q`).
-macro_rules! both_parities {
-    ($odd:expr, $a:ident, $len:expr, |$k:ident, $g:ident| $body:block) => {
-        let len = $len;
-        let [a0, a1, a2, a3, a4, a5, a6, a7, a8] = $a;
-        let (a0, a1, a2, a3, a4) = (
-            &mut a0[..len],
-            &mut a1[..len],
-            &mut a2[..len],
-            &mut a3[..len],
-            &mut a4[..len],
-        );
-        let (a5, a6, a7, a8) = (&mut a5[..len], &mut a6[..len], &mut a7[..len], &mut a8[..len]);
-        if $odd {
-            inplace_loop!([a0, a3, a4, a1, a2, a7, a8, a5, a6] -> [a0, a1, a2, a3, a4, a5, a6, a7, a8],
-                len, |$k, $g| $body);
-        } else {
-            inplace_loop!([a0, a1, a2, a3, a4, a5, a6, a7, a8] -> [a0, a3, a4, a1, a2, a7, a8, a5, a6],
-                len, |$k, $g| $body);
-        }
-    };
-}
-
-/// A bulk run under a uniform force, keeping no velocity (the cell-free step).
+/// A run under a uniform force, keeping no velocity (the cell-free step).
 #[inline(always)]
-fn uniform_run<T: Storage, C: super::Collision>(
-    a: [&mut [T]; Q],
-    odd: bool,
+fn uniform_run<T: Storage, A: Arith<T>, C: super::Collision>(
+    r: [&mut [T]; Q],
     coll: &C,
     fx: f64,
     fy: f64,
 ) {
-    let (fx, fy) = (T::Calc::of(fx), T::Calc::of(fy));
-    let len = a[0].len();
-    both_parities!(odd, a, len, |k, g| {
+    let (fx, fy) = (A::R::of(fx), A::R::of(fy));
+    run_loop!(r, A, |k, g| {
         update_node(&mut g, coll, fx, fy);
     });
 }
 
-/// A bulk run under a uniform force plus a per-node field, writing each node's velocity (the
+/// A run under a uniform force plus a per-node field, writing each node's velocity (the
 /// immersed-boundary step).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn field_run<T: Storage, C: super::Collision>(
-    a: [&mut [T]; Q],
-    odd: bool,
+fn field_run<T: Storage, A: Arith<T>, C: super::Collision>(
+    r: [&mut [T]; Q],
     coll: &C,
     g0: (f64, f64),
     fxs: &[f64],
@@ -134,38 +145,89 @@ fn field_run<T: Storage, C: super::Collision>(
     vx: &mut [f64],
     vy: &mut [f64],
 ) {
-    let len = a[0].len();
+    let len = r[0].len();
     let (fxs, fys, vx, vy) = (&fxs[..len], &fys[..len], &mut vx[..len], &mut vy[..len]);
-    both_parities!(odd, a, len, |k, g| {
-        (vx[k], vy[k]) = field_node::<T, C>(&mut g, coll, g0, fxs[k], fys[k]);
+    run_loop!(r, A, |k, g| {
+        (vx[k], vy[k]) = field_node::<A::R, C>(&mut g, coll, g0, fxs[k], fys[k]);
     });
 }
 
 /// Any other force and sink: node by node in f64, as the two-grid kernel's general path.
 #[inline(always)]
-// k indexes nine slices through a permutation, which an iterator cannot say.
-#[allow(clippy::needless_range_loop)]
 fn general_run<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink>(
-    a: [&mut [T]; Q],
-    odd: bool,
+    r: [&mut [T]; Q],
     start: usize,
     coll: &C,
     force: &F,
     vel: &V,
 ) {
-    let len = a[0].len();
-    for k in 0..len {
-        // Load slot q (even) or q' (odd) into direction q; store the other way round.
-        let load = |q: usize| if odd { OPP[q] } else { q };
-        let mut g: [f64; Q] = std::array::from_fn(|q| a[load(q)][k].to_f64());
+    for k in 0..r[0].len() {
+        let mut g: [f64; Q] = std::array::from_fn(|q| r[q][k].to_f64());
         let (fx, fy) = force.at(start + k);
         let (ux, uy) = update_node(&mut g, coll, fx, fy);
         vel.put(start + k, ux, uy);
         for q in 0..Q {
-            let store = if odd { q } else { OPP[q] };
-            a[store][k] = T::from_f64(g[q]);
+            r[OPP[q]][k] = T::from_f64(g[q]);
         }
     }
+}
+
+/// Collide (and, in odd steps, stream) the run of nodes `start .. start + len`, whose wall
+/// masks are all `walls` and none of which is on the periodic seam, in the arithmetic `A`.
+///
+/// Direction q of node x is loaded from slot q at x (an even step, or an odd step where
+/// `x - c_q` is a wall: the reflected `f*_{q'}(x)`), else from slot q' at `x - c_q`; and in
+/// both cases direction q' of the same node is stored to the same place (the module docs'
+/// slot rules, case by case). So a run is nine regions, one per direction, each loaded by
+/// one direction and stored by its opposite; bulk runs are the case `walls = 0`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn run<T: Storage, A: Arith<T>, C: super::Collision, F: BodyForce, V: VelocitySink>(
+    args: &RowArgs<T>,
+    start: usize,
+    len: usize,
+    walls: u16,
+    quiet_unwanted: Option<(f64, f64)>,
+    coll: &C,
+    force: &F,
+    vel: &V,
+) {
+    let RowArgs {
+        nx, stride, a, odd, ..
+    } = *args;
+    let region = |q: usize| {
+        if odd && walls & (1 << q) == 0 {
+            (OPP[q], -(CY[q] as isize * nx as isize + CX[q] as isize))
+        } else {
+            (q, 0)
+        }
+    };
+    // SAFETY: each region holds the slots one direction of this run's nodes loads, and its
+    // opposite stores (above): they belong to these nodes alone (module docs), so the nine
+    // ranges are disjoint from each other and from every other task's. Off the seam, x - c_q
+    // needs no wrap and stays in the Q * stride array. Two regions of the same slot are
+    // slot q at x and at x + c_q (q walled, q' not); they are one row apart, or, for q
+    // along x, the run is one node long (`plan::WallRun`), so they never overlap.
+    let r: [&mut [T]; Q] = std::array::from_fn(|q| unsafe {
+        let (slot, off) = region(q);
+        let at = ((slot * stride + start) as isize + off) as usize;
+        std::slice::from_raw_parts_mut(a.ptr().add(at), len)
+    });
+    // A row under a uniform force whose velocities nobody wants (every row of a cell-free
+    // step; the rows no cell reaches in an immersed-boundary step) takes the plain path.
+    if let Some((fx, fy)) = quiet_unwanted {
+        uniform_run::<T, A, C>(r, coll, fx, fy);
+        return;
+    }
+    // SAFETY: nodes start..start + len are this run's, written by this task alone.
+    if let (Some((gx, gy, fxs, fys)), Some((vx, vy))) =
+        (force.field(), unsafe { vel.run_slices(start, len) })
+    {
+        let (f, fy) = (&fxs[start..start + len], &fys[start..start + len]);
+        field_run::<T, A, C>(r, coll, (gx, gy), f, fy, vx, vy);
+        return;
+    }
+    general_run(r, start, coll, force, vel);
 }
 
 /// Collide (and, in odd steps, stream) the fluid nodes of row `j` in place.
@@ -185,40 +247,17 @@ pub(super) fn row<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink
         odd,
     } = *args;
     let row_base = j * nx;
-    let (quiet, wanted) = (force.row_uniform(j), vel.wants_row(j));
-    for run in &row.bulk {
-        let start = row_base + run.start as usize;
-        let len = (run.end - run.start) as usize;
-        // Slot q of node x lives at x (even) or x + c_q (odd). Bulk nodes have all eight
-        // neighbours fluid and lie off the periodic seam, so x + c_q needs no wrap.
-        // SAFETY: each of these positions belongs to one node of this run (module docs), so
-        // the nine ranges are disjoint from each other and from every other task's.
-        let s: [&mut [T]; Q] = std::array::from_fn(|q| unsafe {
-            let off = if odd {
-                CY[q] as isize * nx as isize + CX[q] as isize
-            } else {
-                0
-            };
-            let at = ((q * n + start) as isize + off) as usize;
-            std::slice::from_raw_parts_mut(a.ptr().add(at), len)
-        });
-        // A row under a uniform force whose velocities nobody wants (every row of a cell-free
-        // step; the rows no cell reaches in an immersed-boundary step) takes the plain path.
-        if let (Some((fx, fy)), false) = (quiet, wanted) {
-            uniform_run(s, odd, coll, fx, fy);
-            continue;
-        }
-        // SAFETY: nodes start..start + len are this run's, written by this task alone.
-        if let (Some((gx, gy, fxs, fys)), Some((vx, vy))) =
-            (force.field(), unsafe { vel.run_slices(start, len) })
-        {
-            let (f, fy) = (&fxs[start..start + len], &fys[start..start + len]);
-            field_run(s, odd, coll, (gx, gy), f, fy, vx, vy);
-            continue;
-        }
-        general_run(s, odd, start, coll, force, vel);
+    let wanted = vel.wants_row(j);
+    let quiet_unwanted = force.row_uniform(j).filter(|_| !wanted);
+    for b in &row.bulk {
+        let (start, len) = (row_base + b.start as usize, (b.end - b.start) as usize);
+        run::<T, Native, C, F, V>(args, start, len, 0, quiet_unwanted, coll, force, vel);
     }
-    for e in &row.edge {
+    for w in &row.walled {
+        let (start, len) = (row_base + w.cols.start as usize, w.cols.len());
+        run::<T, Wide, C, F, V>(args, start, len, w.walls, quiet_unwanted, coll, force, vel);
+    }
+    for e in &row.seam {
         let i = e.i as usize;
         let idx = row_base + i;
         // Node x + d (wrapped in x); only called for links whose far end is fluid.

@@ -5,7 +5,6 @@
 
 use super::collision::{Collision, relax_forced, relax_forced_single};
 use super::forcing;
-use super::precision::Storage;
 use super::real::{LANES, Real, Scalar};
 use super::stencil::{CX, CY, Q};
 
@@ -215,17 +214,18 @@ impl<T> RowWriter<T> {
     }
 }
 
-/// One bulk node of the immersed-boundary step, in the storage's arithmetic: collide under the
-/// uniform force `g0` plus this node's field force `(fx, fy)`, and return the velocity in f64.
+/// One node of the immersed-boundary step, in the arithmetic `R` (the storage's for bulk
+/// nodes): collide under the uniform force `g0` plus this node's field force `(fx, fy)`, and
+/// return the velocity in f64.
 #[inline(always)]
-pub(super) fn field_node<T: Storage, C: Collision>(
-    g: &mut [T::Calc; Q],
+pub(super) fn field_node<R: Scalar, C: Collision>(
+    g: &mut [R; Q],
     coll: &C,
     g0: (f64, f64),
     fx: f64,
     fy: f64,
 ) -> (f64, f64) {
-    let (fx, fy) = (T::Calc::of(g0.0 + fx), T::Calc::of(g0.1 + fy));
+    let (fx, fy) = (R::of(g0.0 + fx), R::of(g0.1 + fy));
     let (ux, uy) = update_node(g, coll, fx, fy);
     (ux.to_f64(), uy.to_f64())
 }
