@@ -11,16 +11,27 @@ use super::stencil::{CX, CY, Q, W};
 /// that the scalar and the lane code compute the same thing in the same order.
 #[inline(always)]
 pub fn c_dot<R: Real>(q: usize, x: R, y: R) -> R {
-    let z = R::splat(0.0);
-    let a = match CX[q] {
-        1 => x,
-        -1 => -x,
-        _ => z,
-    };
-    match CY[q] {
-        1 => a + y,
-        -1 => a - y,
-        _ => a,
+    match (CX[q], CY[q]) {
+        (0, 0) => R::splat(0.0),
+        (cx, 0) => {
+            if cx > 0 {
+                x
+            } else {
+                -x
+            }
+        }
+        // 0 + y would be y but for the sign of a zero; skip the addition.
+        (0, cy) => {
+            if cy > 0 {
+                y
+            } else {
+                -y
+            }
+        }
+        (cx, cy) => {
+            let a = if cx > 0 { x } else { -x };
+            if cy > 0 { a + y } else { a - y }
+        }
     }
 }
 

@@ -234,17 +234,19 @@ pub(super) fn field_node<R: Scalar, C: Collision>(
 /// source, relaxation. Returns the velocity.
 #[inline(always)]
 pub(super) fn update_node<R: Real, C: Collision>(g: &mut [R; Q], coll: &C, fx: R, fy: R) -> (R, R) {
-    let zero = R::splat(0.0);
-    let (mut drho, mut jx, mut jy) = (zero, zero, zero);
-    for q in 0..Q {
+    // Each sum starts from its first term rather than from zero (the same value but for the
+    // sign of a zero sum): the additions of zero cost as much as any other.
+    let mut drho = g[0];
+    let (mut jx, mut jy) = (g[1], g[2]);
+    for q in 1..Q {
         drho += g[q];
         match CX[q] {
-            1 => jx += g[q],
+            1 if q != 1 => jx += g[q],
             -1 => jx = jx - g[q],
             _ => {}
         }
         match CY[q] {
-            1 => jy += g[q],
+            1 if q != 2 => jy += g[q],
             -1 => jy = jy - g[q],
             _ => {}
         }
