@@ -314,8 +314,8 @@ fn rows_without_cells_take_the_cell_free_path_with_the_same_bits() {
 }
 
 /// The kernels compiled for each instruction set this CPU has (none, AVX2, AVX-512) compute
-/// the same bits: both streaming schemes, with and without the IB force field, both
-/// precisions.
+/// the same bits: both streaming schemes, without the IB force field, with it everywhere and
+/// with it in a band of flagged rows, both precisions, after odd and even step counts.
 #[test]
 fn every_instruction_set_computes_the_same_bits() {
     use rbcflow::lattice::Streaming::{InPlace, TwoGrid};
@@ -329,28 +329,20 @@ fn every_instruction_set_computes_the_same_bits() {
         .filter(|&s| s <= Simd::detected())
         .collect();
     println!("compared with generic code: {levels:?}");
+    // No force field; the field everywhere; the field in a band of rows, the others flagged
+    // as the IB step flags them (the cell-free path).
+    let forces = [(false, None), (true, None), (true, Some(true))];
     for streaming in [InPlace, TwoGrid] {
-        for field in [false, true] {
-            let f64_ref = bits(&streamed_band::<f64>(
-                streaming,
-                field,
-                None,
-                7,
-                Simd::Generic,
-            ));
-            let f32_ref = bits(&streamed_band::<f32>(
-                streaming,
-                field,
-                None,
-                7,
-                Simd::Generic,
-            ));
-            for &simd in &levels {
-                let what = format!("{streaming:?}, field {field}, {simd:?}");
-                let a = bits(&streamed_band::<f64>(streaming, field, None, 7, simd));
-                assert!(a == f64_ref, "f64, {what}");
-                let b = bits(&streamed_band::<f32>(streaming, field, None, 7, simd));
-                assert!(b == f32_ref, "f32, {what}");
+        for (field, band) in forces {
+            for steps in [1, 2, 7] {
+                let run64 = |p| bits(&streamed_band::<f64>(streaming, field, band, steps, p));
+                let run32 = |p| bits(&streamed_band::<f32>(streaming, field, band, steps, p));
+                let (f64_ref, f32_ref) = (run64(Simd::Generic), run32(Simd::Generic));
+                for &simd in &levels {
+                    let what = format!("{streaming:?}, field {field} {band:?}, {steps} steps");
+                    assert!(run64(simd) == f64_ref, "f64, {what}, {simd:?}");
+                    assert!(run32(simd) == f32_ref, "f32, {what}, {simd:?}");
+                }
             }
         }
     }

@@ -88,14 +88,6 @@ pub struct Fluid<T: Storage> {
     fractions: Option<Vec<Vec<[f64; Q]>>>,
 }
 
-/// The storage distance between two directions' arrays for `n` nodes of `bytes` each.
-///
-/// With a plain `q * n` layout and `n` a multiple of 512 (every power-of-two box, and
-/// 560 x 160), the nine arrays start at the same offset within a 4 KiB page. A node then
-/// touches nine (eighteen, counting the stores) lines that map to the same L1 set, more than
-/// its ways, and loads alias the stores of other directions at 4 KiB distances. Padding each
-/// array to a multiple of the page plus seven cache lines spreads the nine starts over the
-/// page (9 x 448 B < 4 KiB).
 /// A zeroed population buffer of `len` values, backed by transparent huge pages where the
 /// system allows them.
 ///
@@ -123,6 +115,14 @@ pub(super) fn populations_buffer<T: Storage>(len: usize) -> Vec<T> {
     v
 }
 
+/// The storage distance between two directions' arrays for `n` nodes of `bytes` each.
+///
+/// With a plain `q * n` layout and `n` a multiple of 512 (every power-of-two box, and
+/// 560 x 160), the nine arrays start at the same offset within a 4 KiB page. A node then
+/// touches nine (eighteen, counting the stores) lines that map to the same L1 set, more than
+/// its ways, and loads alias the stores of other directions at 4 KiB distances. Padding each
+/// array to a multiple of the page plus seven cache lines spreads the nine starts over the
+/// page (9 x 448 B < 4 KiB).
 pub(super) fn padded_stride(n: usize, bytes: usize) -> usize {
     const PAGE: usize = 4096;
     const SHIFT: usize = 7 * 64;

@@ -34,14 +34,17 @@ pub struct WallRun {
 
 /// The fluid nodes of one row.
 #[derive(Clone, Debug, Default)]
+///
+/// The kernels index the populations through these lists without bounds checks, so they are
+/// crate-private: only [`StreamPlan::new`] builds them.
 pub struct RowPlan {
-    pub bulk: Vec<Range<u32>>,
+    pub(crate) bulk: Vec<Range<u32>>,
     /// Every node that is not bulk, in column order.
-    pub edge: Vec<EdgeNode>,
+    pub(crate) edge: Vec<EdgeNode>,
     /// The edge nodes off the seam, grouped by mask.
-    pub walled: Vec<WallRun>,
+    pub(crate) walled: Vec<WallRun>,
     /// The edge nodes on the seam (`i = 0` or `i = nx - 1`).
-    pub seam: Vec<EdgeNode>,
+    pub(crate) seam: Vec<EdgeNode>,
 }
 
 impl RowPlan {
@@ -69,7 +72,8 @@ impl RowPlan {
 pub struct StreamPlan {
     pub nx: usize,
     pub ny: usize,
-    pub rows: Vec<RowPlan>,
+    /// One plan per row; crate-private, like [`RowPlan`]'s lists.
+    pub(crate) rows: Vec<RowPlan>,
     pub fluid_nodes: usize,
 }
 

@@ -32,6 +32,11 @@ impl Simd {
 
     /// The best level this CPU runs.
     pub fn detected() -> Simd {
+        static DETECTED: OnceLock<Simd> = OnceLock::new();
+        *DETECTED.get_or_init(Self::probe)
+    }
+
+    fn probe() -> Simd {
         #[cfg(target_arch = "x86_64")]
         {
             let has = |f: &[bool]| f.iter().all(|&b| b);
@@ -87,6 +92,8 @@ macro_rules! dispatch {
         $vis fn $name<$($g: $b),*>(simd: $crate::lattice::simd::Simd, $($a: $t),*) {
             #[cfg(target_arch = "x86_64")]
             {
+                // Whatever the caller passes, never above what this CPU runs.
+                let simd = simd.min($crate::lattice::simd::Simd::detected());
                 #[target_feature(enable = "avx2,fma")]
                 unsafe fn avx2<$($g: $b),*>($($a: $t),*) {
                     $inner($($a),*)
@@ -96,7 +103,7 @@ macro_rules! dispatch {
                     $inner($($a),*)
                 }
                 match simd {
-                    // SAFETY: `Simd::active` only returns a level the CPU reports.
+                    // SAFETY: `simd` is capped at the detected level just above.
                     $crate::lattice::simd::Simd::Avx512 => return unsafe { avx512($($a),*) },
                     $crate::lattice::simd::Simd::Avx2 => return unsafe { avx2($($a),*) },
                     $crate::lattice::simd::Simd::Generic => {}
