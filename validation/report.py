@@ -81,17 +81,43 @@ def run_stream():
         open(os.path.join(HERE, "stream.json"), "w").write(out)
 
 
-def run_benchmarks():
+def median_record(records, key):
+    """The record whose `key` is the median of `records` (the lower middle for an even count),
+    with every round's value of `key` added as `rounds_<key>`."""
+    order = sorted(records, key=lambda r: r[key])
+    mid = dict(order[(len(order) - 1) // 2])
+    mid["rounds_" + key] = [r[key] for r in records]
+    return mid
+
+
+def run_benchmarks(rounds):
+    """`rounds` rounds of rbcflow bench then lbmpy_bench, alternating, so that each pair of
+    figures is measured minutes apart at most; the saved figures are the median rounds."""
     exe = os.path.join(ROOT, "target", "release", "rbcflow")
     if not os.path.exists(exe):
         sys.exit("build first: cargo build --release")
     run_stream()
-    out = subprocess.run([exe, "bench", "--json", "--threads", "2"], capture_output=True,
-                         text=True, check=True).stdout
-    open(os.path.join(HERE, "bench.json"), "w").write(out)
-    r = subprocess.run([sys.executable, os.path.join(HERE, "lbmpy_bench.py"), "--reps", "5",
-                        "--json", os.path.join(HERE, "lbmpy_bench.json")])
-    if r.returncode != 0:
+    ours, theirs = [], []
+    tmp = os.path.join(HERE, "lbmpy_bench.round.json")
+    for k in range(rounds):
+        print(f"benchmark round {k + 1} of {rounds}", file=sys.stderr)
+        out = subprocess.run([exe, "bench", "--json", "--threads", "2"], capture_output=True,
+                             text=True, check=True).stdout
+        ours.append(json.loads(out))
+        r = subprocess.run([sys.executable, os.path.join(HERE, "lbmpy_bench.py"), "--reps", "5",
+                            "--json", tmp])
+        if r.returncode == 0 and os.path.exists(tmp):
+            theirs.append(json.load(open(tmp)))
+            os.remove(tmp)
+    keyed = lambda rec: (rec["name"], rec["precision"])
+    merged = [median_record([[x for x in rnd if keyed(x) == keyed(rec)][0] for rnd in ours],
+                            "mlups") for rec in ours[0]]
+    open(os.path.join(HERE, "bench.json"), "w").write(json.dumps(merged, indent=2) + "\n")
+    if len(theirs) == rounds:
+        merged = [median_record([[x for x in rnd if keyed(x) == keyed(rec)][0] for rnd in theirs],
+                                "mlups_median") for rec in theirs[0]]
+        open(os.path.join(HERE, "lbmpy_bench.json"), "w").write(json.dumps(merged, indent=2) + "\n")
+    else:
         print("lbmpy benchmark failed; REPORT.md keeps the rbcflow side only", file=sys.stderr)
 
 
@@ -159,6 +185,17 @@ def load(name):
     return json.load(open(p)) if os.path.exists(p) else None
 
 
+def ratio(r, o):
+    """rbcflow / lbmpy: the median of the per-round ratios when both files hold the same
+    rounds (each pair measured minutes apart), else the ratio of the saved medians; and the
+    per-round range as text."""
+    a, b = r.get("rounds_mlups"), o.get("rounds_mlups_median")
+    if a and b and len(a) == len(b):
+        per = sorted(x / y for x, y in zip(a, b))
+        return per[(len(per) - 1) // 2], f"{per[0]:.2f}-{per[-1]:.2f}"
+    return r["mlups"] / o["mlups_median"], ""
+
+
 def fmt(x, d=1):
     return "-" if x is None else f"{x:.{d}f}"
 
@@ -166,12 +203,14 @@ def fmt(x, d=1):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--run", action="store_true", help="run both benchmarks first")
+    ap.add_argument("--rounds", type=int, default=5,
+                    help="alternating rounds of the two benchmarks (--run; default 5)")
     ap.add_argument("--full", action="store_true", help="run every study, then the benchmarks")
     a = ap.parse_args()
     if a.full:
         run_studies()
     if a.run or a.full:
-        run_benchmarks()
+        run_benchmarks(a.rounds)
     ours = load("bench.json") or []
     theirs = load("lbmpy_bench.json") or []
     rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
@@ -243,7 +282,10 @@ def main():
           "back while it is still in cache, so it can move more than a triad (whose destination "
           "lines must first be fetched) and its share can pass 100 %. This machine is shared: "
           "repeated runs of the same binary vary by up to 30 % over minutes, which is why the "
-          "comparisons with lbmpy are made in one run, straight after each other.", ""]
+          "comparisons with lbmpy alternate: `report.py --run` runs rounds of `rbcflow bench` "
+          "then `lbmpy_bench.py`, and the figures are the median rounds. The kernels ran "
+          f"{ours[0].get('simd', 'avx2')} code (`rbcflow bench` prints the level; "
+          "`RBCFLOW_SIMD=avx2` caps it).", ""]
     two = {r["precision"]: r for r in ours if r["name"] == "channel_2048_twogrid"}
     one = {r["precision"]: r for r in ours if r["name"] == "channel_2048"}
     for prec in ["f64", "f32"]:
@@ -257,9 +299,13 @@ def main():
         L += ["## Side by side with lbmpy", "",
               f"lbmpy {ver} (generated, vectorised C with OpenMP, 2 threads), from "
               "`python3 validation/lbmpy_bench.py --reps 5 --json validation/lbmpy_bench.json`, run "
-              "straight after `rbcflow bench` by `report.py --run`. Medians of 5 repetitions.", "",
-              "| scene | precision | rbcflow MLUPS | lbmpy variant | lbmpy MLUPS | rbcflow / lbmpy |",
-              "|---|---|---|---|---|---|"]
+              "alternating with `rbcflow bench` by `report.py --run`. Each figure is the median round "
+              f"of {len(ours[0].get('rounds_mlups', [1]))}, each round the median of 5 repetitions; "
+              "the ratio is the median of the per-round ratios, so each ratio compares figures "
+              "measured minutes apart.", "",
+              "| scene | precision | rbcflow MLUPS | lbmpy variant | lbmpy MLUPS | rbcflow / lbmpy "
+              "| per-round range |",
+              "|---|---|---|---|---|---|---|"]
         pairs = [("channel_2048", "aa_2048", "in-place AA kernel, periodic box"),
                  ("channel_2048", "pull_2048", "two-grid pull kernel, periodic box"),
                  ("channel_2048", "channel_2048", "AA channel with walls and forcing"),
@@ -271,14 +317,15 @@ def main():
                 if r is None or o is None:
                     continue
                 m = o.get("mlups_median")
+                q, span = ratio(r, o)
                 L.append(f"| {mine} | {prec} | {r['mlups']:.1f} | {what} | {fmt(m)} | "
-                         f"{r['mlups'] / m:.2f} |")
+                         f"{q:.2f} | {span} |")
         ratios = []
         for prec in ["f64", "f32"]:
             r = next((x for x in ours if x["name"] == "channel_2048" and x["precision"] == prec), None)
             o = by.get(("aa_2048", prec))
             if r and o:
-                ratios.append(f"{prec} {r['mlups'] / o['mlups_median']:.2f}")
+                ratios.append(f"{prec} {ratio(r, o)[0]:.2f}")
         met = all(float(x.split()[1]) >= 1.0 for x in ratios) and ratios
         L += ["", "The bar (issue 4) is rbcflow at least as fast as lbmpy's AA kernel at 2048^2 "
               f"(ratios {', '.join(ratios)}): " + ("met." if met else "not met; see \"What falls "
@@ -294,15 +341,23 @@ def main():
             r = next((x for x in ours if x["name"] == "channel_2048" and x["precision"] == prec),
                      None)
             o = by.get(("aa_2048", prec))
-            if r and o and r["mlups"] < o["mlups_median"]:
+            if r and o and ratio(r, o)[0] < 1.0:
+                q, span = ratio(r, o)
+                box = next((x for x in ours if x["name"] == "box_560x160"
+                            and x["precision"] == prec), None)
+                obox = by.get(("box_560x160", prec))
+                boxq = f"{ratio(box, obox)[0]:.2f}" if box and obox else "?"
                 short.append(f"- {prec}: rbcflow's in-place kernel runs the 2048^2 channel at "
                              f"{r['mlups']:.0f} MLUPS, lbmpy's AA kernel at "
-                             f"{o['mlups_median']:.0f} ({r['mlups'] / o['mlups_median']:.2f}). "
-                             "The remaining gap is arithmetic: the cache-resident box shows "
-                             "it (lbmpy generates AVX-512 with common subexpressions eliminated "
-                             "and compiles with -Ofast; rbcflow's loops are auto-vectorised "
-                             "AVX2 with FMA, and LLVM spills registers in them; an AVX-512 "
-                             "build was slower).")
+                             f"{o['mlups_median']:.0f} (median per-round ratio {q:.2f}, "
+                             f"range {span or '-'}). Both stream the same 144 (f64) or 72 "
+                             "(f32) bytes per node; rbcflow's channel also pays for its Guo "
+                             "forcing and walls, which lbmpy's periodic box does not have "
+                             "(lbmpy's own channel with forcing is in the table above). At the "
+                             f"cache-resident size the ratio is {boxq}: lbmpy's generated code "
+                             "(common subexpressions eliminated, -Ofast) does fewer operations "
+                             "per node than rbcflow's auto-vectorised loops, which keep IEEE "
+                             "order so that every instruction set gives the same bits.")
     hct = next((x for x in ours if x["name"] == "hct32_asym" and x["precision"] == "f64"), None)
     if hct and hct["ib_fraction"] > 0.15:
         step_s = hct["seconds"] / hct["steps"]
