@@ -8,7 +8,7 @@ fraction, the IB share, and pointers to the physics validations.
     python3 validation/report.py           # rewrites REPORT.md from the saved files
 
 `--full` first runs, one after the other (about six hours on two cores; the dx = 0.25 um tables
-take 41 minutes of it, the dx = 0.25 um ensembles about two and a half hours, corner_order.py
+take 37 minutes of it, the dx = 0.25 um ensembles about two and a half hours, corner_order.py
 about one):
     python3 validation/end_to_end.py
     python3 validation/ensembles.py --cases sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5
@@ -24,10 +24,13 @@ about one):
     python3 validation/paper_tables.py --dx 0.25e-6 --k-b 3e-11 --jobs 2 --max-stretch 6
     python3 validation/ensembles.py --dx 0.25e-6
 
-`--run` executes, in this order and on the same machine:
-    ./target/release/rbcflow bench --json --threads 2 > validation/bench.json
-    python3 validation/lbmpy_bench.py --reps 5 --json validation/lbmpy_bench.json
-(the second only when lbmpy imports; see validation/lbmpy_bench.py for its scenarios).
+`--run` executes, on the same machine, the STREAM triad (validation/stream_triad.c), then
+`--rounds N` (default 5) alternating rounds of
+    ./target/release/rbcflow bench --json --threads 2
+    python3 validation/lbmpy_bench.py --reps 5 --json ...
+(the second only when lbmpy imports; see validation/lbmpy_bench.py for its scenarios), and saves
+the median round of each scene, with every round's figure, in validation/bench.json and
+validation/lbmpy_bench.json. Ratios are medians of the per-round ratios.
 """
 import argparse
 import json
@@ -119,6 +122,11 @@ def run_benchmarks(rounds):
         open(os.path.join(HERE, "lbmpy_bench.json"), "w").write(json.dumps(merged, indent=2) + "\n")
     else:
         print("lbmpy benchmark failed; REPORT.md keeps the rbcflow side only", file=sys.stderr)
+    rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                         cwd=ROOT).stdout.strip()
+    import datetime
+    meta = {"commit": rev, "date": datetime.date.today().isoformat(), "rounds": rounds}
+    open(os.path.join(HERE, "bench_meta.json"), "w").write(json.dumps(meta) + "\n")
 
 
 STUDIES = [
@@ -252,9 +260,13 @@ def main():
     L += embed("transit.md", "Cell speed against membrane stiffness")
     L += embed("pareto.md", "The speed/accuracy trade")
     L += embed("stability.md", "Stability at the extremes", sections=["Findings"])
+    meta = load("bench_meta.json")
+    when = (f"Benchmarks run at commit {meta['commit']} on {meta['date']}, {meta['rounds']} "
+            "rounds. " if meta else "")
     L += ["## Speed", "",
-         "`rbcflow bench --json --threads 2`: the median of 5 repetitions of the listed steps after a "
-         "warm-up of a quarter as many. MLUPS counts every box node (lbmpy's convention); fluid MLUPS "
+         when + "`rbcflow bench --json --threads 2`: in each round, the median of 5 repetitions of the "
+         "listed steps after a warm-up of a quarter as many; the table shows each scene's median "
+         "round. MLUPS counts every box node (lbmpy's convention); fluid MLUPS "
          "counts fluid nodes only (solid nodes are never visited). `ib_fraction` is the share of the "
          "step time spent in membrane and contact forces, spreading, interpolation and moving.", "",
          "| scene | size | precision | threads | steps | median s | MLUPS | fluid MLUPS | ib_fraction "
@@ -377,7 +389,10 @@ def main():
         short.append(f"- End to end, the 18 Table 2-3 cases took {e2e['wall_s']:.0f} s "
                      f"({e2e['wall_s'] / 60:.1f} min; target 10), see above.")
     short.append("- Bouzidi walls (the empty cases' default) run on the two-grid kernel: the "
-                 "in-place kernel does not do interpolated bounce-back.")
+                 "in-place kernel does not do interpolated bounce-back. A wall node's incoming "
+                 "population needs its own post-collision f*_q(x), which in the AA odd step the "
+                 "neighbour x + c_q reads and overwrites in the same step; in-place Bouzidi would "
+                 "have to save it first.")
     L += ["## What falls short", ""] + short + [""]
     open(os.path.join(HERE, "REPORT.md"), "w").write("\n".join(L) + "\n")
     print("\n".join(L))
