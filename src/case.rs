@@ -712,12 +712,14 @@ pub fn available_memory_bytes() -> Option<u64> {
 
 /// Fluid-node updates per second (millions) of one thread, by kernel, for the wall-time
 /// estimate before a run: `rbcflow bench`'s medians on this project's 2-core benchmark machine
-/// (validation/REPORT.md), halved from 2 threads. `[in place f64, in place f32, two-grid f64,
-/// two-grid f32]`; Bouzidi walls use the two-grid kernel.
-pub const ONE_THREAD_FLUID_MLUPS: [f64; 4] = [160.0, 320.0, 75.0, 155.0];
+/// (validation/REPORT.md: channel_2048 and channel_2048_twogrid at commit 1a7c210), halved
+/// from 2 threads. `[in place f64, in place f32, two-grid f64, two-grid f32]`; Bouzidi walls use
+/// the two-grid kernel. Lattices that fit in cache run faster than these.
+pub const ONE_THREAD_FLUID_MLUPS: [f64; 4] = [165.0, 345.0, 92.0, 185.0];
 /// Immersed-boundary work per membrane node and step on one thread (membrane and contact
-/// forces, weights, spreading, interpolation): hct32_asym's IB share on the same machine.
-pub const ONE_THREAD_IB_NS_PER_NODE: f64 = 200.0;
+/// forces, weights, spreading, interpolation): hct32_asym's IB share on the same machine
+/// (66 ns per node on 2 threads at commit 1a7c210), doubled.
+pub const ONE_THREAD_IB_NS_PER_NODE: f64 = 130.0;
 
 /// One thread's wall time for `steps` steps of `fluid` fluid nodes and `membrane_nodes`
 /// membrane nodes, with the given kernel.
@@ -767,12 +769,12 @@ mod tests {
     fn the_wall_time_estimate_follows_the_kernel_and_the_cells() {
         let t = |m, p, b| one_thread_wall_s(1000, 50_000, m, p, b);
         let base = t(0, Precision::F64, WallRule::HalfWay);
-        // 1000 steps of 50 000 nodes at 160 MLUPS.
-        assert!((base - 1000.0 * 50_000.0 / 160e6).abs() < 1e-12);
+        // 1000 steps of 50 000 nodes at 165 MLUPS.
+        assert!((base - 1000.0 * 50_000.0 / 165e6).abs() < 1e-12);
         assert!(t(0, Precision::F32, WallRule::HalfWay) < base);
         assert!(t(0, Precision::F64, WallRule::Bouzidi) > base);
-        // 608 membrane nodes add 1000 x 608 x 200 ns.
+        // 608 membrane nodes add 1000 x 608 x 130 ns.
         let cells = t(608, Precision::F64, WallRule::HalfWay) - base;
-        assert!((cells - 1000.0 * 608.0 * 200e-9).abs() < 1e-12);
+        assert!((cells - 1000.0 * 608.0 * 130e-9).abs() < 1e-12);
     }
 }
