@@ -90,7 +90,7 @@ fn state_after<T: Storage>(threads: usize, steps: u64) -> Vec<T> {
         let mut sim = Simulation::<T>::new(sc);
         perturb(&mut sim, 3);
         sim.advance(steps);
-        sim.fluid().populations().to_vec()
+        sim.fluid().populations()
     })
 }
 
@@ -233,7 +233,7 @@ fn streamed_band<T: Storage>(
     fluid.moments(&uniform, &mut m);
     m.ux.extend_from_slice(&ux);
     m.uy.extend_from_slice(&uy);
-    (fluid.populations().to_vec(), m.ux, m.uy)
+    (fluid.populations(), m.ux, m.uy)
 }
 
 /// The in-place (AA) kernel computes the same numbers as the two-grid kernel, to the last

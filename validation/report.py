@@ -33,6 +33,7 @@ the median round of each scene, with every round's figure, in validation/bench.j
 validation/lbmpy_bench.json. Ratios are medians of the per-round ratios.
 """
 import argparse
+import datetime
 import json
 import os
 import platform
@@ -124,7 +125,6 @@ def run_benchmarks(rounds):
         print("lbmpy benchmark failed; REPORT.md keeps the rbcflow side only", file=sys.stderr)
     rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                          cwd=ROOT).stdout.strip()
-    import datetime
     meta = {"commit": rev, "date": datetime.date.today().isoformat(), "rounds": rounds}
     open(os.path.join(HERE, "bench_meta.json"), "w").write(json.dumps(meta) + "\n")
 

@@ -11,25 +11,14 @@ use super::stencil::{CX, CY, Q, W};
 /// that the scalar and the lane code compute the same thing in the same order.
 #[inline(always)]
 pub fn c_dot<R: Real>(q: usize, x: R, y: R) -> R {
+    let signed = |c: i32, v: R| if c > 0 { v } else { -v };
+    // A zero component adds nothing: skip the addition (0 + y is y but for the sign of a zero).
     match (CX[q], CY[q]) {
         (0, 0) => R::splat(0.0),
-        (cx, 0) => {
-            if cx > 0 {
-                x
-            } else {
-                -x
-            }
-        }
-        // 0 + y would be y but for the sign of a zero; skip the addition.
-        (0, cy) => {
-            if cy > 0 {
-                y
-            } else {
-                -y
-            }
-        }
+        (cx, 0) => signed(cx, x),
+        (0, cy) => signed(cy, y),
         (cx, cy) => {
-            let a = if cx > 0 { x } else { -x };
+            let a = signed(cx, x);
             if cy > 0 { a + y } else { a - y }
         }
     }

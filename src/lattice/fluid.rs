@@ -130,16 +130,15 @@ pub(super) fn padded_stride(n: usize, bytes: usize) -> usize {
     n.div_ceil(page) * page + SHIFT / bytes
 }
 
-/// Run `f(j, row, simd)` for every row of `plan` in parallel, in chunks of at least an
-/// eighth of a thread's share of rows (scheduling stays cheap next to a row's work); `simd`
-/// is the instruction set to dispatch to.
-fn for_each_row(plan: &StreamPlan, simd: Simd, f: impl Fn(usize, &RowPlan, Simd) + Sync) {
+/// Run `f(j, row)` for every row of `plan` in parallel, in chunks of at least an eighth of a
+/// thread's share of rows (scheduling stays cheap next to a row's work).
+fn for_each_row(plan: &StreamPlan, f: impl Fn(usize, &RowPlan) + Sync) {
     let min_rows = (plan.ny / (8 * rayon::current_num_threads().max(1))).max(1);
     plan.rows
         .par_iter()
         .enumerate()
         .with_min_len(min_rows)
-        .for_each(|(j, row)| f(j, row, simd));
+        .for_each(|(j, row)| f(j, row));
 }
 
 /// Stream and collide one bulk run: node k pulls direction q from `s[q][k]` and writes its
@@ -376,7 +375,7 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
     let RowArgs {
         j,
         nx,
-        stride: n,
+        stride,
         src,
         out,
         ..
@@ -388,14 +387,14 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
         // Source slices: direction q at node idx pulls from idx - c_q.
         let s: [&[T]; Q] = std::array::from_fn(|q| {
             let off = CY[q] as isize * nx as isize + CX[q] as isize;
-            let at = ((q * n + start) as isize - off) as usize;
+            let at = ((q * stride + start) as isize - off) as usize;
             &src[at..at + len]
         });
         // SAFETY: the nodes start..start + len belong to row j alone, so these
         // nine destination ranges are disjoint from every other task's, and they
         // lie inside the Q * stride buffer, which `src` does not alias.
         let d: [&mut [T]; Q] = std::array::from_fn(|q| unsafe {
-            std::slice::from_raw_parts_mut(out.ptr().add(q * n + start), len)
+            std::slice::from_raw_parts_mut(out.ptr().add(q * stride + start), len)
         });
         stream_run(&s, d, len, start, coll, force, vel);
     }
@@ -412,7 +411,7 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
         for q in 0..Q {
             g[q] = if e.walls & (1 << q) != 0 {
                 let p = OPP[q];
-                let own_p = src[p * n + idx].to_f64();
+                let own_p = src[p * stride + idx].to_f64();
                 match a.frac {
                     // Half-way bounce-back.
                     None => own_p,
@@ -420,12 +419,12 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
                     Some(fr) => bouzidi::incoming(
                         fr[k][q],
                         own_p,
-                        src[q * n + idx].to_f64(),
-                        (e.walls & (1 << p) == 0).then(|| src[p * n + source(p)].to_f64()),
+                        src[q * stride + idx].to_f64(),
+                        (e.walls & (1 << p) == 0).then(|| src[p * stride + source(p)].to_f64()),
                     ),
                 }
             } else {
-                src[q * n + source(q)].to_f64()
+                src[q * stride + source(q)].to_f64()
             };
         }
         let (fx, fy) = force.at(idx);
@@ -433,7 +432,7 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
         vel.put(idx, ux, uy);
         for (q, &gq) in g.iter().enumerate() {
             // SAFETY: as above.
-            unsafe { out.ptr().add(q * n + idx).write(T::from_f64(gq)) };
+            unsafe { out.ptr().add(q * stride + idx).write(T::from_f64(gq)) };
         }
     }
 }
@@ -502,10 +501,6 @@ impl<T: Storage> Fluid<T> {
     /// Every level computes the same bits; this is for tests and timing.
     pub fn set_simd(&mut self, simd: Simd) {
         self.simd = simd.min(Simd::detected());
-    }
-
-    pub fn simd(&self) -> Simd {
-        self.simd
     }
 
     pub fn streaming(&self) -> Streaming {
@@ -659,11 +654,11 @@ impl<T: Storage> Fluid<T> {
             self.step_in_place(layout == Layout::Swapped, coll, force, vel);
             return;
         }
-        let (nx, stride) = (self.plan.nx, self.stride);
+        let (nx, stride, simd) = (self.plan.nx, self.stride, self.simd);
         let src: &[T] = &self.src;
         let out = RowWriter(self.dst.as_mut_ptr());
         let fractions = self.fractions.as_deref();
-        for_each_row(&self.plan, self.simd, |j, row, simd| {
+        for_each_row(&self.plan, |j, row| {
             let args = RowArgs {
                 j,
                 nx,
@@ -685,9 +680,9 @@ impl<T: Storage> Fluid<T> {
         force: &F,
         vel: &V,
     ) {
-        let (nx, stride) = (self.plan.nx, self.stride);
+        let (nx, stride, simd) = (self.plan.nx, self.stride, self.simd);
         let a = RowWriter(self.src.as_mut_ptr());
-        for_each_row(&self.plan, self.simd, |j, row, simd| {
+        for_each_row(&self.plan, |j, row| {
             let args = inplace::RowArgs {
                 j,
                 nx,

@@ -172,14 +172,28 @@ fn general_run<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink>(
     }
 }
 
+/// Where node x loads direction q from, for wall mask `walls`: `(slot, true)` for the slot at
+/// `x - c_q`, `(slot, false)` for the slot at x itself.
+///
+/// Direction q is loaded from slot q at x in an even step, or in an odd step where `x - c_q`
+/// is a wall (the reflected `f*_{q'}(x)`); else from slot q' at `x - c_q`. In every case the
+/// node's direction q' is stored back to the same place (the module docs' slot rules, case by
+/// case), so this one rule places both the loads and the stores: q loads from
+/// `load_slot(q)` and stores to `load_slot(q')`.
+#[inline(always)]
+fn load_slot(q: usize, walls: u16, odd: bool) -> (usize, bool) {
+    if odd && walls & (1 << q) == 0 {
+        (OPP[q], true)
+    } else {
+        (q, false)
+    }
+}
+
 /// Collide (and, in odd steps, stream) the run of nodes `start .. start + len`, whose wall
 /// masks are all `walls` and none of which is on the periodic seam, in the arithmetic `A`.
 ///
-/// Direction q of node x is loaded from slot q at x (an even step, or an odd step where
-/// `x - c_q` is a wall: the reflected `f*_{q'}(x)`), else from slot q' at `x - c_q`; and in
-/// both cases direction q' of the same node is stored to the same place (the module docs'
-/// slot rules, case by case). So a run is nine regions, one per direction, each loaded by
-/// one direction and stored by its opposite; bulk runs are the case `walls = 0`.
+/// By [`load_slot`], a run is nine regions, one per direction, each loaded by one direction
+/// and stored by its opposite; bulk runs are the case `walls = 0`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn run<T: Storage, A: Arith<T>, C: super::Collision, F: BodyForce, V: VelocitySink>(
@@ -195,13 +209,6 @@ fn run<T: Storage, A: Arith<T>, C: super::Collision, F: BodyForce, V: VelocitySi
     let RowArgs {
         nx, stride, a, odd, ..
     } = *args;
-    let region = |q: usize| {
-        if odd && walls & (1 << q) == 0 {
-            (OPP[q], -(CY[q] as isize * nx as isize + CX[q] as isize))
-        } else {
-            (q, 0)
-        }
-    };
     // SAFETY: each region holds the slots one direction of this run's nodes loads, and its
     // opposite stores (above): they belong to these nodes alone (module docs), so the nine
     // ranges are disjoint from each other and from every other task's. Off the seam, x - c_q
@@ -209,7 +216,12 @@ fn run<T: Storage, A: Arith<T>, C: super::Collision, F: BodyForce, V: VelocitySi
     // slot q at x and at x + c_q (q walled, q' not); they are one row apart, or, for q
     // along x, the run is one node long (`plan::WallRun`), so they never overlap.
     let r: [&mut [T]; Q] = std::array::from_fn(|q| unsafe {
-        let (slot, off) = region(q);
+        let (slot, shifted) = load_slot(q, walls, odd);
+        let off = if shifted {
+            -(CY[q] as isize * nx as isize + CX[q] as isize)
+        } else {
+            0
+        };
         let at = ((slot * stride + start) as isize + off) as usize;
         std::slice::from_raw_parts_mut(a.ptr().add(at), len)
     });
@@ -242,7 +254,7 @@ pub(super) fn row<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink
     let RowArgs {
         j,
         nx,
-        stride: n,
+        stride,
         a,
         odd,
     } = *args;
@@ -260,45 +272,31 @@ pub(super) fn row<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink
     for e in &row.seam {
         let i = e.i as usize;
         let idx = row_base + i;
-        // Node x + d (wrapped in x); only called for links whose far end is fluid.
-        let shifted = |dx: i32, dy: i32| {
-            let si = (i as isize + dx as isize).rem_euclid(nx as isize);
-            let sj = j as isize + dy as isize;
-            sj as usize * nx + si as usize
-        };
+        // The storage index of `load_slot(q)`, wrapped in x; only shifted for links whose far
+        // end is fluid.
+        let at: [usize; Q] = std::array::from_fn(|q| {
+            let (slot, shifted) = load_slot(q, e.walls, odd);
+            let node = if shifted {
+                let si = (i as isize - CX[q] as isize).rem_euclid(nx as isize);
+                let sj = j as isize - CY[q] as isize;
+                sj as usize * nx + si as usize
+            } else {
+                idx
+            };
+            slot * stride + node
+        });
         let p = a.ptr();
-        let mut g = [0.0f64; Q];
         // SAFETY: every slot touched here belongs to this node (module docs) and lies in the
         // Q * stride array; no other task touches it during this step.
-        unsafe {
-            for q in 0..Q {
-                let at = if !odd {
-                    q * n + idx
-                } else if e.walls & (1 << q) != 0 {
-                    // x - c_q is a wall: the reflected f*_{q'}(x), left in slot q.
-                    q * n + idx
-                } else {
-                    OPP[q] * n + shifted(-CX[q], -CY[q])
-                };
-                g[q] = p.add(at).read().to_f64();
-            }
-        }
+        let mut g: [f64; Q] = std::array::from_fn(|q| unsafe { p.add(at[q]).read().to_f64() });
         let (fx, fy) = force.at(idx);
         let (ux, uy) = update_node(&mut g, coll, fx, fy);
         if wanted {
             vel.put(idx, ux, uy);
         }
-        // SAFETY: as above.
-        unsafe {
-            for (q, &gq) in g.iter().enumerate() {
-                let at = if !odd || e.walls & (1 << OPP[q]) != 0 {
-                    // Even step, or x + c_q is a wall: keep it here, in slot q'.
-                    OPP[q] * n + idx
-                } else {
-                    q * n + shifted(CX[q], CY[q])
-                };
-                p.add(at).write(T::from_f64(gq));
-            }
+        for (q, &gq) in g.iter().enumerate() {
+            // SAFETY: as above.
+            unsafe { p.add(at[OPP[q]]).write(T::from_f64(gq)) };
         }
     }
 }

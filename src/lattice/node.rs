@@ -235,7 +235,9 @@ pub(super) fn field_node<R: Scalar, C: Collision>(
 #[inline(always)]
 pub(super) fn update_node<R: Real, C: Collision>(g: &mut [R; Q], coll: &C, fx: R, fy: R) -> (R, R) {
     // Each sum starts from its first term rather than from zero (the same value but for the
-    // sign of a zero sum): the additions of zero cost as much as any other.
+    // sign of a zero sum): the additions of zero cost as much as any other. The first terms of
+    // jx and jy are directions 1 (east) and 2 (north).
+    const _: () = assert!(CX[1] == 1 && CY[1] == 0 && CX[2] == 0 && CY[2] == 1);
     let mut drho = g[0];
     let (mut jx, mut jy) = (g[1], g[2]);
     for q in 1..Q {
