@@ -163,6 +163,9 @@ pub struct Cell {
     pub area_drift_max_rel: f64,
     /// Number of branch stations crossed so far.
     crossings: i64,
+    /// Centroid of `pos` (m), kept from the last move so that a crossing's time can be
+    /// interpolated within the step that made it.
+    centroid_m: [f64; 2],
     /// Kernel stencils of `pos`, computed when spreading and reused to interpolate.
     stencils: Vec<ib::Stencil>,
     /// This cell's spread force density (scratch, reused every step).
@@ -213,6 +216,7 @@ impl Cell {
         self.max_deformation = s.max_deformation;
         self.area_drift_max_rel = s.area_drift_max_rel;
         self.crossings = s.crossings;
+        self.centroid_m = self.centroid();
         Ok(())
     }
 
@@ -471,6 +475,7 @@ impl CellSystem {
                     max_deformation: 0.0,
                     area_drift_max_rel: 0.0,
                     crossings: 0,
+                    centroid_m: c0,
                     stencils: Vec::new(),
                     patch: ib::Patch::default(),
                 });
@@ -488,6 +493,7 @@ impl CellSystem {
                     p[1] += sy;
                 }
                 c.start_centroid = c.centroid();
+                c.centroid_m = c.start_centroid;
             }
         }
         let mut sys = CellSystem {
@@ -589,8 +595,9 @@ impl CellSystem {
     }
 
     /// Interpolate node velocities from `ux`, `uy` (lattice units, times `vel_scale` gives
-    /// m/s), move every node by explicit Euler over `dt_s` (eq. 8), and record branch
-    /// passages and transits that happened at time `t_s` (the new time).
+    /// m/s), move every node by explicit Euler over `dt_s` (eq. 8), and record the branch
+    /// passages and transits of the step that ends at time `t_s`, their times interpolated
+    /// linearly within it.
     pub fn interpolate_and_move(
         &mut self,
         grid: &crate::geometry::Grid,
@@ -617,7 +624,21 @@ impl CellSystem {
                 p[0] += dt_s * v[0];
                 p[1] += dt_s * v[1];
             }
+            let before = c.centroid_m;
             let cen = c.centroid();
+            c.centroid_m = cen;
+            // The time within this step at which the centroid, moving in a straight line
+            // from `before` to `cen`, reached x = `at`: passage and transit times are not
+            // rounded up to the step's end (which would be an O(dt) error in every speed).
+            let crossed_at = |at: f64| {
+                let dx = cen[0] - before[0];
+                let frac = if dx > 0.0 {
+                    ((at - before[0]) / dx).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                t_s - dt_s * (1.0 - frac)
+            };
             let k = sys_crossings(cen[0], station.x_m, l);
             // A centroid crosses the station at most once per step in any flow the lattice
             // can carry (more is a box length per step). Only a membrane that has blown up
@@ -625,8 +646,13 @@ impl CellSystem {
             // run: record one passage for the jump, not one per box length, so that a
             // runaway position cannot fill the memory with passages.
             if c.crossings < k {
+                let t = if k == c.crossings + 1 {
+                    crossed_at(station.x_m + (k - 1) as f64 * l)
+                } else {
+                    t_s
+                };
                 c.crossings = k;
-                c.passages_s.push(t_s);
+                c.passages_s.push(t);
                 if c.first_branch.is_none() {
                     c.first_branch = Some(if cen[1] > station.split_y_m {
                         Branch::Upper
@@ -636,7 +662,7 @@ impl CellSystem {
                 }
             }
             if c.transit_s.is_none() && cen[0] - c.start_centroid[0] >= l {
-                c.transit_s = Some(t_s);
+                c.transit_s = Some(crossed_at(c.start_centroid[0] + l));
             }
         });
     }

@@ -281,3 +281,38 @@ fn a_cell_run_is_the_same_on_both_streaming_kernels() {
         );
     }
 }
+
+/// A passage's time is interpolated within the step that made it: it is the time at which the
+/// centroid, moving in a straight line over that step, reaches the branch station (x = 20 um
+/// in this case), not the step's end. The same holds for the transit (one box length).
+#[test]
+fn passage_and_transit_times_are_interpolated_within_their_step() {
+    let mut sim = single_cell(3e-11, 16e-6);
+    let (station_m, box_m) = (20e-6, 40e-6);
+    let start = sim.cells().unwrap().cells[0].start_centroid[0];
+    let (mut passage, mut transit) = (None, None);
+    for _ in 0..400_000 {
+        let (t0, x0) = (sim.time_s(), sim.cells().unwrap().cells[0].centroid()[0]);
+        sim.advance(1);
+        let (t1, c) = (sim.time_s(), &sim.cells().unwrap().cells[0]);
+        let x1 = c.centroid()[0];
+        let at = |x: f64| t0 + (t1 - t0) * (x - x0) / (x1 - x0);
+        if passage.is_none() && !c.passages_s.is_empty() {
+            assert!(x0 < station_m && x1 >= station_m, "{x0} {x1}");
+            passage = Some((c.passages_s[0], at(station_m), t0, t1));
+        }
+        if let Some(t) = c.transit_s {
+            transit = Some((t, at(start + box_m), t0, t1));
+            break;
+        }
+    }
+    for (what, got) in [("passage", passage), ("transit", transit)] {
+        let (t, expected, t0, t1) = got.unwrap_or_else(|| panic!("no {what}"));
+        println!("{what}: {t:e} s, step {t0:e} to {t1:e} s");
+        assert!(t > t0 && t <= t1, "{what} {t} outside its step {t0}..{t1}");
+        assert!(
+            (t - expected).abs() <= 1e-9 * (t1 - t0),
+            "{what} {t} vs {expected}"
+        );
+    }
+}
