@@ -34,6 +34,10 @@ pub struct Expected {
     pub quantity: &'static str,
     /// Parent-flux error against the FEM (empty flow only), relative.
     pub parent_flux_error: Option<f64>,
+    /// For the cell study's reference point, whose own difference is zero by construction:
+    /// how far the same settings at twice the spacing move the cell speed (relative). With the
+    /// first-order convergence of staircased walls, that is about the reference's own error.
+    pub coarser_dx_difference: Option<f64>,
 }
 
 struct Row<'a> {
@@ -49,6 +53,8 @@ struct Row<'a> {
     ratio_err: Option<f64>,
     parent_err: Option<f64>,
     transit_err: Option<f64>,
+    /// The cell's transit velocity (m/s; cell rows only).
+    transit: Option<f64>,
 }
 
 fn rows() -> Vec<Row<'static>> {
@@ -95,6 +101,7 @@ fn fem_rows() -> Vec<Row<'static>> {
                 ratio_err: num(re).map(f64::abs),
                 parent_err: num(pe).map(f64::abs),
                 transit_err: None,
+                transit: None,
             })
         })
         .collect()
@@ -107,6 +114,7 @@ fn study_rows() -> Vec<Row<'static>> {
     };
     let cols: Vec<&str> = header.split(',').collect();
     let at = |name: &str| cols.iter().position(|c| *c == name);
+    let transit = at("transit");
     let (
         Some(part),
         Some(dx),
@@ -149,6 +157,7 @@ fn study_rows() -> Vec<Row<'static>> {
                 ratio_err: num(re),
                 parent_err: num(pe),
                 transit_err: num(te),
+                transit: transit.and_then(num),
             })
         })
         .collect()
@@ -193,13 +202,28 @@ pub fn expected(scene: &Scene) -> Option<Expected> {
         at += &format!(", {} walls", best.boundary);
     }
     Some(if cells.is_some() {
+        let error = best.transit_err?;
+        let coarser = all.iter().find(|r| {
+            r.part == "cell"
+                && (r.dx_m / (2.0 * best.dx_m) - 1.0).abs() < 1e-9
+                && r.tau == best.tau
+                && r.collision == best.collision
+                && r.precision == best.precision
+                && r.kernel == best.kernel
+        });
+        let coarser_dx_difference = match (error == 0.0, coarser, best.transit) {
+            (true, Some(c), Some(t)) => c.transit.map(|tc| (tc / t - 1.0).abs()),
+            _ => None,
+        };
         Expected {
             scene: "one cell through the asymmetric bifurcation (validation/pareto.md)",
             measured_at: at,
             exact,
-            error: best.transit_err?,
-            quantity: "cell speed, relative difference from the finest run (dx 0.25 um)",
+            error,
+            quantity: "cell speed, relative difference from the study's reference run \
+                       (dx 0.25 um, tau 1, TRT, f64, cosine kernel)",
             parent_flux_error: None,
+            coarser_dx_difference,
         }
     } else {
         Expected {
@@ -213,6 +237,7 @@ pub fn expected(scene: &Scene) -> Option<Expected> {
             error: best.ratio_err?,
             quantity: "flow ratio, relative error against the FEM Navier-Stokes solution",
             parent_flux_error: best.parent_err,
+            coarser_dx_difference: None,
         }
     })
 }
@@ -237,6 +262,12 @@ pub fn describe(scene: &Scene) -> String {
             if let Some(p) = e.parent_flux_error {
                 s += &format!("; parent flux {p:.1e}");
             }
+            if let Some(d) = e.coarser_dx_difference {
+                s += &format!(
+                    "; this is the study's reference, and twice its dx moves the speed by \
+                     {d:.1e}, about its own error if the walls' first order holds"
+                );
+            }
             s + "\n"
         }
     }
@@ -245,6 +276,29 @@ pub fn describe(scene: &Scene) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The study's reference point is quoted with its dx sensitivity, not as a zero error.
+    #[test]
+    fn the_reference_point_quotes_its_dx_sensitivity() {
+        let mut case = crate::case::Case::parse(
+            &std::fs::read_to_string(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/cases/paper/sym_s0.7_h5.ron"
+            ))
+            .unwrap(),
+            "sym_s0.7_h5",
+        )
+        .unwrap();
+        let scene = Scene::new(case.clone(), "sym_s0.7_h5").unwrap();
+        let e = expected(&scene).expect("measured");
+        assert!(e.exact && e.error == 0.0);
+        let d = e.coarser_dx_difference.expect("a dx sensitivity");
+        assert!(d > 1e-4 && d < 1e-1, "{d}");
+        // Another point of the study has a difference of its own, and no such note.
+        case.lattice.tau = 2.0;
+        let e = expected(&Scene::new(case, "sym_s0.7_h5").unwrap()).expect("measured");
+        assert!(e.exact && e.error > 0.0 && e.coarser_dx_difference.is_none());
+    }
 
     #[test]
     fn the_committed_study_parses() {

@@ -11,11 +11,11 @@ solution (validation/ns_reference/asym_h0.125.json): the flow ratio (parent / sm
 branch) and the parent flux.
 
 Part 2, one cell (s* = 0.7, k_b = 3e-11 J/m, started at x = 25 um, 2.5 um above the axis)
-through the same bifurcation until it has passed x = 70 um: dx, the IB kernel, BGK/TRT and
-f32/f64. There is no independent reference for a cell, so errors are differences from the finest
-run (dx = 0.25 um, TRT, f64, cosine kernel): the cell's mean speed from its start to x = 70 um
-(45 um over its first-passage time; "transit velocity" below), and whether the branch is the
-same.
+through the same bifurcation until it has passed x = 70 um: dx, the IB kernel, BGK/TRT,
+f32/f64, and tau (0.8 to 5, TRT, cosine kernel). There is no independent reference for a
+cell, so errors are differences from the finest-dx run at the shipped settings (dx = 0.25 um,
+tau 1, TRT, f64, cosine kernel): the cell's mean speed from its start to x = 70 um (45 um over
+its first-passage time; "transit velocity" below), and whether the branch is the same.
 
 Wall times are those of `rbcflow sweep --jobs N --threads N`, one thread per run. Writes
 validation/pareto.md, pareto.csv and pareto.png. The front is the set of runs that no other run
@@ -49,9 +49,12 @@ def sweep(name, spec_text, jobs, reuse):
     open(spec, "w").write("// written by validation/pareto.py\n" + spec_text + "\n")
     d = os.path.join(OUT, name)
     if not (reuse and os.path.exists(os.path.join(d, "index.csv"))):
-        # Restartable: points already completed are skipped.
+        # Restartable: points already completed are skipped. A sweep exits non-zero when a
+        # point fails (a run that diverges is a result here, recorded in index.csv).
         subprocess.run([EXE, "sweep", spec, "--out", d, "--jobs", str(jobs),
-                        "--threads", str(jobs)], check=True)
+                        "--threads", str(jobs)])
+        if not os.path.exists(os.path.join(d, "index.csv")):
+            sys.exit(f"rbcflow sweep wrote no {d}/index.csv")
     return list(csv.DictReader(open(os.path.join(d, "index.csv"))))
 
 
@@ -65,6 +68,11 @@ def front(rows, err_key):
         if not beaten:
             out.append(r)
     return sorted(out, key=lambda r: r["wall_s"])
+
+
+def short(reason):
+    """A stop reason's first clause ("cell 0 node 0 at ... is inside a wall")."""
+    return reason.split(":")[0].split(";")[0]
 
 
 def is_default(r):
@@ -137,6 +145,10 @@ def cell_part(jobs, reuse):
                        "precision: [F64, F32]))",
         "cell_fine": f"Sweep(base: {json.dumps(base)}, vary: (dx_m: [0.25e-6], "
                      "kernel: [Cosine, Peskin4], precision: [F64, F32]))",
+        # tau sets the time step at a given dx (dt = (tau - 1/2) dx^2 / (3 nu)), so it is the
+        # cheapest lever; tau = 1 is in the sweeps above.
+        "cell_tau": f"Sweep(base: {json.dumps(base)}, vary: (dx_m: [0.5e-6, 0.25e-6], "
+                    "tau: [0.8, 2.0, 3.0, 5.0], precision: [F64, F32]))",
     }
     raw = []
     for name, text in specs.items():
@@ -146,21 +158,22 @@ def cell_part(jobs, reuse):
         # The cell's mean speed from its start to its first passage through x = 70 um.
         v = ""
         cells_csv = os.path.join(OUT, name, r["case"], "cells.csv")
-        if os.path.exists(cells_csv):
+        if r["status"] == "completed" and os.path.exists(cells_csv):
             c = next(csv.DictReader(open(cells_csv)), None)
             if c and c["first_passage_s"]:
                 v = (70e-6 - float(c["start_x_m"])) / float(c["first_passage_s"])
         rows.append({
-            "part": "cell", "dx_m": float(r["dx_m"]), "tau": 1.0,
+            "part": "cell", "dx_m": float(r["dx_m"]), "tau": float(r.get("tau") or 1.0),
             "collision": (r.get("collision") or "Trt").lower(),
             "precision": (r.get("precision") or "F64").lower(), "boundary": "halfway",
             "kernel": (r.get("kernel") or "Cosine").lower(), "wall_s": float(r["wall_s"]),
-            "steps": int(r["steps"]), "status": r["status"],
-            "branch": "upper" if r["upper"] == "1" else ("lower" if r["lower"] == "1" else "none"),
+            "steps": int(r["steps"]), "status": r["status"], "reason": r.get("reason", ""),
+            # A run that stopped early has no branch: a blown-up cell's centroid can land anywhere.
+            "branch": ("-" if r["status"] != "completed" else "upper" if r["upper"] == "1"
+                       else "lower" if r["lower"] == "1" else "none"),
             "transit": float(v) if v else None,
         })
-    ref = next((r for r in rows if r["dx_m"] == 0.25e-6 and r["kernel"] == "cosine"
-                and r["precision"] == "f64" and r["transit"] is not None), None)
+    ref = next((r for r in rows if is_default(r) and r["transit"] is not None), None)
     for r in rows:
         r["transit_err"] = (abs(r["transit"] / ref["transit"] - 1.0)
                             if ref and r["transit"] is not None else None)
@@ -198,7 +211,7 @@ def plot(flow, cells, path):
             ax.scatter([r["wall_s"] for r in p], [r["transit_err"] for r in p], marker=m,
                        label=k)
         ax.set(xscale="log", yscale="log", xlabel="wall time (s, one thread)",
-               ylabel="|transit velocity - finest run| / finest", title="one cell, asymmetric")
+               ylabel="|transit - reference run| / reference", title="one cell, asymmetric")
         ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -262,24 +275,78 @@ def main():
               f"**not on the front**: {len(better)} runs are at least as fast and more accurate, "
               f"the best of them {label(min(better, key=lambda r: r['ratio_err']))}.")]
     if cells:
-        L += ["", "## One cell: transit velocity against the finest run", "",
-              "The cell case has no independent reference; the finest run "
-              + (f"(dx 0.25 um, TRT, f64, cosine: transit velocity {ref['transit']:.5e} m/s, "
+        L += ["", "## One cell: transit velocity against the reference run", "",
+              "The cell case has no independent reference; the finest-dx run at the shipped "
+              "settings "
+              + (f"(dx 0.25 um, tau 1, TRT, f64, cosine: transit velocity {ref['transit']:.5e} m/s, "
                  f"{ref['branch']} branch)" if ref else "(none completed)")
               + " stands in for it. The differences say how far each cheaper setting moves the "
-              "answer, not how far any of them is from the truth.", "",
-              "| dx (um) | kernel | collision | precision | status | steps | wall s | branch | "
-              "transit (m/s) | difference |", "|---|---|---|---|---|---|---|---|---|---|"]
-        for r in sorted(cells, key=lambda r: (-r["dx_m"], r["kernel"], r["collision"],
+              "answer, not how far any of them is from the truth (tau = 0.8 takes a smaller time step "
+              "than the reference, and its difference is no smaller an error).", "",
+              "| dx (um) | tau | kernel | collision | precision | status | steps | wall s | "
+              "branch | transit (m/s) | difference | front |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        # The reference's own difference is zero by construction, so the front is taken over
+        # the other runs: which settings buy the most agreement per second.
+        others = [r for r in cells if r is not ref and r["transit_err"] is not None]
+        cfr = front(others, "transit_err")
+        for r in sorted(cells, key=lambda r: (-r["dx_m"], r["tau"], r["kernel"], r["collision"],
                                               r["precision"])):
             t = f"{r['transit']:.5e}" if r["transit"] is not None else ""
             e = f"{r['transit_err']:.2e}" if r["transit_err"] is not None else ""
-            L.append(f"| {r['dx_m'] * 1e6:g} | {r['kernel']} | {r['collision']} | "
+            mark = ("**front**" if r in cfr else "") + (" *" if r is ref else "")
+            L.append(f"| {r['dx_m'] * 1e6:g} | {r['tau']:g} | {r['kernel']} | {r['collision']} | "
                      f"{r['precision']} | {r['status']} | {r['steps']} | {r['wall_s']:.2f} | "
-                     f"{r['branch']} | {t} | {e} |")
+                     f"{r['branch']} | {t} | {e} | {mark} |")
         same = [r for r in cells if ref and r["branch"] == ref["branch"]]
-        L += ["", f"{len(same)} of {len(cells)} runs send the cell into the same branch as the "
-              "finest run."]
+        done = [r for r in cells if r["status"] == "completed"]
+        L += ["", f"{len(same)} of the {len(done)} completed runs send the cell into the same "
+              "branch as the reference run"
+              + (f" ({len(cells) - len(done)} stopped early)" if len(done) < len(cells) else "")
+              + ". * is the reference (the shipped default). The front, over the other "
+              "runs, cheapest first:", ""]
+        for r in cfr:
+            L.append(f"- {r['wall_s']:.2f} s: {label(r)}: transit difference "
+                     f"{r['transit_err']:.2e}, {r['branch']} branch")
+        taus = sorted({r["tau"] for r in cells})
+        if len(taus) > 1:
+            L += ["", "By tau (TRT, cosine kernel; wall time relative to tau = 1 at the same dx "
+                  "and precision):", "",
+                  "| dx (um) | precision | tau | steps | wall s | x tau=1 time | transit "
+                  "difference | branch |", "|---|---|---|---|---|---|---|---|"]
+            sel = [r for r in cells if r["kernel"] == "cosine" and r["collision"] == "trt"]
+            for r in sorted(sel, key=lambda r: (-r["dx_m"], r["precision"], r["tau"])):
+                base1 = next((o for o in sel if o["tau"] == 1.0 and o["dx_m"] == r["dx_m"]
+                              and o["precision"] == r["precision"]), None)
+                rel = f"{r['wall_s'] / base1['wall_s']:.2f}" if base1 else ""
+                e = (f"{r['transit_err']:.2e}" if r["transit_err"] is not None
+                     else f"{r['status']}: {short(r['reason'])}")
+                L.append(f"| {r['dx_m'] * 1e6:g} | {r['precision']} | {r['tau']:g} | "
+                         f"{r['steps']} | {r['wall_s']:.2f} | {rel} | {e} | {r['branch']} |")
+            L.append("")
+            for dx in sorted({r["dx_m"] for r in sel}, reverse=True):
+                at_dx = [r for r in sel if r["dx_m"] == dx and r["precision"] == "f64"]
+                one = next((r for r in at_dx if r["tau"] == 1.0 and r["transit"]), None)
+                ok = [r for r in at_dx if r["transit"] is not None]
+                bad = [r for r in sel if r["dx_m"] == dx and r["status"] != "completed"]
+                if not one or not ok:
+                    continue
+                moved = max(ok, key=lambda r: abs(r["transit"] / one["transit"] - 1.0))
+                finer = next((r for r in cells if r["dx_m"] == dx / 2 and r["tau"] == 1.0
+                              and r["kernel"] == "cosine" and r["collision"] == "trt"
+                              and r["precision"] == "f64" and r["transit"]), None)
+                bad_taus = ", ".join(sorted({f"{r['tau']:g}" for r in bad}))
+                L.append(f"- dx {dx * 1e6:g} um, f64: from tau {min(r['tau'] for r in ok):g} to "
+                         f"{max(r['tau'] for r in ok):g} the transit velocity moves by at most "
+                         f"{abs(moved['transit'] / one['transit'] - 1.0):.2e} from tau 1's "
+                         f"(tau {moved['tau']:g}, {moved['wall_s'] / one['wall_s']:.2f} of its "
+                         "time)"
+                         + (f", against {abs(one['transit'] / finer['transit'] - 1.0):.2e} from "
+                            f"halving dx" if finer else "")
+                         + (f"; tau {bad_taus} stopped early ({short(bad[0]['reason'])})"
+                            if bad else "")
+                         + ".")
+
     if plot(flow, cells, os.path.join(HERE, "pareto.png")):
         L += ["", "![error against wall time](pareto.png)"]
     open(os.path.join(HERE, "pareto.md"), "w").write("\n".join(L) + "\n")
