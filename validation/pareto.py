@@ -5,8 +5,8 @@
     python3 validation/pareto.py [--jobs 2] [--skip-cells] [--reuse]
 
 Part 1, the empty asymmetric bifurcation (cases/empty_asymmetric.ron, to steady state): the
-cartesian product of dx (0.5, 0.25 um), tau (0.8, 1, 2), BGK/TRT, f64/f32 and half-way/Bouzidi
-walls, run through `rbcflow sweep`. Errors are against the finite-element Navier-Stokes
+cartesian product of dx (0.5, 0.25 um), tau (0.8, 1, 2, 3, 5), BGK/TRT, f64/f32 and
+half-way/Bouzidi walls, run through `rbcflow sweep`. Errors are against the finite-element Navier-Stokes
 solution (validation/ns_reference/asym_h0.125.json): the flow ratio (parent / smaller upper
 branch) and the parent flux.
 
@@ -90,7 +90,7 @@ def label(r):
 def flow_part(jobs, reuse):
     fem = json.load(open(FEM))
     text = (f"Sweep(base: {json.dumps(os.path.join(ROOT, 'cases', 'empty_asymmetric.ron'))}, "
-            "vary: (dx_m: [0.5e-6, 0.25e-6], tau: [0.8, 1.0, 2.0], collision: [Bgk, Trt], "
+            "vary: (dx_m: [0.5e-6, 0.25e-6], tau: [0.8, 1.0, 2.0, 3.0, 5.0], collision: [Bgk, Trt], "
             "precision: [F64, F32], boundary: [HalfWay, Bouzidi]))")
     rows = []
     for r in sweep("flow", text, jobs, reuse):

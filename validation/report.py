@@ -22,6 +22,8 @@ about one):
     python3 validation/transit.py
     python3 validation/paper_tables.py --dx 0.5e-6 --k-b 3e-11 --jobs 2
     python3 validation/paper_tables.py --dx 0.25e-6 --k-b 3e-11 --jobs 2 --max-stretch 6
+    python3 validation/paper_tables.py --dx 0.25e-6 --k-b 3e-11 --jobs 2 --max-stretch 6 --tau 2 \
+        --against validation/paper_tables_dx0.25_stretch6.csv      (and --tau 3)
     python3 validation/ensembles.py --dx 0.25e-6
 
 `--run` executes, on the same machine, the STREAM triad (validation/stream_triad.c), then
@@ -142,6 +144,10 @@ STUDIES = [
     ["transit.py"],
     ["paper_tables.py", "--dx", "0.5e-6", "--k-b", "3e-11", "--jobs", "2"],
     ["paper_tables.py", "--dx", "0.25e-6", "--k-b", "3e-11", "--jobs", "2", "--max-stretch", "6"],
+    # The same tables at larger time steps, their counts beside the tau = 1 ones.
+    *[["paper_tables.py", "--dx", "0.25e-6", "--k-b", "3e-11", "--jobs", "2", "--max-stretch", "6",
+       "--tau", tau, "--against", "validation/paper_tables_dx0.25_stretch6.csv"]
+      for tau in ["2", "3"]],
     ["ensembles.py", "--dx", "0.25e-6"],
 ]
 
@@ -208,6 +214,39 @@ def fmt(x, d=1):
     return "-" if x is None else f"{x:.{d}f}"
 
 
+def completion_times():
+    """The 18 cases run to completion (k_b = 3e-11 J/m) at dx = 0.25 um and tau 1, 2 and 3,
+    from the tables' own files: the end-to-end time of runs that do not stop early."""
+    import csv
+    import re
+    rows = []
+    for tau in ["1", "2", "3"]:
+        stem = "paper_tables_dx0.25_stretch6" if tau == "1" else f"paper_tables_dx0.25_tau{tau}_stretch6"
+        c, m = os.path.join(HERE, stem + ".csv"), os.path.join(HERE, stem + ".md")
+        if not (os.path.exists(c) and os.path.exists(m)):
+            continue
+        runs = list(csv.DictReader(open(c)))
+        text = open(m).read()
+        wall = re.search(r"^Wall time: (\d+) s \(([\d.]+) min\)", text, re.M)
+        same = re.search(r"^(\d+) of (\d+) entries give the same counts", text, re.M)
+        done = sum(1 for r in runs if r["status"] == "completed")
+        rows.append(f"| {tau} | {(float(tau) - 0.5) / 0.5:g} | {len(runs)} ({done} completed) | "
+                    f"{sum(float(r['wall_s']) for r in runs):.0f} | "
+                    + (f"{wall.group(1)} s ({wall.group(2)} min)" if wall else "not recorded")
+                    + f" | {same.group(1) + ' of ' + same.group(2) if same else '(reference)'} | "
+                    f"[{stem}.md]({stem}.md) |")
+    if not rows:
+        return []
+    return ["### Run to completion", "",
+            "The shipped cases stop early at the paper's k_b (above). With k_b = 3e-11 J/m every "
+            "run goes until all 8 cells have passed: the tables at dx = 0.25 um, two cases at a "
+            "time with one thread each, at three time steps (`paper_tables.py ... --tau T`; the "
+            "tau = 1 run's elapsed time was not recorded by the script of its day: it was 2234 s, "
+            "37 min, by the clock).", "",
+            "| tau | time step x tau=1 | cases | sum of run wall s | elapsed | counts equal to tau 1 "
+            "| table |", "|---|---|---|---|---|---|---|"] + rows + [""]
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--run", action="store_true", help="run both benchmarks first")
@@ -253,6 +292,10 @@ def main():
     L += embed("shapes.md", "Equilibrium shapes")
     L += embed("paper_tables_dx0.25_stretch6.md",
                "The paper's Tables 2 and 3 at the default resolution (dx = 0.25 um)")
+    for tau in ["2", "3"]:
+        L += embed(f"paper_tables_dx0.25_tau{tau}_stretch6.md",
+                   f"The paper's Tables 2 and 3 at dx = 0.25 um and tau = {tau} (the time step x "
+                   f"{(float(tau) - 0.5) / 0.5:g})")
     L += embed("paper_tables.md", "The paper's Tables 2 and 3 at dx = 0.5 um")
     L += embed("ensembles.md", "Ensembles for the near-tie entries (dx = 0.5 um)")
     L += embed("ensembles_dx0.25.md", "Ensembles at the default resolution (dx = 0.25 um)")
@@ -346,6 +389,7 @@ def main():
         L += ["## Side by side with lbmpy", "", "lbmpy was not available when this report was "
               "written (`pip install lbmpy==2.0 pystencils==2.0`, then `report.py --run`).", ""]
     L += embed("end_to_end.md", "End to end: the 18 Table 2-3 cases")
+    L += completion_times()
     short = []
     if theirs:
         by = {(r["name"], r["precision"]): r for r in theirs}
