@@ -375,9 +375,10 @@ pub fn read_row(p: &Point, dir: &Path, exit_code: Option<i32>) -> SweepRow {
         lower: int(&["cells", "lower"]),
         pending: int(&["cells", "pending"]),
         parent_flux_m2_s: num(&["flux_m2_s", "parent"]),
+        // A run that stopped early reports zero fluxes: no ratio (0/0 would write NaN).
         flow_ratio: num(&["flow_ratio"]).or_else(|| {
             let f = |k| num(&["flux_m2_s", k]);
-            Some(f("parent")? / f("upper")?.abs().min(f("lower")?.abs()))
+            Some(f("parent")? / f("upper")?.abs().min(f("lower")?.abs())).filter(|r| r.is_finite())
         }),
         separation_efficiency: num(&["separation_efficiency"]),
         mean_transit_velocity_m_s: num(&["cells", "mean_transit_velocity_m_s"]),
@@ -628,6 +629,31 @@ mod tests {
         assert_eq!(c.lattice.boundary, crate::case::WallRule::Bouzidi);
         assert_eq!(c.cells.as_ref().unwrap().kernel, Kernel::Peskin4);
         assert_eq!(c.cells.as_ref().unwrap().files[0].k_b, 3e-11);
+    }
+
+    /// A diverged run's summary has zero fluxes; its row has no flow ratio, and index.csv
+    /// holds no NaN.
+    #[test]
+    fn a_diverged_summary_gives_no_flow_ratio_and_no_nan() {
+        let dir = std::env::temp_dir().join(format!("rbcflow_nan_{}", std::process::id()));
+        let p = Point {
+            name: "blown".into(),
+            case: Case::parse(include_str!("../cases/poiseuille.ron"), "t").unwrap(),
+            params: vec![],
+        };
+        std::fs::create_dir_all(p.out_dir(&dir)).unwrap();
+        std::fs::write(
+            p.out_dir(&dir).join("summary.json"),
+            r#"{"status": "diverged", "reason": "cell 0 spring 1 over-stretched",
+                "flux_m2_s": {"parent": 0.0, "upper": 0.0, "lower": 0.0}}"#,
+        )
+        .unwrap();
+        let r = read_row(&p, &dir, Some(3));
+        assert_eq!(r.status, "diverged");
+        assert!(r.flow_ratio.is_none(), "{:?}", r.flow_ratio);
+        let csv = to_csv(&[r]);
+        assert!(!csv.to_lowercase().contains("nan"), "{csv}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -442,3 +442,37 @@ fn a_cell_two_spacings_from_the_wall_holds() {
         "lowest membrane node at {lowest} m"
     );
 }
+
+/// The time step is a membrane limit as well as a fluid one. At dx = 0.5 um and k_b = 3e-11
+/// J/m (validation/pareto.md's cell study), one cell holds at tau = 3 (dt = 1.7e-7 s) and
+/// explodes at tau = 5 (dt = 3.1e-7 s) within a hundred steps: that run must stop cleanly.
+#[test]
+fn a_cell_holds_at_tau_3_and_a_tau_5_step_stops_cleanly() {
+    let dir = tmp("tau_cell");
+    let case = write_case(
+        &dir,
+        &replace_once(
+            &shipped("single_cell_channel.ron"),
+            "k_b: 3.0e-13",
+            "k_b: 3.0e-11",
+        ),
+    );
+    let held = dir.join("tau3");
+    let o = run(
+        &case,
+        &held,
+        &["--dx", "0.5e-6", "--tau", "3", "--until", "1e-3"],
+    );
+    let s = assert_held(&o, &held);
+    let drift = s["cells"]["area_drift_max_rel"].as_f64().unwrap();
+    assert!(drift < 1e-2, "area drift {drift}");
+    let broke = dir.join("tau5");
+    let o = run_with_deadline(
+        &case,
+        &broke,
+        &["--dx", "0.5e-6", "--tau", "5", "--until", "1e-3"],
+        Duration::from_secs(60),
+    );
+    let s = assert_stopped_cleanly(&o, &broke);
+    assert!(s["steps"].as_u64().unwrap() < 1000, "{s}");
+}
