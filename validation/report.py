@@ -19,6 +19,7 @@ about one):
     python3 validation/pareto.py
     python3 validation/stability.py
     python3 validation/hematocrit.py
+    python3 validation/hematocrit.py --tau 2 --until 30e-3     (and --tau 3)
     python3 validation/transit.py
     python3 validation/paper_tables.py --dx 0.5e-6 --k-b 3e-11 --jobs 2
     python3 validation/paper_tables.py --dx 0.25e-6 --k-b 3e-11 --jobs 2 --max-stretch 6
@@ -141,6 +142,9 @@ STUDIES = [
     ["pareto.py"],
     ["stability.py"],
     ["hematocrit.py"],
+    # Five times longer at a larger time step, so that every cell passes (tau 3 breaks at dx
+    # 0.5 um: the stability record).
+    *[["hematocrit.py", "--tau", tau, "--until", "30e-3"] for tau in ["2", "3"]],
     ["transit.py"],
     ["paper_tables.py", "--dx", "0.5e-6", "--k-b", "3e-11", "--jobs", "2"],
     ["paper_tables.py", "--dx", "0.25e-6", "--k-b", "3e-11", "--jobs", "2", "--max-stretch", "6"],
@@ -300,6 +304,8 @@ def main():
     L += embed("ensembles.md", "Ensembles for the near-tie entries (dx = 0.5 um)")
     L += embed("ensembles_dx0.25.md", "Ensembles at the default resolution (dx = 0.25 um)")
     L += embed("hematocrit.md", "Hematocrit series")
+    L += embed("hematocrit_tau2_t30ms.md", "Hematocrit series to 30 ms at tau = 2")
+    L += embed("hematocrit_tau3_t30ms.md", "Hematocrit series to 30 ms at tau = 3 (unstable)")
     L += embed("transit.md", "Cell speed against membrane stiffness")
     L += embed("pareto.md", "The speed/accuracy trade")
     L += embed("stability.md", "Stability at the extremes", sections=["Findings"])
