@@ -3,9 +3,10 @@
 //! `validation/pareto.py` measures, for the empty asymmetric bifurcation, the flow-ratio and
 //! parent-flux errors against the finite-element Navier-Stokes solution over dx, tau, the
 //! collision model, the precision and the wall rule, and, for one cell through the same
-//! bifurcation, how far its speed moves from the finest run over dx, the IB kernel, the
-//! collision model and the precision. Its CSV is compiled in, and `rbcflow info` quotes the
-//! measured point nearest to the case's settings. `validation/lbm_vs_fem.py` adds the same
+//! bifurcation, how far its speed moves from the run at the shipped settings (dx 0.25 um,
+//! tau 1, TRT, f64, cosine kernel) over dx, tau, the IB kernel, the collision model and the
+//! precision; a cell run that broke is recorded as such. Its CSV is compiled in, and
+//! `rbcflow info` quotes the measured point nearest to the case's settings. `validation/lbm_vs_fem.py` adds the same
 //! errors at dx = 0.125 um (tau = 1, f64), which the speed/accuracy study does not run; its
 //! CSV is compiled in too. These are the errors of those two scenes; another geometry has its
 //! own, and nothing here extrapolates.
@@ -27,9 +28,11 @@ pub struct Expected {
     pub measured_at: String,
     /// Whether the measured point has exactly the case's settings.
     pub exact: bool,
-    /// Flow-ratio error against the FEM (empty flow) or speed difference from the finest run
-    /// (one cell), relative.
-    pub error: f64,
+    /// Flow-ratio error against the FEM (empty flow) or speed difference from the reference
+    /// run (one cell), relative; `None` when the study's run at exactly these settings broke.
+    pub error: Option<f64>,
+    /// Why the study's run at exactly these settings stopped early (one cell), if it did.
+    pub stopped: Option<String>,
     /// What `error` is.
     pub quantity: &'static str,
     /// Parent-flux error against the FEM (empty flow only), relative.
@@ -55,6 +58,8 @@ struct Row<'a> {
     transit_err: Option<f64>,
     /// The cell's transit velocity (m/s; cell rows only).
     transit: Option<f64>,
+    /// The run's status (cell rows: "completed", "diverged", ...; empty for the others).
+    status: &'a str,
 }
 
 fn rows() -> Vec<Row<'static>> {
@@ -102,6 +107,7 @@ fn fem_rows() -> Vec<Row<'static>> {
                 parent_err: num(pe).map(f64::abs),
                 transit_err: None,
                 transit: None,
+                status: "",
             })
         })
         .collect()
@@ -115,6 +121,7 @@ fn study_rows() -> Vec<Row<'static>> {
     let cols: Vec<&str> = header.split(',').collect();
     let at = |name: &str| cols.iter().position(|c| *c == name);
     let transit = at("transit");
+    let status = at("status");
     let (
         Some(part),
         Some(dx),
@@ -158,6 +165,7 @@ fn study_rows() -> Vec<Row<'static>> {
                 parent_err: num(pe),
                 transit_err: num(te),
                 transit: transit.and_then(num),
+                status: status.and_then(|i| f.get(i).copied()).unwrap_or(""),
             })
         })
         .collect()
@@ -176,19 +184,41 @@ pub fn expected(scene: &Scene) -> Option<Expected> {
     let all = rows();
     let distance =
         |r: &Row| (r.dx_m / lat.dx_m).ln().abs() + ((r.tau - 0.5) / (lat.tau - 0.5)).ln().abs();
+    let same_kind = |r: &&Row| {
+        r.part == part
+            && r.collision == lat.collision.name()
+            && r.precision == lat.precision.name()
+            && (cells.is_some() || r.boundary == lat.boundary.name())
+            && (cells.is_none() || r.kernel == kernel)
+    };
+    // The study ran these very settings and the cell broke: say so, rather than quote a
+    // neighbour that held.
+    if let Some(r) = all.iter().filter(same_kind).find(|r| {
+        cells.is_some() && distance(r) < 1e-9 && !r.status.is_empty() && r.status != "completed"
+    }) {
+        return Some(Expected {
+            scene: "one cell through the asymmetric bifurcation (validation/pareto.md)",
+            measured_at: format!(
+                "dx = {:e} m, tau = {}, {}, {}, {} kernel",
+                r.dx_m, r.tau, r.collision, r.precision, r.kernel
+            ),
+            exact: true,
+            error: None,
+            stopped: Some(r.status.to_string()),
+            quantity: "cell speed",
+            parent_flux_error: None,
+            coarser_dx_difference: None,
+        });
+    }
     let best = all
         .iter()
+        .filter(same_kind)
         .filter(|r| {
-            r.part == part
-                && r.collision == lat.collision.name()
-                && r.precision == lat.precision.name()
-                && (cells.is_some() || r.boundary == lat.boundary.name())
-                && (cells.is_none() || r.kernel == kernel)
-                && (if cells.is_some() {
-                    r.transit_err.is_some()
-                } else {
-                    r.ratio_err.is_some()
-                })
+            if cells.is_some() {
+                r.transit_err.is_some()
+            } else {
+                r.ratio_err.is_some()
+            }
         })
         .min_by(|a, b| distance(a).total_cmp(&distance(b)))?;
     let exact = distance(best) < 1e-9;
@@ -219,7 +249,8 @@ pub fn expected(scene: &Scene) -> Option<Expected> {
             scene: "one cell through the asymmetric bifurcation (validation/pareto.md)",
             measured_at: at,
             exact,
-            error,
+            error: Some(error),
+            stopped: None,
             quantity: "cell speed, relative difference from the study's reference run \
                        (dx 0.25 um, tau 1, TRT, f64, cosine kernel)",
             parent_flux_error: None,
@@ -234,7 +265,8 @@ pub fn expected(scene: &Scene) -> Option<Expected> {
             },
             measured_at: at,
             exact,
-            error: best.ratio_err?,
+            error: Some(best.ratio_err?),
+            stopped: None,
             quantity: "flow ratio, relative error against the FEM Navier-Stokes solution",
             parent_flux_error: best.parent_err,
             coarser_dx_difference: None,
@@ -246,10 +278,19 @@ pub fn expected(scene: &Scene) -> Option<Expected> {
 pub fn describe(scene: &Scene) -> String {
     match expected(scene) {
         None => "accuracy    not measured for these settings (see validation/pareto.md)\n".into(),
+        Some(Expected {
+            stopped: Some(status),
+            measured_at,
+            scene,
+            ..
+        }) => format!(
+            "accuracy    none: the study's run at exactly these settings ({measured_at}) \
+             stopped early ({status}), measured on the {scene}\n"
+        ),
         Some(e) => {
             let mut s = format!(
                 "accuracy    {:.1e} in the {} ({}{}), measured on the {}",
-                e.error,
+                e.error.unwrap_or(f64::NAN),
                 e.quantity,
                 if e.exact {
                     "at exactly "
@@ -291,13 +332,25 @@ mod tests {
         .unwrap();
         let scene = Scene::new(case.clone(), "sym_s0.7_h5").unwrap();
         let e = expected(&scene).expect("measured");
-        assert!(e.exact && e.error == 0.0);
+        assert!(e.exact && e.error == Some(0.0));
         let d = e.coarser_dx_difference.expect("a dx sensitivity");
         assert!(d > 1e-4 && d < 1e-1, "{d}");
         // Another point of the study has a difference of its own, and no such note.
         case.lattice.tau = 2.0;
-        let e = expected(&Scene::new(case, "sym_s0.7_h5").unwrap()).expect("measured");
-        assert!(e.exact && e.error > 0.0 && e.coarser_dx_difference.is_none());
+        let e = expected(&Scene::new(case.clone(), "sym_s0.7_h5").unwrap()).expect("measured");
+        assert!(e.exact && e.error.unwrap() > 0.0 && e.coarser_dx_difference.is_none());
+        // At dx 0.5 um, tau 5 the study's cell broke: no error is quoted for it.
+        case.lattice.dx_m = 0.5e-6;
+        case.lattice.tau = 5.0;
+        let scene = Scene::new(case, "sym_s0.7_h5").unwrap();
+        let e = expected(&scene).expect("recorded");
+        assert_eq!(e.stopped.as_deref(), Some("diverged"));
+        assert!(e.error.is_none());
+        assert!(
+            describe(&scene).contains("stopped early"),
+            "{}",
+            describe(&scene)
+        );
     }
 
     #[test]

@@ -354,14 +354,7 @@ fn run_with_deadline(case: &Path, out: &Path, extra: &[&str], limit: Duration) -
 #[test]
 fn a_membrane_too_stiff_for_the_step_stops_cleanly_and_quickly() {
     let dir = tmp("stiff");
-    let case = write_case(
-        &dir,
-        &replace_once(
-            &shipped("single_cell_channel.ron"),
-            "k_b: 3.0e-13",
-            "k_b: 1.0e-8",
-        ),
-    );
+    let case = single_cell_case(&dir, "1.0e-8");
     let out = dir.join("out");
     let o = run_with_deadline(
         &case,
@@ -443,20 +436,27 @@ fn a_cell_two_spacings_from_the_wall_holds() {
     );
 }
 
-/// The time step is a membrane limit as well as a fluid one. At dx = 0.5 um and k_b = 3e-11
-/// J/m (validation/pareto.md's cell study), one cell holds at tau = 3 (dt = 1.7e-7 s) and
-/// explodes at tau = 5 (dt = 3.1e-7 s) within a hundred steps: that run must stop cleanly.
-#[test]
-fn a_cell_holds_at_tau_3_and_a_tau_5_step_stops_cleanly() {
-    let dir = tmp("tau_cell");
-    let case = write_case(
-        &dir,
+/// The single-cell channel case with the membrane constant `k_b` (J/m), written into `dir`.
+fn single_cell_case(dir: &Path, k_b: &str) -> PathBuf {
+    write_case(
+        dir,
         &replace_once(
             &shipped("single_cell_channel.ron"),
             "k_b: 3.0e-13",
-            "k_b: 3.0e-11",
+            &format!("k_b: {k_b}"),
         ),
-    );
+    )
+}
+
+/// The time step is a membrane limit as well as a fluid one. In the single-cell channel at
+/// dx = 0.5 um and k_b = 3e-11 J/m, the cell holds at tau = 3 (dt = 1.7e-7 s) and explodes
+/// at tau = 5 (dt = 3.1e-7 s) within the first thousand steps (at step 96 when this was
+/// written; validation/pareto.md's cell in the bifurcation breaks at the same tau): that run
+/// must stop cleanly.
+#[test]
+fn a_cell_holds_at_tau_3_and_a_tau_5_step_stops_cleanly() {
+    let dir = tmp("tau_cell");
+    let case = single_cell_case(&dir, "3.0e-11");
     let held = dir.join("tau3");
     let o = run(
         &case,

@@ -140,20 +140,20 @@ def main():
          "which divides by all cells, pending ones included. Profile columns: RMS difference from the empty geometry's profile at "
          "that station, over the empty profile's largest speed.", "",
          "| geometry | cells | Hct | status | upper/lower (pending) | cell-free layer (um) | "
-         "separation efficiency | flow ratio (empty) | "
-         + " | ".join(f"profile {s}" for s in stations) + " |",
+         "separation efficiency | flow ratio (empty) |"
+         + "".join(f" profile {s} |" for s in stations),
          "|" + "---|" * (8 + len(stations))]
     for r in rows:
         L.append(f"| {r['geometry']} | {r['cells']} | {f(r['hematocrit'], '{:.1%}')} | "
                  + (r["status"] if r["status"] == "completed" else
-                    f"{r['status']} at {r['time_s'] * 1e3:.3g} ms ({short(r['reason'])})")
+                    f"{r['status']} at {f(r['time_s'] and r['time_s'] * 1e3)} ms ({short(r['reason'])})")
                  + f" | {r['upper']}/{r['lower']} ({r['pending']}) | "
                  f"{f(r['cfl_thickness_um'])} | "
                  + (f"{f(r['separation_efficiency'])} ({f(r['separation_efficiency_all'])})"
                     if r["separation_efficiency"] is not None else "")
                  + " | "
-                 f"{f(r['flow_ratio'], '{:.3f}')} ({f(r['empty_flow_ratio'], '{:.3f}')}) | "
-                 + " | ".join(f(r.get(f"profile_{s}")) for s in stations) + " |")
+                 f"{f(r['flow_ratio'], '{:.3f}')} ({f(r['empty_flow_ratio'], '{:.3f}')}) |"
+                 + "".join(f" {f(r.get(f'profile_{s}'))} |" for s in stations))
     L += [""]
     for g in ["sym", "asym"]:
         for key, what, unit in [("cfl_thickness_um", "the cell-free layer", " um"),

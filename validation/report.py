@@ -218,6 +218,16 @@ def fmt(x, d=1):
     return "-" if x is None else f"{x:.{d}f}"
 
 
+def elapsed(md):
+    """The "Wall time: N s (M min)" that paper_tables.py wrote into validation/MD, as the
+    strings N and M, or None."""
+    import re
+    p = os.path.join(HERE, md)
+    m = (re.search(r"^Wall time: (\d+) s \(([\d.]+) min\)", open(p).read(), re.M)
+         if os.path.exists(p) else None)
+    return (m.group(1), m.group(2)) if m else None
+
+
 def completion_times():
     """The 18 cases run to completion (k_b = 3e-11 J/m) at dx = 0.25 um and tau 1, 2 and 3,
     from the tables' own files: the end-to-end time of runs that do not stop early."""
@@ -231,12 +241,12 @@ def completion_times():
             continue
         runs = list(csv.DictReader(open(c)))
         text = open(m).read()
-        wall = re.search(r"^Wall time: (\d+) s \(([\d.]+) min\)", text, re.M)
+        wall = elapsed(stem + ".md")
         same = re.search(r"^(\d+) of (\d+) entries give the same counts", text, re.M)
         done = sum(1 for r in runs if r["status"] == "completed")
         rows.append(f"| {tau} | {(float(tau) - 0.5) / 0.5:g} | {len(runs)} ({done} completed) | "
                     f"{sum(float(r['wall_s']) for r in runs):.0f} | "
-                    + (f"{wall.group(1)} s ({wall.group(2)} min)" if wall else "not recorded")
+                    + (f"{wall[0]} s ({wall[1]} min)" if wall else "not recorded")
                     + f" | {same.group(1) + ' of ' + same.group(2) if same else '(reference)'} | "
                     f"[{stem}.md]({stem}.md) |")
     if not rows:
@@ -438,6 +448,13 @@ def main():
     if e2e and e2e["wall_s"] > 600:
         short.append(f"- End to end, the 18 Table 2-3 cases took {e2e['wall_s']:.0f} s "
                      f"({e2e['wall_s'] / 60:.1f} min; target 10), see above.")
+    fast = elapsed("paper_tables_dx0.25_tau3_stretch6.md")
+    fast = float(fast[0]) if fast else None
+    short.append("- End to end, the 18 cases run to completion (k_b = 3e-11 J/m) take 37 min at "
+                 "the shipped tau = 1 (target 10)"
+                 + (f"; the target is met only at tau = 3, a five times larger time step "
+                    f"({fast:.0f} s, with the same 18 counts; \"Run to completion\" above)"
+                    if fast and fast <= 600 else "") + ".")
     short.append("- Bouzidi walls (the empty cases' default) run on the two-grid kernel: the "
                  "in-place kernel does not do interpolated bounce-back. A wall node's incoming "
                  "population needs its own post-collision f*_q(x), which in the AA odd step the "
