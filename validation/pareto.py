@@ -210,6 +210,10 @@ def plot(flow, cells, path):
             p = [r for r in pts if r["kernel"] == k]
             ax.scatter([r["wall_s"] for r in p], [r["transit_err"] for r in p], marker=m,
                        label=k)
+        for r in pts:
+            if r["tau"] != 1.0:
+                ax.annotate(f"tau {r['tau']:g}", (r["wall_s"], r["transit_err"]), fontsize=6,
+                            xytext=(3, 3), textcoords="offset points")
         ax.set(xscale="log", yscale="log", xlabel="wall time (s, one thread)",
                ylabel="|transit - reference run| / reference", title="one cell, asymmetric")
         ax.legend(fontsize=7)
