@@ -7,9 +7,9 @@ fraction, the IB share, and pointers to the physics validations.
     python3 validation/report.py --run     # runs both benchmarks back to back, then writes
     python3 validation/report.py           # rewrites REPORT.md from the saved files
 
-`--full` first runs, one after the other (about six hours on two cores; the dx = 0.25 um tables
-take 37 minutes of it, the dx = 0.25 um ensembles about two and a half hours, corner_order.py
-about one):
+`--full` first runs, one after the other (about seven hours on two cores; the dx = 0.25 um
+tables take 37 minutes of it at tau 1 and 20 more at tau 2 and 3, the dx = 0.25 um ensembles
+about two and a half hours and half an hour more at tau 3, corner_order.py about one):
     python3 validation/end_to_end.py
     python3 validation/ensembles.py --cases sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5
     python3 validation/shapes.py
@@ -26,6 +26,7 @@ about one):
     python3 validation/paper_tables.py --dx 0.25e-6 --k-b 3e-11 --jobs 2 --max-stretch 6 --tau 2 \
         --against validation/paper_tables_dx0.25_stretch6.csv      (and --tau 3)
     python3 validation/ensembles.py --dx 0.25e-6
+    python3 validation/ensembles.py --dx 0.25e-6 --tau 3 --against validation/ensembles_dx0.25.csv
 
 `--run` executes, on the same machine, the STREAM triad (validation/stream_triad.c), then
 `--rounds N` (default 5) alternating rounds of
@@ -153,6 +154,8 @@ STUDIES = [
        "--tau", tau, "--against", "validation/paper_tables_dx0.25_stretch6.csv"]
       for tau in ["2", "3"]],
     ["ensembles.py", "--dx", "0.25e-6"],
+    ["ensembles.py", "--dx", "0.25e-6", "--tau", "3", "--against",
+     "validation/ensembles_dx0.25.csv"],
 ]
 
 
@@ -313,6 +316,8 @@ def main():
     L += embed("paper_tables.md", "The paper's Tables 2 and 3 at dx = 0.5 um")
     L += embed("ensembles.md", "Ensembles for the near-tie entries (dx = 0.5 um)")
     L += embed("ensembles_dx0.25.md", "Ensembles at the default resolution (dx = 0.25 um)")
+    L += embed("ensembles_dx0.25_tau3.md",
+               "Ensembles at dx = 0.25 um and tau = 3, member by member against tau = 1")
     L += embed("hematocrit.md", "Hematocrit series")
     L += embed("hematocrit_tau2_t30ms.md", "Hematocrit series to 30 ms at tau = 2")
     L += embed("hematocrit_tau3_t30ms.md", "Hematocrit series to 30 ms at tau = 3 (unstable)")
