@@ -6,10 +6,10 @@
 //! bifurcation, how far its speed moves from the run at the shipped settings (dx 0.25 um,
 //! tau 1, TRT, f64, cosine kernel) over dx, tau, the IB kernel, the collision model and the
 //! precision; a cell run that broke is recorded as such. Its CSV is compiled in, and
-//! `rbcflow info` quotes the measured point nearest to the case's settings. `validation/lbm_vs_fem.py` adds the same
-//! errors at dx = 0.125 um (tau = 1, f64), which the speed/accuracy study does not run; its
-//! CSV is compiled in too. These are the errors of those two scenes; another geometry has its
-//! own, and nothing here extrapolates.
+//! `rbcflow info` quotes the measured point nearest to the case's settings.
+//! `validation/lbm_vs_fem.py` adds the same errors at dx = 0.125 um (tau = 1, f64), which the
+//! speed/accuracy study does not run; its CSV is compiled in too. These are the errors of
+//! those two scenes; another geometry has its own, and nothing here extrapolates.
 
 use crate::case::Scene;
 use serde::Serialize;

@@ -258,8 +258,7 @@ def completion_times():
             "The shipped cases stop early at the paper's k_b (above). With k_b = 3e-11 J/m every "
             "run goes until all 8 cells have passed: the tables at dx = 0.25 um, two cases at a "
             "time with one thread each, at three time steps (`paper_tables.py ... --tau T`; the "
-            "tau = 1 run's elapsed time was not recorded by the script of its day: it was 2234 s, "
-            "37 min, by the clock).", "",
+            "commands are in the tables' files).", "",
             "| tau | time step x tau=1 | cases | sum of run wall s | elapsed | counts equal to tau 1 "
             "| table |", "|---|---|---|---|---|---|---|"] + rows + [""]
 
@@ -453,13 +452,14 @@ def main():
     if e2e and e2e["wall_s"] > 600:
         short.append(f"- End to end, the 18 Table 2-3 cases took {e2e['wall_s']:.0f} s "
                      f"({e2e['wall_s'] / 60:.1f} min; target 10), see above.")
+    slow = elapsed("paper_tables_dx0.25_stretch6.md")
     fast = elapsed("paper_tables_dx0.25_tau3_stretch6.md")
-    fast = float(fast[0]) if fast else None
-    short.append("- End to end, the 18 cases run to completion (k_b = 3e-11 J/m) take 37 min at "
-                 "the shipped tau = 1 (target 10)"
-                 + (f"; the target is met only at tau = 3, a five times larger time step "
-                    f"({fast:.0f} s, with the same 18 counts; \"Run to completion\" above)"
-                    if fast and fast <= 600 else "") + ".")
+    if slow and float(slow[0]) > 600:
+        short.append("- End to end, the 18 cases run to completion (k_b = 3e-11 J/m) take "
+                     f"{slow[1]} min at the shipped tau = 1 (target 10)"
+                     + (f"; the target is met only at tau = 3, a five times larger time step "
+                        f"({fast[1]} min, with the same 18 counts; \"Run to completion\" above)"
+                        if fast and float(fast[0]) <= 600 else "") + ".")
     short.append("- Bouzidi walls (the empty cases' default) run on the two-grid kernel: the "
                  "in-place kernel does not do interpolated bounce-back. A wall node's incoming "
                  "population needs its own post-collision f*_q(x), which in the AA odd step the "
