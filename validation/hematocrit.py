@@ -172,13 +172,11 @@ def main():
                  "the counts and layers are those at the stop, and a membrane that blew up can "
                  "throw its centroid across the station.")
     done = [r for r in rows if r["status"] == "completed"]
-    if not done:
-        pass
-    elif any(r["pending"] not in ("", "0") for r in done):
+    if any(r["pending"] not in ("", "0") for r in done):
         L.append("- Runs end at the same time, so at higher Hct more cells are still pending: the "
                  "passed cells are the leading ones of each file, and the partition counts are "
                  "theirs.")
-    else:
+    elif done:
         L.append("- Every completed run had every cell through the station by the end time.")
     open(os.path.join(HERE, f"hematocrit{tag}.md"), "w").write("\n".join(L) + "\n")
     print("\n".join(L))

@@ -37,10 +37,12 @@ the median round of each scene, with every round's figure, in validation/bench.j
 validation/lbmpy_bench.json. Ratios are medians of the per-round ratios.
 """
 import argparse
+import csv
 import datetime
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 
@@ -221,10 +223,15 @@ def fmt(x, d=1):
     return "-" if x is None else f"{x:.{d}f}"
 
 
+def tables_stem(tau):
+    """The file stem paper_tables.py writes for dx = 0.25 um, springs to 6 rest lengths, at
+    relaxation time `tau` (a string; "1" is the cases' own)."""
+    return "paper_tables_dx0.25" + ("" if tau == "1" else f"_tau{tau}") + "_stretch6"
+
+
 def elapsed(md):
     """The "Wall time: N s (M min)" that paper_tables.py wrote into validation/MD, as the
     strings N and M, or None."""
-    import re
     p = os.path.join(HERE, md)
     m = (re.search(r"^Wall time: (\d+) s \(([\d.]+) min\)", open(p).read(), re.M)
          if os.path.exists(p) else None)
@@ -234,11 +241,9 @@ def elapsed(md):
 def completion_times():
     """The 18 cases run to completion (k_b = 3e-11 J/m) at dx = 0.25 um and tau 1, 2 and 3,
     from the tables' own files: the end-to-end time of runs that do not stop early."""
-    import csv
-    import re
     rows = []
     for tau in ["1", "2", "3"]:
-        stem = "paper_tables_dx0.25_stretch6" if tau == "1" else f"paper_tables_dx0.25_tau{tau}_stretch6"
+        stem = tables_stem(tau)
         c, m = os.path.join(HERE, stem + ".csv"), os.path.join(HERE, stem + ".md")
         if not (os.path.exists(c) and os.path.exists(m)):
             continue
@@ -309,7 +314,7 @@ def main():
     L += embed("paper_tables_dx0.25_stretch6.md",
                "The paper's Tables 2 and 3 at the default resolution (dx = 0.25 um)")
     for tau in ["2", "3"]:
-        L += embed(f"paper_tables_dx0.25_tau{tau}_stretch6.md",
+        L += embed(f"{tables_stem(tau)}.md",
                    f"The paper's Tables 2 and 3 at dx = 0.25 um and tau = {tau} (the time step x "
                    f"{(float(tau) - 0.5) / 0.5:g})")
     L += embed("paper_tables.md", "The paper's Tables 2 and 3 at dx = 0.5 um")
@@ -452,8 +457,8 @@ def main():
     if e2e and e2e["wall_s"] > 600:
         short.append(f"- End to end, the 18 Table 2-3 cases took {e2e['wall_s']:.0f} s "
                      f"({e2e['wall_s'] / 60:.1f} min; target 10), see above.")
-    slow = elapsed("paper_tables_dx0.25_stretch6.md")
-    fast = elapsed("paper_tables_dx0.25_tau3_stretch6.md")
+    slow = elapsed(tables_stem("1") + ".md")
+    fast = elapsed(tables_stem("3") + ".md")
     if slow and float(slow[0]) > 600:
         short.append("- End to end, the 18 cases run to completion (k_b = 3e-11 J/m) take "
                      f"{slow[1]} min at the shipped tau = 1 (target 10)"
