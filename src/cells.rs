@@ -341,12 +341,16 @@ fn bbox(pos: &[[f64; 2]]) -> [f64; 4] {
 
 /// Whether bounding boxes `a` and `b` come within `r` of each other, taking the periodic image
 /// of `a` nearest to `b`; returns the x shift that moves `a` to that image.
+#[inline]
 fn boxes_within(a: [f64; 4], b: [f64; 4], r: f64, l: f64) -> Option<f64> {
+    // y first: it needs no image, and it sets most pairs apart.
+    if a[1] > b[3] + r || b[1] > a[3] + r {
+        return None;
+    }
     let ca = 0.5 * (a[0] + a[2]);
     let cb = 0.5 * (b[0] + b[2]);
     let shift = wrap_dx(ca - cb, l) - (ca - cb);
-    let apart =
-        a[0] + shift > b[2] + r || b[0] > a[2] + shift + r || a[1] > b[3] + r || b[1] > a[3] + r;
+    let apart = a[0] + shift > b[2] + r || b[0] > a[2] + shift + r;
     (!apart).then_some(shift)
 }
 

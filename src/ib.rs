@@ -454,9 +454,10 @@ pub struct Patch {
     pub j0: usize,
     pub width: usize,
     pub height: usize,
-    /// Force density, row-major over the patch, `(j - j0) * width + (i - i0)`.
-    pub fx: Vec<f64>,
-    pub fy: Vec<f64>,
+    /// Force density `[x, y]`, row-major over the patch, `(j - j0) * width + (i - i0)`. The
+    /// two components sit side by side: a node's update is one two-wide add, and nodes
+    /// that update the same entry one after the other meet at the same address.
+    pub f: Vec<[f64; 2]>,
 }
 
 impl Patch {
@@ -493,10 +494,8 @@ impl Patch {
         self.width = if folded { nx } else { i_hi - i_lo } as usize;
         self.height = (j_hi - j_lo) as usize;
         let len = self.width * self.height;
-        self.fx.clear();
-        self.fx.resize(len, 0.0);
-        self.fy.clear();
-        self.fy.resize(len, 0.0);
+        self.f.clear();
+        self.f.resize(len, [0.0; 2]);
         let inv_area = scale / (grid.dx_m * grid.dx_m);
         for (st, f) in stencils.iter().zip(forces) {
             let (gx, gy) = (f[0] * inv_area, f[1] * inv_area);
@@ -510,28 +509,22 @@ impl Patch {
                 let (ax, ay) = (gx * wyn, gy * wyn);
                 if folded {
                     for (&wxm, &i) in st.wx.w[..st.wx.len].iter().zip(&st.cols) {
-                        self.fx[row + i] += ax * wxm;
-                        self.fy[row + i] += ay * wxm;
+                        add_pair(&mut self.f[row + i], ax, ay, wxm);
                     }
                     continue;
                 }
                 let at = row + col0;
                 if st.wx.len == 4 {
                     // Fixed length, so the four updates unroll without bounds checks.
-                    let (px, py) = (&mut self.fx[at..at + 4], &mut self.fy[at..at + 4]);
-                    for m in 0..4 {
-                        px[m] += ax * st.wx.w[m];
-                        py[m] += ay * st.wx.w[m];
+                    let pf = &mut self.f[at..at + 4];
+                    for (e, &w) in pf.iter_mut().zip(&st.wx.w) {
+                        add_pair(e, ax, ay, w);
                     }
                     continue;
                 }
-                let (px, py) = (
-                    &mut self.fx[at..at + st.wx.len],
-                    &mut self.fy[at..at + st.wx.len],
-                );
-                for m in 0..st.wx.len {
-                    px[m] += ax * st.wx.w[m];
-                    py[m] += ay * st.wx.w[m];
+                let pf = &mut self.f[at..at + st.wx.len];
+                for (e, &w) in pf.iter_mut().zip(&st.wx.w) {
+                    add_pair(e, ax, ay, w);
                 }
             }
         }
@@ -571,18 +564,31 @@ pub fn add_patches<T: Sync>(
             for p in owners.iter().map(&patch).filter(|p| p.rows().contains(&j)) {
                 *d = true;
                 let at = (j - p.j0) * p.width;
-                let (sx, sy) = (&p.fx[at..at + p.width], &p.fy[at..at + p.width]);
-                let mut i = p.i0.rem_euclid(nx as i64) as usize;
-                for m in 0..p.width {
-                    rx[i] += sx[m];
-                    ry[i] += sy[m];
-                    i += 1;
-                    if i == nx {
-                        i = 0;
-                    }
-                }
+                let src = &p.f[at..at + p.width];
+                // The patch's row runs from column i0 (wrapped) to the box's end, then on
+                // from column 0: two contiguous runs, one add per entry either way.
+                let i = p.i0.rem_euclid(nx as i64) as usize;
+                let first = (nx - i).min(p.width);
+                let rest = p.width - first;
+                add_to(&mut rx[i..i + first], &mut ry[i..i + first], &src[..first]);
+                add_to(&mut rx[..rest], &mut ry[..rest], &src[first..]);
             }
         });
+}
+
+/// `dx[k] += src[k][0]` and `dy[k] += src[k][1]`.
+#[inline]
+fn add_to(dx: &mut [f64], dy: &mut [f64], src: &[[f64; 2]]) {
+    for ((x, y), s) in dx.iter_mut().zip(dy.iter_mut()).zip(src) {
+        *x += s[0];
+        *y += s[1];
+    }
+}
+
+/// `f += [ax * w, ay * w]`.
+#[inline(always)]
+fn add_pair(f: &mut [f64; 2], ax: f64, ay: f64, w: f64) {
+    *f = [f[0] + ax * w, f[1] + ay * w];
 }
 
 #[cfg(test)]
