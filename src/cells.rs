@@ -534,6 +534,22 @@ impl CellSystem {
         self.cells.iter().map(|c| c.params.area_eq_m2).sum()
     }
 
+    /// Copy every cell's nodes and bounding box for [`Contact`] (nothing if contact is off).
+    fn snapshot_for_contact(&mut self) {
+        if !self.contact.enabled {
+            return;
+        }
+        self.boxes.clear();
+        self.boxes.extend(self.cells.iter().map(|c| bbox(&c.pos)));
+        self.all_pos.clear();
+        self.starts.clear();
+        for c in &self.cells {
+            self.starts.push(self.all_pos.len());
+            self.all_pos.extend_from_slice(&c.pos);
+        }
+        self.starts.push(self.all_pos.len());
+    }
+
     /// Steps 1 and 2 of a time step, in one pass over the cells: the membrane forces (eqs.
     /// 9-12) plus the contact forces into each cell's `force`, then the spread of those forces,
     /// scaled by `scale` (N/m^3 -> lattice), into `fx`, `fy`.
@@ -553,17 +569,7 @@ impl CellSystem {
         dirty: &mut [bool],
     ) {
         let parallel = self.node_count() >= PARALLEL_NODES;
-        if self.contact.enabled {
-            self.boxes.clear();
-            self.boxes.extend(self.cells.iter().map(|c| bbox(&c.pos)));
-            self.all_pos.clear();
-            self.starts.clear();
-            for c in &self.cells {
-                self.starts.push(self.all_pos.len());
-                self.all_pos.extend_from_slice(&c.pos);
-            }
-            self.starts.push(self.all_pos.len());
-        }
+        self.snapshot_for_contact();
         let contact = self.contact.enabled.then(|| Contact {
             spec: self.contact,
             wall: &self.wall,
@@ -809,8 +815,17 @@ impl Contact<'_> {
         let cen = [0.5 * (me[0] + me[2]), 0.5 * (me[1] + me[3])];
         let radius = 0.5 * (me[2] - me[0]).hypot(me[3] - me[1]);
         let (dc, _) = wall.at(cen[0], cen[1]);
-        if dc <= radius + rc + 2.0 * wall.spacing_m() {
+        let margin = rc + 2.0 * wall.spacing_m();
+        if dc <= radius + margin {
+            // The same bound node by node: a node closer to the box centre than
+            // `dc - margin` is out of range too (on a cell beside a wall, the side away from it).
+            let inner = dc - margin;
+            let inner2 = if inner > 0.0 { inner * inner } else { -1.0 };
             for (k, p) in pos.iter().enumerate() {
+                let (ex, ey) = (p[0] - cen[0], p[1] - cen[1]);
+                if ex * ex + ey * ey < inner2 {
+                    continue;
+                }
                 let Some((d, n)) = wall.at_if_closer(p[0], p[1]) else {
                     continue; // at least rc from the walls: no force
                 };
@@ -865,4 +880,122 @@ impl Contact<'_> {
 /// Number of branch stations `x_b + k L` at or left of `x` (k >= 0 counted from x_b).
 fn sys_crossings(x: f64, xb: f64, l: f64) -> i64 {
     (((x - xb) / l).floor() as i64).saturating_add(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::case::{Case, Scene};
+
+    /// The contact forces of every cell with nothing skipped: every node looked up in the
+    /// wall distance, every other cell's every node visited, each pair's image taken as
+    /// [`Contact::gather`] takes it where it does not skip.
+    fn contact_by_brute_force(sys: &CellSystem, ci: usize) -> Vec<[f64; 2]> {
+        let (spec, l) = (&sys.contact, sys.box_length_m);
+        let rc = spec.range_m;
+        let pos = &sys.cells[ci].pos;
+        let mut out = vec![[0.0; 2]; pos.len()];
+        for (k, p) in pos.iter().enumerate() {
+            let (d, n) = sys.wall.at(p[0], p[1]);
+            if d < rc {
+                let nn = (n[0] * n[0] + n[1] * n[1]).sqrt();
+                if nn > 0.0 {
+                    let f = repulsion(spec, d);
+                    out[k][0] += f * n[0] / nn;
+                    out[k][1] += f * n[1] / nn;
+                }
+            }
+        }
+        let me = bbox(pos);
+        for (oj, other) in sys.cells.iter().enumerate() {
+            if oj == ci {
+                continue;
+            }
+            let ob = bbox(&other.pos);
+            let (ca, cb) = (0.5 * (me[0] + me[2]), 0.5 * (ob[0] + ob[2]));
+            let shift = wrap_dx(ca - cb, l) - (ca - cb);
+            let one_image = (me[2] - me[0]) + (ob[2] - ob[0]) + 2.0 * rc < 0.5 * l;
+            for (k, p) in pos.iter().enumerate() {
+                for q in &other.pos {
+                    let dx = if one_image {
+                        p[0] + shift - q[0]
+                    } else {
+                        wrap_dx(p[0] - q[0], l)
+                    };
+                    let dy = p[1] - q[1];
+                    let r2 = dx * dx + dy * dy;
+                    if r2 < rc * rc {
+                        let r = r2.sqrt().max(1e-30);
+                        let f = repulsion(spec, r);
+                        out[k][0] += f * dx / r;
+                        out[k][1] += f * dy / r;
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The searches that pass over cells, nodes and pairs out of range skip nothing that
+    /// counts: on 80 cells crowded together and pushed against the walls and each other, the
+    /// contact forces equal the brute-force sums to the bit.
+    #[test]
+    fn contact_search_skips_only_what_is_out_of_range() {
+        let mut case = Case::parse(include_str!("../cases/paper/asym_hct80.ron"), "hct80")
+            .expect("the shipped case parses");
+        case.lattice.dx_m = 0.5e-6;
+        let scene = Scene::new(case, "test").expect("the case is valid");
+        let mut sim = crate::sim::Simulation::<f64>::new(scene);
+        let sys = sim.cells_mut().expect("the case has cells");
+        // Squeeze: every cell moves towards its left neighbour, and every other one towards
+        // the nearer parent wall, the others towards the axis (and the other file), by
+        // seeded amounts, so that walls and neighbours on every side come within the contact
+        // range (some nodes end up inside a wall or another cell, which the search must see).
+        let mut lcg = Lcg(7);
+        for (k, c) in sys.cells.iter_mut().enumerate() {
+            let cen = c.centroid();
+            let outward = if cen[1] < 20e-6 { -1.0 } else { 1.0 };
+            let toward_wall = if k % 2 == 0 { outward } else { -outward };
+            let (sx, sy) = (
+                -0.6e-6 * (1.0 + lcg.next_sym()),
+                1.2e-6 * (1.0 + lcg.next_sym()),
+            );
+            for p in &mut c.pos {
+                p[0] += sx;
+                p[1] += toward_wall * sy;
+            }
+        }
+        sys.snapshot_for_contact();
+        let contact = Contact {
+            spec: sys.contact,
+            wall: &sys.wall,
+            box_length_m: sys.box_length_m,
+            boxes: &sys.boxes,
+            pos: &sys.all_pos,
+            starts: &sys.starts,
+        };
+        let (mut wall_or_cell, mut total) = (0, 0);
+        let mut got = Vec::new();
+        for ci in 0..sys.cells.len() {
+            contact.gather(ci, &mut got);
+            let want = contact_by_brute_force(sys, ci);
+            assert_eq!(got.len(), want.len());
+            for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+                assert!(
+                    g[0].to_bits() == w[0].to_bits() && g[1].to_bits() == w[1].to_bits(),
+                    "cell {ci} node {k}: search {g:?}, brute force {w:?}"
+                );
+                total += 1;
+                if w[0] != 0.0 || w[1] != 0.0 {
+                    wall_or_cell += 1;
+                }
+            }
+        }
+        // The squeeze must bring a fair share of nodes into range, and leave most out of it
+        // (else the skipping is not exercised).
+        assert!(
+            wall_or_cell * 20 > total && wall_or_cell * 2 < total,
+            "{wall_or_cell} of {total} nodes feel a contact force"
+        );
+    }
 }
