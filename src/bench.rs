@@ -7,6 +7,7 @@ use crate::case::{
     Case, DomainSpec, DriveSpec, FluidSpec, LatticeSpec, MAGIC_POISEUILLE, MonitorSpec,
     ObserveSpec, OutputSpec, Scene, StopSpec,
 };
+use crate::cells::IbPhases;
 use crate::geometry::{Region, Shape};
 use crate::lattice::{CollisionKind, Precision, Storage, Streaming};
 use crate::sim::Simulation;
@@ -30,6 +31,12 @@ pub struct BenchRecord {
     pub ib_fraction: f64,
     /// The instruction set the lattice kernels ran (`crate::lattice::simd`).
     pub simd: String,
+    /// Scenes with cells: where the IB share goes, in ns per membrane node and step, from one
+    /// more repetition with the phases timed ([`crate::cells::IbPhases`]; the per-cell
+    /// phases add up the threads' times, so on 2 threads they sum to about twice the IB
+    /// share's elapsed time).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ib_phases_ns_per_node: Option<IbPhases>,
 }
 
 /// A benchmark scene.
@@ -179,14 +186,14 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// Median wall time of `reps` repetitions of `steps` steps, and the IB share of the
-/// repetition that took that median time (the mean share if `reps` is even).
+/// Median wall time of `reps` repetitions of `steps` steps, the median IB share, and for a
+/// scene with cells, its IB phases (ns per membrane node and step) over one more repetition.
 fn time_scene<T: Storage>(
     scene: Scene,
     streaming: Option<Streaming>,
     steps: u64,
     reps: usize,
-) -> (usize, usize, f64, f64) {
+) -> (usize, usize, f64, f64, Option<IbPhases>) {
     let (nx, ny) = (scene.grid().nx, scene.grid().ny);
     let mut sim = Simulation::<T>::new(scene);
     if let Some(s) = streaming {
@@ -204,7 +211,17 @@ fn time_scene<T: Storage>(
         .collect();
     let seconds = median(runs.iter().map(|r| r.0).collect());
     let ib_fraction = median(runs.iter().map(|r| r.1).collect());
-    (nx, ny, seconds, ib_fraction)
+    let phases = sim.cells().is_some().then(|| {
+        let cells = sim.cells_mut().expect("checked");
+        cells.time_phases(true);
+        sim.advance(steps);
+        let cells = sim.cells_mut().expect("checked");
+        let node_steps = cells.node_count() as f64 * steps as f64;
+        let p = cells.phases().scaled(1e9 / node_steps);
+        cells.time_phases(false);
+        p
+    });
+    (nx, ny, seconds, ib_fraction, phases)
 }
 
 /// Run one scene `reps` times in the current rayon pool.
@@ -212,7 +229,7 @@ pub fn run_scene(b: &BenchScene, reps: usize) -> BenchRecord {
     let scene = Scene::new(b.case.clone(), "bench").expect("benchmark scenes are valid");
     let fluid = scene.geometry.fluid_nodes() as f64;
     let precision = scene.case.lattice.precision;
-    let (nx, ny, seconds, ib_fraction) = match precision {
+    let (nx, ny, seconds, ib_fraction, ib_phases_ns_per_node) = match precision {
         Precision::F32 => time_scene::<f32>(scene, b.streaming, b.steps, reps),
         Precision::F64 => time_scene::<f64>(scene, b.streaming, b.steps, reps),
     };
@@ -229,5 +246,6 @@ pub fn run_scene(b: &BenchScene, reps: usize) -> BenchRecord {
         fluid_mlups: updates * fluid,
         ib_fraction,
         simd: crate::lattice::simd::Simd::active().name().into(),
+        ib_phases_ns_per_node,
     }
 }

@@ -170,6 +170,9 @@ pub struct Cell {
     stencils: Vec<ib::Stencil>,
     /// This cell's spread force density (scratch, reused every step).
     patch: ib::Patch,
+    /// Seconds in membrane forces, contact, stencils, spreading and interpolating and moving
+    /// while phase timing is on ([`CellSystem::time_phases`])).
+    phase_s: [f64; 5],
 }
 
 impl Cell {
@@ -289,6 +292,64 @@ pub struct CellSystem {
     boxes: Vec<[f64; 4]>,
     all_pos: Vec<[f64; 2]>,
     starts: Vec<usize>,
+    /// Whether the phases of the step are timed, and the seconds spent adding the patches.
+    timing: bool,
+    add_s: f64,
+}
+
+/// Wall time of the cells' part of the step by phase (s), summed since
+/// [`CellSystem::time_phases`] switched it on: where the immersed-boundary share goes. The
+/// clock is read five times per cell and step (about 1 ns per membrane node), so `rbcflow
+/// bench` measures this on a repetition of its own, not on the timed ones.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct IbPhases {
+    /// Stretch, bending and area forces (eqs. 9-12).
+    pub membrane: f64,
+    /// Wall and cell-cell repulsion.
+    pub contact: f64,
+    /// The kernel's weights and support of every node.
+    pub stencils: f64,
+    /// Spreading each cell's forces onto its patch.
+    pub spread: f64,
+    /// Adding the patches onto the lattice's force field.
+    pub add_patches: f64,
+    /// Interpolating the velocities, moving the nodes, recording passages.
+    pub interpolate_move: f64,
+}
+
+impl IbPhases {
+    /// Every phase times `k`.
+    pub fn scaled(self, k: f64) -> IbPhases {
+        IbPhases {
+            membrane: self.membrane * k,
+            contact: self.contact * k,
+            stencils: self.stencils * k,
+            spread: self.spread * k,
+            add_patches: self.add_patches * k,
+            interpolate_move: self.interpolate_move * k,
+        }
+    }
+
+    pub fn total(&self) -> f64 {
+        self.membrane
+            + self.contact
+            + self.stencils
+            + self.spread
+            + self.add_patches
+            + self.interpolate_move
+    }
+}
+
+/// Run `f`, adding its wall time to `acc` if `on`.
+#[inline]
+fn timed<R>(on: bool, acc: &mut f64, f: impl FnOnce() -> R) -> R {
+    if !on {
+        return f();
+    }
+    let t0 = std::time::Instant::now();
+    let r = f();
+    *acc += t0.elapsed().as_secs_f64();
+    r
 }
 
 /// Deterministic uniform numbers in [-1, 1) (64-bit LCG, Knuth's constants).
@@ -482,6 +543,7 @@ impl CellSystem {
                     centroid_m: c0,
                     stencils: Vec::new(),
                     patch: ib::Patch::default(),
+                    phase_s: [0.0; 5],
                 });
             }
         }
@@ -512,6 +574,8 @@ impl CellSystem {
             boxes: vec![],
             all_pos: vec![],
             starts: vec![],
+            timing: false,
+            add_s: 0.0,
         };
         for c in &mut sys.cells {
             c.crossings = sys_crossings(c.centroid()[0], station.x_m, l);
@@ -578,7 +642,7 @@ impl CellSystem {
             pos: &self.all_pos,
             starts: &self.starts,
         });
-        let kernel = self.kernel;
+        let (kernel, on) = (self.kernel, self.timing);
         for_each_cell(&mut self.cells, parallel, |ci, c| {
             // One scratch per worker thread, not per cell: it stays in L1 from one cell to the
             // next, where 80 cells' own scratch would come in from memory every step.
@@ -586,22 +650,61 @@ impl CellSystem {
                 static SCRATCH: std::cell::RefCell<(membrane::ForceScratch, Vec<[f64; 2]>)> =
                     std::cell::RefCell::new(Default::default());
             }
+            let [t_membrane, t_contact, t_stencils, t_spread, _] = &mut c.phase_s;
             SCRATCH.with(|s| {
                 let (scratch, extra) = &mut *s.borrow_mut();
-                membrane::forces_with(&c.params, &c.pos, &mut c.force, scratch);
+                timed(on, t_membrane, || {
+                    membrane::forces_with(&c.params, &c.pos, &mut c.force, scratch)
+                });
                 if let Some(contact) = &contact {
-                    contact.gather(ci, extra);
-                    for (f, e) in c.force.iter_mut().zip(extra.iter()) {
-                        f[0] += e[0];
-                        f[1] += e[1];
-                    }
+                    timed(on, t_contact, || {
+                        contact.gather(ci, extra);
+                        for (f, e) in c.force.iter_mut().zip(extra.iter()) {
+                            f[0] += e[0];
+                            f[1] += e[1];
+                        }
+                    });
                 }
             });
-            ib::stencils(kernel, grid, &c.pos, &mut c.stencils);
-            c.patch.spread(grid, &c.stencils, &c.force, scale);
+            timed(on, t_stencils, || {
+                ib::stencils(kernel, grid, &c.pos, &mut c.stencils)
+            });
+            timed(on, t_spread, || {
+                c.patch.spread(grid, &c.stencils, &c.force, scale)
+            });
         });
         self.stencils_fresh = true;
-        ib::add_patches(grid, &self.cells, |c| &c.patch, fx, fy, dirty);
+        let cells = &self.cells;
+        timed(on, &mut self.add_s, || {
+            ib::add_patches(grid, cells, |c| &c.patch, fx, fy, dirty)
+        });
+    }
+
+    /// Start timing the phases of the step (`on`), from zero, or stop.
+    pub fn time_phases(&mut self, on: bool) {
+        self.timing = on;
+        self.add_s = 0.0;
+        for c in &mut self.cells {
+            c.phase_s = [0.0; 5];
+        }
+    }
+
+    /// The phases' seconds since [`CellSystem::time_phases`] switched timing on. The per-cell
+    /// phases are summed over the cells (on several threads, the threads' times added up);
+    /// adding the patches, which runs over rows, is its elapsed time.
+    pub fn phases(&self) -> IbPhases {
+        let mut p = IbPhases {
+            add_patches: self.add_s,
+            ..Default::default()
+        };
+        for c in &self.cells {
+            p.membrane += c.phase_s[0];
+            p.contact += c.phase_s[1];
+            p.stencils += c.phase_s[2];
+            p.spread += c.phase_s[3];
+            p.interpolate_move += c.phase_s[4];
+        }
+        p
     }
 
     /// Interpolate node velocities from `ux`, `uy` (lattice units, times `vel_scale` gives
@@ -623,7 +726,9 @@ impl CellSystem {
         let parallel = self.node_count() >= PARALLEL_NODES;
         let fresh = self.stencils_fresh;
         self.stencils_fresh = false;
+        let on = self.timing;
         for_each_cell(&mut self.cells, parallel, |_, c| {
+            let t0 = on.then(std::time::Instant::now);
             if !fresh {
                 ib::stencils(kernel, grid, &c.pos, &mut c.stencils);
             }
@@ -673,6 +778,9 @@ impl CellSystem {
             }
             if c.transit_s.is_none() && cen[0] - c.start_centroid[0] >= l {
                 c.transit_s = Some(crossed_at(c.start_centroid[0] + l));
+            }
+            if let Some(t0) = t0 {
+                c.phase_s[4] += t0.elapsed().as_secs_f64();
             }
         });
     }

@@ -163,6 +163,41 @@ fn cell_results_do_not_depend_on_the_thread_count() {
     assert_eq!(run(1), run(2));
 }
 
+/// Timing the IB phases (for `rbcflow bench`) reads clocks and changes nothing: the state
+/// after some steps is the same to the bit with the timing on, on 2 threads, and every phase
+/// was seen to take time.
+#[test]
+fn timing_the_ib_phases_changes_no_result() {
+    let run = |timed: bool| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut case = common::case("paper/sym_hct44.ron");
+            case.lattice.dx_m = 0.5e-6;
+            let mut sim = Simulation::<f64>::new(Scene::new(case, "hct44").unwrap());
+            sim.cells_mut().unwrap().time_phases(timed);
+            sim.advance(40);
+            (sim.state_digest(), sim.cells().unwrap().phases())
+        })
+    };
+    let (plain, none) = run(false);
+    let (timed, phases) = run(true);
+    assert_eq!(plain, timed);
+    assert_eq!(none.total(), 0.0, "nothing is timed unless asked");
+    for (name, t) in [
+        ("membrane", phases.membrane),
+        ("contact", phases.contact),
+        ("stencils", phases.stencils),
+        ("spread", phases.spread),
+        ("add_patches", phases.add_patches),
+        ("interpolate_move", phases.interpolate_move),
+    ] {
+        assert!(t > 0.0 && t.is_finite(), "phase {name}: {t} s");
+    }
+}
+
 /// The paper's hematocrits: cell area over fluid area, about 3.2 / 6.4 / 17.6 / 32 %.
 #[test]
 fn hematocrit_series_matches_the_paper() {
