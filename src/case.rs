@@ -717,9 +717,11 @@ pub fn available_memory_bytes() -> Option<u64> {
 /// the two-grid kernel. Lattices that fit in cache run faster than these.
 pub const ONE_THREAD_FLUID_MLUPS: [f64; 4] = [165.0, 345.0, 92.0, 185.0];
 /// Immersed-boundary work per membrane node and step on one thread (membrane and contact
-/// forces, weights, spreading, interpolation): hct32_asym's IB share on the same machine
-/// (66 ns per node on 2 threads at commit 1a7c210), doubled.
-pub const ONE_THREAD_IB_NS_PER_NODE: f64 = 130.0;
+/// forces, weights, spreading, interpolation): hct32_asym's IB share on the same machine,
+/// measured on one thread (`rbcflow bench --only hct32_asym --threads 1`: ib_fraction times
+/// the step time over its 6080 nodes; 0.58 ms per step, median of 7 rounds of
+/// `validation/ab.py --threads 1 --no-run8`, in the commit that set this value).
+pub const ONE_THREAD_IB_NS_PER_NODE: f64 = 96.0;
 
 /// One thread's wall time for `steps` steps of `fluid` fluid nodes and `membrane_nodes`
 /// membrane nodes, with the given kernel.
@@ -773,8 +775,8 @@ mod tests {
         assert!((base - 1000.0 * 50_000.0 / 165e6).abs() < 1e-12);
         assert!(t(0, Precision::F32, WallRule::HalfWay) < base);
         assert!(t(0, Precision::F64, WallRule::Bouzidi) > base);
-        // 608 membrane nodes add 1000 x 608 x 130 ns.
+        // 608 membrane nodes add 1000 x 608 x the IB cost per node.
         let cells = t(608, Precision::F64, WallRule::HalfWay) - base;
-        assert!((cells - 1000.0 * 608.0 * 130e-9).abs() < 1e-12);
+        assert!((cells - 1000.0 * 608.0 * ONE_THREAD_IB_NS_PER_NODE * 1e-9).abs() < 1e-12);
     }
 }

@@ -170,8 +170,8 @@ pub struct Cell {
     stencils: Vec<ib::Stencil>,
     /// This cell's spread force density (scratch, reused every step).
     patch: ib::Patch,
-    /// Seconds in membrane forces, contact, stencils, spreading and interpolating and moving
-    /// while phase timing is on ([`CellSystem::time_phases`])).
+    /// Seconds in membrane forces, contact, stencils, spreading, and interpolating and moving
+    /// while phase timing is on ([`CellSystem::time_phases`]).
     phase_s: [f64; 5],
 }
 
@@ -297,10 +297,14 @@ pub struct CellSystem {
     add_s: f64,
 }
 
-/// Wall time of the cells' part of the step by phase (s), summed since
-/// [`CellSystem::time_phases`] switched it on: where the immersed-boundary share goes. The
-/// clock is read five times per cell and step (about 1 ns per membrane node), so `rbcflow
-/// bench` measures this on a repetition of its own, not on the timed ones.
+/// Time in the cells' part of the step by phase (s), summed since [`CellSystem::time_phases`]
+/// switched it on: where the immersed-boundary share goes. The per-cell phases are timed cell
+/// by cell and summed over the cells, so on several threads they add up the threads' times;
+/// `add_patches`, which runs over rows, is elapsed time. The two kinds do not add up to a
+/// total, and the serial copy of the positions for contact and the loop's own bookkeeping
+/// are in neither. The clock is read ten times per cell and step (a few ns per membrane
+/// node), so `rbcflow bench` measures this on a repetition of its own, not on the timed
+/// ones.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct IbPhases {
     /// Stretch, bending and area forces (eqs. 9-12).
@@ -313,7 +317,8 @@ pub struct IbPhases {
     pub spread: f64,
     /// Adding the patches onto the lattice's force field.
     pub add_patches: f64,
-    /// Interpolating the velocities, moving the nodes, recording passages.
+    /// Interpolating the velocities, moving the nodes, recording passages (and recomputing
+    /// the stencils, on a step whose positions changed since the spreading).
     pub interpolate_move: f64,
 }
 
@@ -328,15 +333,6 @@ impl IbPhases {
             add_patches: self.add_patches * k,
             interpolate_move: self.interpolate_move * k,
         }
-    }
-
-    pub fn total(&self) -> f64 {
-        self.membrane
-            + self.contact
-            + self.stencils
-            + self.spread
-            + self.add_patches
-            + self.interpolate_move
     }
 }
 
@@ -923,17 +919,8 @@ impl Contact<'_> {
         let cen = [0.5 * (me[0] + me[2]), 0.5 * (me[1] + me[3])];
         let radius = 0.5 * (me[2] - me[0]).hypot(me[3] - me[1]);
         let (dc, _) = wall.at(cen[0], cen[1]);
-        let margin = rc + 2.0 * wall.spacing_m();
-        if dc <= radius + margin {
-            // The same bound node by node: a node closer to the box centre than
-            // `dc - margin` is out of range too (on a cell beside a wall, the side away from it).
-            let inner = dc - margin;
-            let inner2 = if inner > 0.0 { inner * inner } else { -1.0 };
+        if dc <= radius + rc + 2.0 * wall.spacing_m() {
             for (k, p) in pos.iter().enumerate() {
-                let (ex, ey) = (p[0] - cen[0], p[1] - cen[1]);
-                if ex * ex + ey * ey < inner2 {
-                    continue;
-                }
                 let Some((d, n)) = wall.at_if_closer(p[0], p[1]) else {
                     continue; // at least rc from the walls: no force
                 };
@@ -996,8 +983,9 @@ mod tests {
     use crate::case::{Case, Scene};
 
     /// The contact forces of every cell with nothing skipped: every node looked up in the
-    /// wall distance, every other cell's every node visited, each pair's image taken as
-    /// [`Contact::gather`] takes it where it does not skip.
+    /// wall distance, every other cell's every node visited. It takes each pair's periodic
+    /// image and the force formulas as [`Contact::gather`] does (so it checks the skipping,
+    /// not those).
     fn contact_by_brute_force(sys: &CellSystem, ci: usize) -> Vec<[f64; 2]> {
         let (spec, l) = (&sys.contact, sys.box_length_m);
         let rc = spec.range_m;
@@ -1044,14 +1032,27 @@ mod tests {
         out
     }
 
-    /// The searches that pass over cells, nodes and pairs out of range skip nothing that
-    /// counts: on 80 cells crowded together and pushed against the walls and each other, the
-    /// contact forces equal the brute-force sums to the bit.
+    /// The searches that pass over cells and pairs out of range skip nothing that counts: on
+    /// cells crowded together and pushed against the walls and each other, the contact forces
+    /// equal the brute-force sums to the bit: 80 cells at the default range, and 16 at a range
+    /// of several spacings (where the wall distance field is sampled furthest out).
     #[test]
     fn contact_search_skips_only_what_is_out_of_range() {
-        let mut case = Case::parse(include_str!("../cases/paper/asym_hct80.ron"), "hct80")
-            .expect("the shipped case parses");
+        check_contact_search(include_str!("../cases/paper/asym_hct80.ron"), None);
+        // (At this range 80 cells do not fit: placement keeps them a range apart.)
+        check_contact_search(include_str!("../cases/paper/asym_hct16.ron"), Some(2.4e-6));
+    }
+
+    fn check_contact_search(case_ron: &str, range_m: Option<f64>) {
+        let mut case = Case::parse(case_ron, "hct").expect("the shipped case parses");
         case.lattice.dx_m = 0.5e-6;
+        if let Some(r) = range_m {
+            case.cells
+                .as_mut()
+                .expect("the case has cells")
+                .contact
+                .range_m = r;
+        }
         let scene = Scene::new(case, "test").expect("the case is valid");
         let mut sim = crate::sim::Simulation::<f64>::new(scene);
         let sys = sim.cells_mut().expect("the case has cells");
@@ -1082,7 +1083,7 @@ mod tests {
             pos: &sys.all_pos,
             starts: &sys.starts,
         };
-        let (mut wall_or_cell, mut total) = (0, 0);
+        let (mut in_range, mut total) = (0, 0);
         let mut got = Vec::new();
         for ci in 0..sys.cells.len() {
             contact.gather(ci, &mut got);
@@ -1091,19 +1092,19 @@ mod tests {
             for (k, (g, w)) in got.iter().zip(&want).enumerate() {
                 assert!(
                     g[0].to_bits() == w[0].to_bits() && g[1].to_bits() == w[1].to_bits(),
-                    "cell {ci} node {k}: search {g:?}, brute force {w:?}"
+                    "range {range_m:?}, cell {ci} node {k}: search {g:?}, brute force {w:?}"
                 );
                 total += 1;
                 if w[0] != 0.0 || w[1] != 0.0 {
-                    wall_or_cell += 1;
+                    in_range += 1;
                 }
             }
         }
-        // The squeeze must bring a fair share of nodes into range, and leave most out of it
-        // (else the skipping is not exercised).
+        // The squeeze must bring a fair share of nodes into range and leave a fair share out
+        // of it, else the skipping is not exercised.
         assert!(
-            wall_or_cell * 20 > total && wall_or_cell * 2 < total,
-            "{wall_or_cell} of {total} nodes feel a contact force"
+            in_range * 20 > total && (total - in_range) * 20 > total,
+            "range {range_m:?}: {in_range} of {total} nodes feel a contact force"
         );
     }
 }

@@ -177,7 +177,9 @@ fn timing_the_ib_phases_changes_no_result() {
             let mut case = common::case("paper/sym_hct44.ron");
             case.lattice.dx_m = 0.5e-6;
             let mut sim = Simulation::<f64>::new(Scene::new(case, "hct44").unwrap());
-            sim.cells_mut().unwrap().time_phases(timed);
+            if timed {
+                sim.cells_mut().unwrap().time_phases(true);
+            }
             sim.advance(40);
             (sim.state_digest(), sim.cells().unwrap().phases())
         })
@@ -185,7 +187,11 @@ fn timing_the_ib_phases_changes_no_result() {
     let (plain, none) = run(false);
     let (timed, phases) = run(true);
     assert_eq!(plain, timed);
-    assert_eq!(none.total(), 0.0, "nothing is timed unless asked");
+    assert_eq!(
+        none,
+        rbcflow::cells::IbPhases::default(),
+        "nothing is timed unless asked"
+    );
     for (name, t) in [
         ("membrane", phases.membrane),
         ("contact", phases.contact),

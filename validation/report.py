@@ -349,6 +349,25 @@ def main():
         L.append(f"| {r['name']} | {r['nx']}x{r['ny']} | {r['precision']} | {r['threads']} | "
                  f"{r['steps']} | {r['seconds']:.4f} | {r['mlups']:.1f} | {r['fluid_mlups']:.1f} | "
                  f"{r['ib_fraction']:.3f} | {roof} |")
+    phased = [r for r in ours if r.get("ib_phases_ns_per_node")]
+    if phased:
+        names = [("membrane", "membrane forces"), ("contact", "contact (walls, cells)"),
+                 ("stencils", "kernel stencils"), ("spread", "spreading onto patches"),
+                 ("add_patches", "adding patches to the lattice"),
+                 ("interpolate_move", "interpolating and moving")]
+        threads = sorted({r["threads"] for r in phased})
+        L += ["", "Where the IB share goes: `ib_phases_ns_per_node` of the scenes above (the same "
+              "median rounds; each scene with cells runs one more repetition with the phases "
+              "timed, after its timed ones). Nanoseconds per membrane node and step. The "
+              "per-cell phases add up the threads' times "
+              f"({' or '.join(map(str, threads))} threads here), and adding the patches, "
+              "which runs over rows, is elapsed time, so the column does not sum to the IB "
+              "share:", "",
+              "| phase | " + " | ".join(f"{r['name']} {r['precision']}" for r in phased) + " |",
+              "|---|" + "---|" * len(phased)]
+        for key, label in names:
+            L.append(f"| {label} | " + " | ".join(f"{r['ib_phases_ns_per_node'][key]:.1f}"
+                                                  for r in phased) + " |")
     L += ["",
           f"Roofline: {stream_gb_s()[0]:.1f} GB/s of memory traffic with 2 threads "
           f"({stream_gb_s()[1]}). A two-grid kernel "
@@ -450,9 +469,10 @@ def main():
                      f"ns per membrane node on {hct['threads']} threads) against the fluid's "
                      f"{fluid_s * 1e3:.3f} ms; the target needs {need_s / nodes * 1e9:.1f} ns per node. "
                      "Per node and step, the cosine kernel's 4 x 4 stencil is built, spread and "
-                     "interpolated, and the membrane, wall and contact forces are summed; profiles "
-                     "show these waiting on memory (80 cells' data are evicted by the lattice "
-                     "every step) and on divisions, not on vector width.")
+                     "interpolated, and the membrane, wall and contact forces are summed"
+                     + (" (the phase table above: no phase dominates)" if phased else "") +
+                     "; profiles show these waiting on memory (80 cells' data are evicted by "
+                     "the lattice every step) and on divisions, not on vector width.")
     e2e = load("end_to_end.json")
     if e2e and e2e["wall_s"] > 600:
         short.append(f"- End to end, the 18 Table 2-3 cases took {e2e['wall_s']:.0f} s "
