@@ -287,6 +287,17 @@ pub fn describe(scene: &Scene) -> String {
             "accuracy    none: the study's run at exactly these settings ({measured_at}) \
              stopped early ({status}), measured on the {scene}\n"
         ),
+        // Only the cell study's reference run has a dx sensitivity in place of an error.
+        Some(Expected {
+            coarser_dx_difference: Some(d),
+            measured_at,
+            scene,
+            ..
+        }) => format!(
+            "accuracy    about {d:.1e} in the cell speed: these are the settings of the \
+             study's reference run ({measured_at}), measured on the {scene}; twice their dx \
+             moves the speed by {d:.1e}, about their own error if the walls' first order holds\n"
+        ),
         Some(e) => {
             let mut s = format!(
                 "accuracy    {:.1e} in the {} ({}{}), measured on the {}",
@@ -302,12 +313,6 @@ pub fn describe(scene: &Scene) -> String {
             );
             if let Some(p) = e.parent_flux_error {
                 s += &format!("; parent flux {p:.1e}");
-            }
-            if let Some(d) = e.coarser_dx_difference {
-                s += &format!(
-                    "; this is the study's reference, and twice its dx moves the speed by \
-                     {d:.1e}, about its own error if the walls' first order holds"
-                );
             }
             s + "\n"
         }
@@ -335,6 +340,13 @@ mod tests {
         assert!(e.exact && e.error == Some(0.0));
         let d = e.coarser_dx_difference.expect("a dx sensitivity");
         assert!(d > 1e-4 && d < 1e-1, "{d}");
+        // `info` leads with that figure, not with the zero.
+        let line = describe(&scene);
+        assert!(
+            line.starts_with(&format!("accuracy    about {d:.1e} in the cell speed: "))
+                && line.contains("reference run"),
+            "{line}"
+        );
         // Another point of the study has a difference of its own, and no such note.
         case.lattice.tau = 2.0;
         let e = expected(&Scene::new(case.clone(), "sym_s0.7_h5").unwrap()).expect("measured");
