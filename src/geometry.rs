@@ -358,8 +358,13 @@ mod tests {
 /// half-way bounce-back sees it: at a fluid node, `d = min |x - x_s| - dx/2` over solid nodes
 /// `x_s`; at a solid node, `d = -(min |x - x_f| - dx/2)` over fluid nodes. The y edges of the
 /// box count as walls (a row of solid nodes just outside). Distances are searched within a
-/// band of `band_nodes` spacings; farther away `d` saturates at the band width. This is exact
-/// for straight axis-aligned walls and within a fraction of `dx` of the staircased ellipses.
+/// square window of `band_nodes` spacings each way, and the node distance `min |x - x_s|` is
+/// capped at `band_nodes` spacings: a window's corners reach further than its sides, and
+/// without the cap a node just beyond the band could read a farther in-window node. Capped,
+/// the node values are exactly `min(D, band) - dx/2` for the true node distance `D`, which
+/// changes by at most one spacing per spacing (what the contact search's bounds assume); `d`
+/// saturates at `band - dx/2` ([`WallDistance::band_m`]). This is exact for straight
+/// axis-aligned walls and within a fraction of `dx` of the staircased ellipses.
 #[derive(Clone, Debug)]
 pub struct WallDistance {
     grid: Grid,
@@ -397,18 +402,17 @@ impl WallDistance {
                         }
                     }
                 }
-                let dist = if best2 == i64::MAX {
-                    (r as f64 + 0.5) * g.dx_m
-                } else {
-                    (best2 as f64).sqrt() * g.dx_m
-                } - 0.5 * g.dx_m;
+                // Every node within r spacings lies in the window, so below the cap the
+                // search is exact; above it (nothing found, or only a corner of the window)
+                // the true distance is beyond the cap too.
+                let dist = (best2 as f64).sqrt().min(r as f64) * g.dx_m - 0.5 * g.dx_m;
                 d[(j * nx + i) as usize] = if me { -dist } else { dist };
             }
         }
         let mut w = WallDistance {
             grid: g,
             d,
-            band_m: r as f64 * g.dx_m,
+            band_m: r as f64 * g.dx_m - 0.5 * g.dx_m,
             near: vec![],
         };
         w.set_near(f64::INFINITY);
@@ -543,6 +547,77 @@ mod wall_distance_tests {
         // inside the wall it is negative
         let (d, _) = w.at(1.3 * um, 4.5 * um);
         assert!(d < 0.0);
+    }
+
+    /// The node distances change by at most one spacing per spacing (the bound the contact
+    /// search relies on), and saturate at the band: on the paper's asymmetric bifurcation
+    /// (tilted ellipse walls) with a narrow band, where the search window's corners reach
+    /// beyond it.
+    #[test]
+    fn wall_distance_is_one_lipschitz_and_saturates_at_the_band() {
+        let um = 1e-6;
+        let grid = Grid {
+            nx: 280,
+            ny: 80,
+            dx_m: 0.5 * um,
+            origin_m: (0.0, 0.0),
+        };
+        let g = Geometry::sample(
+            grid,
+            &[
+                Region::Union(Shape::Strip {
+                    y_min_m: 10.0 * um,
+                    y_max_m: 30.0 * um,
+                }),
+                Region::Union(Shape::Ellipse {
+                    centre_m: (70.0 * um, 20.0 * um),
+                    semi_axes_m: (34.0 * um, 18.0 * um),
+                }),
+                Region::Difference(Shape::Ellipse {
+                    centre_m: (70.0 * um, 23.0 * um),
+                    semi_axes_m: (20.0 * um, 8.0 * um),
+                }),
+            ],
+        );
+        for band in [3, 5, 8] {
+            let w = WallDistance::new(&g, band);
+            let dx = grid.dx_m;
+            assert!((w.band_m() - (band as f64 - 0.5) * dx).abs() < 1e-9 * dx);
+            let d = |i: usize, j: usize| w.d[j * grid.nx + i];
+            let mut saturated = 0;
+            for j in 0..grid.ny {
+                for i in 0..grid.nx {
+                    assert!(d(i, j).abs() <= w.band_m(), "band {band}: node ({i}, {j})");
+                    saturated += (d(i, j).abs() == w.band_m()) as usize;
+                    let ip = (i + 1) % grid.nx;
+                    for (a, b, len) in [
+                        (ip, j, 1.0),
+                        (i, j + 1, 1.0),
+                        (ip, j + 1, std::f64::consts::SQRT_2),
+                    ] {
+                        if b >= grid.ny {
+                            continue;
+                        }
+                        // Across a wall the signed distance jumps by the gap between the
+                        // fluid's and the solid's half-spacing offsets: compare magnitudes
+                        // on one side only.
+                        if (d(i, j) > 0.0) != (d(a, b) > 0.0) {
+                            continue;
+                        }
+                        let jump = (d(i, j) - d(a, b)).abs();
+                        assert!(
+                            jump <= len * dx * (1.0 + 1e-12),
+                            "band {band}: nodes ({i}, {j}) and ({a}, {b}) differ by {} dx",
+                            jump / dx
+                        );
+                    }
+                }
+            }
+            assert!(
+                saturated > 0,
+                "band {band}: the band must be reached somewhere"
+            );
+        }
     }
 
     #[test]
