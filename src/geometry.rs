@@ -562,23 +562,7 @@ mod wall_distance_tests {
             dx_m: 0.5 * um,
             origin_m: (0.0, 0.0),
         };
-        let g = Geometry::sample(
-            grid,
-            &[
-                Region::Union(Shape::Strip {
-                    y_min_m: 10.0 * um,
-                    y_max_m: 30.0 * um,
-                }),
-                Region::Union(Shape::Ellipse {
-                    centre_m: (70.0 * um, 20.0 * um),
-                    semi_axes_m: (34.0 * um, 18.0 * um),
-                }),
-                Region::Difference(Shape::Ellipse {
-                    centre_m: (70.0 * um, 23.0 * um),
-                    semi_axes_m: (20.0 * um, 8.0 * um),
-                }),
-            ],
-        );
+        let g = Geometry::sample(grid, &crate::bench::bifurcation_regions(23.0 * um));
         for band in [3, 5, 8] {
             let w = WallDistance::new(&g, band);
             let dx = grid.dx_m;

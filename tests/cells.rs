@@ -138,19 +138,25 @@ fn cells_overlapping_walls_are_refused() {
     );
 }
 
+/// Run `f` on the hct44 case (symmetric, 44 cells, dx 0.5 um) in a pool of `threads`.
+fn with_hct44<R: Send>(threads: usize, f: impl FnOnce(Simulation<f64>) -> R + Send) -> R {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut case = common::case("paper/sym_hct44.ron");
+        case.lattice.dx_m = 0.5e-6;
+        f(Simulation::<f64>::new(Scene::new(case, "hct44").unwrap()))
+    })
+}
+
 /// Cells crowd the parent channel (44 cells, Hct 17.8 %): the membrane work runs in parallel,
 /// and the positions after some steps are bit-for-bit the same with 1 and 2 threads.
 #[test]
 fn cell_results_do_not_depend_on_the_thread_count() {
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let mut case = common::case("paper/sym_hct44.ron");
-            case.lattice.dx_m = 0.5e-6;
-            let mut sim = Simulation::<f64>::new(Scene::new(case, "hct44").unwrap());
+        with_hct44(threads, |mut sim| {
             sim.advance(60);
             sim.cells()
                 .unwrap()
@@ -169,14 +175,7 @@ fn cell_results_do_not_depend_on_the_thread_count() {
 #[test]
 fn timing_the_ib_phases_changes_no_result() {
     let run = |timed: bool| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let mut case = common::case("paper/sym_hct44.ron");
-            case.lattice.dx_m = 0.5e-6;
-            let mut sim = Simulation::<f64>::new(Scene::new(case, "hct44").unwrap());
+        with_hct44(2, |mut sim| {
             if timed {
                 sim.cells_mut().unwrap().time_phases(true);
             }
