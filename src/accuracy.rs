@@ -290,13 +290,19 @@ pub fn describe(scene: &Scene) -> String {
         // Only the cell study's reference run has a dx sensitivity in place of an error.
         Some(Expected {
             coarser_dx_difference: Some(d),
+            exact,
             measured_at,
             scene,
             ..
         }) => format!(
-            "accuracy    about {d:.1e} in the cell speed: these are the settings of the \
-             study's reference run ({measured_at}), measured on the {scene}; twice their dx \
-             moves the speed by {d:.1e}, about their own error if the walls' first order holds\n"
+            "accuracy    about {d:.1e} in the cell speed: {} the study's reference run \
+             ({measured_at}), measured on the {scene}; twice its dx moves the speed by {d:.1e}, \
+             about its own error if the walls' first order holds\n",
+            if exact {
+                "these are the settings of"
+            } else {
+                "the nearest point is"
+            }
         ),
         Some(e) => {
             let mut s = format!(
@@ -345,6 +351,15 @@ mod tests {
         assert!(
             line.starts_with(&format!("accuracy    about {d:.1e} in the cell speed: "))
                 && line.contains("reference run"),
+            "{line}"
+        );
+        // Settings near the reference but not at it are quoted as its neighbours.
+        case.lattice.tau = 1.2;
+        let near = Scene::new(case.clone(), "sym_s0.7_h5").unwrap();
+        let line = describe(&near);
+        assert!(
+            line.starts_with("accuracy    about ")
+                && line.contains("the nearest point is the study's reference run"),
             "{line}"
         );
         // Another point of the study has a difference of its own, and no such note.

@@ -911,26 +911,21 @@ impl Contact<'_> {
         out.resize(pos.len(), [0.0; 2]);
         let rc = contact.range_m;
         let rc2 = rc * rc;
-        // The wall distance changes by at most one metre per metre (and the bilinear lookup
-        // adds at most a spacing of error), so a cell whose centroid is further from the walls
-        // than its radius plus the range plus a margin has no node in range, and its nodes are
-        // not looked up.
         let me = boxes[ci];
-        let cen = [0.5 * (me[0] + me[2]), 0.5 * (me[1] + me[3])];
-        let radius = 0.5 * (me[2] - me[0]).hypot(me[3] - me[1]);
-        let (dc, _) = wall.at(cen[0], cen[1]);
-        if dc <= radius + rc + 2.0 * wall.spacing_m() {
-            for (k, p) in pos.iter().enumerate() {
-                let Some((d, n)) = wall.at_if_closer(p[0], p[1]) else {
-                    continue; // at least rc from the walls: no force
-                };
-                if d < rc {
-                    let nn = (n[0] * n[0] + n[1] * n[1]).sqrt();
-                    if nn > 0.0 {
-                        let f = repulsion(contact, d);
-                        out[k][0] += f * n[0] / nn;
-                        out[k][1] += f * n[1] / nn;
-                    }
+        // Every node is looked up; where it is surely out of range, `at_if_closer` reads one
+        // flag. (Skipping a whole cell by the distance at its centre cannot work here: the
+        // distance field saturates a few spacings beyond the range, short of any cell's
+        // radius plus the range.)
+        for (k, p) in pos.iter().enumerate() {
+            let Some((d, n)) = wall.at_if_closer(p[0], p[1]) else {
+                continue; // at least rc from the walls: no force
+            };
+            if d < rc {
+                let nn = (n[0] * n[0] + n[1] * n[1]).sqrt();
+                if nn > 0.0 {
+                    let f = repulsion(contact, d);
+                    out[k][0] += f * n[0] / nn;
+                    out[k][1] += f * n[1] / nn;
                 }
             }
         }

@@ -563,6 +563,7 @@ mod wall_distance_tests {
             origin_m: (0.0, 0.0),
         };
         let g = Geometry::sample(grid, &crate::bench::bifurcation_regions(23.0 * um));
+        let exact = WallDistance::new(&g, 80);
         for band in [3, 5, 8] {
             let w = WallDistance::new(&g, band);
             let dx = grid.dx_m;
@@ -573,14 +574,23 @@ mod wall_distance_tests {
                 for i in 0..grid.nx {
                     assert!(d(i, j).abs() <= w.band_m(), "band {band}: node ({i}, {j})");
                     saturated += (d(i, j).abs() == w.band_m()) as usize;
+                    // Below the cap the values are the exact ones (a band wider than the box).
+                    let k = j * grid.nx + i;
+                    let capped = exact.d[k].signum() * exact.d[k].abs().min(w.band_m());
+                    assert_eq!(
+                        w.d[k].to_bits(),
+                        capped.to_bits(),
+                        "band {band}: ({i}, {j})"
+                    );
                     let ip = (i + 1) % grid.nx;
                     for (a, b, len) in [
                         (ip, j, 1.0),
                         (i, j + 1, 1.0),
                         (ip, j + 1, std::f64::consts::SQRT_2),
+                        (ip, j.wrapping_sub(1), std::f64::consts::SQRT_2),
                     ] {
                         if b >= grid.ny {
-                            continue;
+                            continue; // (j + 1 past the top, or j - 1 below row 0)
                         }
                         // Across a wall the signed distance jumps by the gap between the
                         // fluid's and the solid's half-spacing offsets: compare magnitudes
