@@ -32,9 +32,9 @@ pub struct BenchRecord {
     /// The instruction set the lattice kernels ran (`crate::lattice::simd`).
     pub simd: String,
     /// Scenes with cells: where the IB share goes, in ns per membrane node and step, from one
-    /// more repetition with the phases timed ([`crate::cells::IbPhases`]; the per-cell
-    /// phases add up the threads' times, so on 2 threads they sum to about twice the IB
-    /// share's elapsed time).
+    /// more repetition with the phases timed ([`crate::cells::IbPhases`]: the per-cell
+    /// phases add up the threads' times, adding the patches is elapsed time, so on several
+    /// threads they do not sum to the IB share).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ib_phases_ns_per_node: Option<IbPhases>,
 }
