@@ -170,9 +170,9 @@ pub struct Cell {
     stencils: Vec<ib::Stencil>,
     /// This cell's spread force density (scratch, reused every step).
     patch: ib::Patch,
-    /// Seconds in membrane forces, contact, stencils, spreading, and interpolating and moving
-    /// while phase timing is on ([`CellSystem::time_phases`]).
-    phase_s: [f64; 5],
+    /// This cell's seconds in each per-cell phase while phase timing is on
+    /// ([`CellSystem::time_phases`]; `add_patches` stays zero here).
+    phases: IbPhases,
 }
 
 impl Cell {
@@ -323,6 +323,18 @@ pub struct IbPhases {
 }
 
 impl IbPhases {
+    /// The phases of `self` and `o` added.
+    pub fn plus(self, o: &IbPhases) -> IbPhases {
+        IbPhases {
+            membrane: self.membrane + o.membrane,
+            contact: self.contact + o.contact,
+            stencils: self.stencils + o.stencils,
+            spread: self.spread + o.spread,
+            add_patches: self.add_patches + o.add_patches,
+            interpolate_move: self.interpolate_move + o.interpolate_move,
+        }
+    }
+
     /// Every phase times `k`.
     pub fn scaled(self, k: f64) -> IbPhases {
         IbPhases {
@@ -377,6 +389,28 @@ fn repulsion(c: &ContactSpec, r: f64) -> f64 {
     let r = r.max(0.1 * c.range_m);
     let s = c.range_m / r - 1.0;
     c.strength_n_m * s * s
+}
+
+/// The wall's push on a node at distance `d` (m) with distance gradient `n`, if within range
+/// (and nothing for a NaN distance or a zero gradient).
+#[inline]
+fn wall_push(c: &ContactSpec, d: f64, n: [f64; 2]) -> Option<[f64; 2]> {
+    let nn = (n[0] * n[0] + n[1] * n[1]).sqrt();
+    (d < c.range_m && nn > 0.0).then(|| {
+        let f = repulsion(c, d);
+        [f * n[0] / nn, f * n[1] / nn]
+    })
+}
+
+/// Another cell's node's push on a node `(dx, dy)` (m) away from it, if within range.
+#[inline]
+fn pair_push(c: &ContactSpec, dx: f64, dy: f64) -> Option<[f64; 2]> {
+    let r2 = dx * dx + dy * dy;
+    (r2 < c.range_m * c.range_m).then(|| {
+        let r = r2.sqrt().max(1e-30);
+        let f = repulsion(c, r);
+        [f * dx / r, f * dy / r]
+    })
 }
 
 /// Axis-aligned bounding box (x unwrapped) of a node set.
@@ -539,7 +573,7 @@ impl CellSystem {
                     centroid_m: c0,
                     stencils: Vec::new(),
                     patch: ib::Patch::default(),
-                    phase_s: [0.0; 5],
+                    phases: IbPhases::default(),
                 });
             }
         }
@@ -646,7 +680,13 @@ impl CellSystem {
                 static SCRATCH: std::cell::RefCell<(membrane::ForceScratch, Vec<[f64; 2]>)> =
                     std::cell::RefCell::new(Default::default());
             }
-            let [t_membrane, t_contact, t_stencils, t_spread, _] = &mut c.phase_s;
+            let IbPhases {
+                membrane: t_membrane,
+                contact: t_contact,
+                stencils: t_stencils,
+                spread: t_spread,
+                ..
+            } = &mut c.phases;
             SCRATCH.with(|s| {
                 let (scratch, extra) = &mut *s.borrow_mut();
                 timed(on, t_membrane, || {
@@ -681,7 +721,7 @@ impl CellSystem {
         self.timing = on;
         self.add_s = 0.0;
         for c in &mut self.cells {
-            c.phase_s = [0.0; 5];
+            c.phases = IbPhases::default();
         }
     }
 
@@ -689,18 +729,11 @@ impl CellSystem {
     /// phases are summed over the cells (on several threads, the threads' times added up);
     /// adding the patches, which runs over rows, is its elapsed time.
     pub fn phases(&self) -> IbPhases {
-        let mut p = IbPhases {
+        let p = IbPhases {
             add_patches: self.add_s,
             ..Default::default()
         };
-        for c in &self.cells {
-            p.membrane += c.phase_s[0];
-            p.contact += c.phase_s[1];
-            p.stencils += c.phase_s[2];
-            p.spread += c.phase_s[3];
-            p.interpolate_move += c.phase_s[4];
-        }
-        p
+        self.cells.iter().fold(p, |p, c| p.plus(&c.phases))
     }
 
     /// Interpolate node velocities from `ux`, `uy` (lattice units, times `vel_scale` gives
@@ -776,7 +809,7 @@ impl CellSystem {
                 c.transit_s = Some(crossed_at(c.start_centroid[0] + l));
             }
             if let Some(t0) = t0 {
-                c.phase_s[4] += t0.elapsed().as_secs_f64();
+                c.phases.interpolate_move += t0.elapsed().as_secs_f64();
             }
         });
     }
@@ -910,7 +943,6 @@ impl Contact<'_> {
         out.clear();
         out.resize(pos.len(), [0.0; 2]);
         let rc = contact.range_m;
-        let rc2 = rc * rc;
         let me = boxes[ci];
         // Every node is looked up; where it is surely out of range, `at_if_closer` reads one
         // flag. (Skipping a whole cell by the distance at its centre cannot work here: the
@@ -920,13 +952,9 @@ impl Contact<'_> {
             let Some((d, n)) = wall.at_if_closer(p[0], p[1]) else {
                 continue; // at least rc from the walls: no force
             };
-            if d < rc {
-                let nn = (n[0] * n[0] + n[1] * n[1]).sqrt();
-                if nn > 0.0 {
-                    let f = repulsion(contact, d);
-                    out[k][0] += f * n[0] / nn;
-                    out[k][1] += f * n[1] / nn;
-                }
+            if let Some(push) = wall_push(contact, d, n) {
+                out[k][0] += push[0];
+                out[k][1] += push[1];
             }
         }
         for (oj, &ob) in boxes.iter().enumerate() {
@@ -953,13 +981,9 @@ impl Contact<'_> {
                     } else {
                         wrap_dx(p[0] - q[0], l)
                     };
-                    let dy = p[1] - q[1];
-                    let r2 = dx * dx + dy * dy;
-                    if r2 < rc2 {
-                        let r = r2.sqrt().max(1e-30);
-                        let f = repulsion(contact, r);
-                        out[k][0] += f * dx / r;
-                        out[k][1] += f * dy / r;
+                    if let Some(push) = pair_push(contact, dx, p[1] - q[1]) {
+                        out[k][0] += push[0];
+                        out[k][1] += push[1];
                     }
                 }
             }
@@ -988,13 +1012,9 @@ mod tests {
         let mut out = vec![[0.0; 2]; pos.len()];
         for (k, p) in pos.iter().enumerate() {
             let (d, n) = sys.wall.at(p[0], p[1]);
-            if d < rc {
-                let nn = (n[0] * n[0] + n[1] * n[1]).sqrt();
-                if nn > 0.0 {
-                    let f = repulsion(spec, d);
-                    out[k][0] += f * n[0] / nn;
-                    out[k][1] += f * n[1] / nn;
-                }
+            if let Some(push) = wall_push(spec, d, n) {
+                out[k][0] += push[0];
+                out[k][1] += push[1];
             }
         }
         let me = bbox(pos);
@@ -1013,13 +1033,9 @@ mod tests {
                     } else {
                         wrap_dx(p[0] - q[0], l)
                     };
-                    let dy = p[1] - q[1];
-                    let r2 = dx * dx + dy * dy;
-                    if r2 < rc * rc {
-                        let r = r2.sqrt().max(1e-30);
-                        let f = repulsion(spec, r);
-                        out[k][0] += f * dx / r;
-                        out[k][1] += f * dy / r;
+                    if let Some(push) = pair_push(spec, dx, p[1] - q[1]) {
+                        out[k][0] += push[0];
+                        out[k][1] += push[1];
                     }
                 }
             }
