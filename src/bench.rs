@@ -5,7 +5,7 @@
 
 use crate::case::{
     Case, DomainSpec, DriveSpec, FluidSpec, LatticeSpec, MAGIC_POISEUILLE, MonitorSpec,
-    ObserveSpec, OutputSpec, Scene, StopSpec,
+    ObserveSpec, OutputSpec, Scene, StopSpec, WallRule,
 };
 use crate::cells::IbPhases;
 use crate::geometry::{Region, Shape};
@@ -139,9 +139,24 @@ pub fn scenes() -> Vec<BenchScene> {
         c.lattice.precision = p;
         v.push(BenchScene {
             name: "bifurcation_asym",
-            case: c,
+            case: c.clone(),
             steps: 400,
             streaming: None,
+        });
+        // The same with interpolated (Bouzidi) walls, the empty cases' default, in place and
+        // on two grids.
+        c.lattice.boundary = WallRule::Bouzidi;
+        v.push(BenchScene {
+            name: "bifurcation_asym_bouzidi",
+            case: c.clone(),
+            steps: 400,
+            streaming: None,
+        });
+        v.push(BenchScene {
+            name: "bifurcation_asym_bouzidi_twogrid",
+            case: c,
+            steps: 400,
+            streaming: Some(Streaming::TwoGrid),
         });
         // 560 x 160 box, all fluid: the populations fit in cache.
         let mut c = base_case(

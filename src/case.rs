@@ -713,9 +713,12 @@ pub fn available_memory_bytes() -> Option<u64> {
 /// Fluid-node updates per second (millions) of one thread, by kernel, for the wall-time
 /// estimate before a run: `rbcflow bench`'s medians on this project's 2-core benchmark machine
 /// (validation/REPORT.md: channel_2048 and channel_2048_twogrid at commit 1a7c210), halved
-/// from 2 threads. `[in place f64, in place f32, two-grid f64, two-grid f32]`; Bouzidi walls use
-/// the two-grid kernel. Lattices that fit in cache run faster than these.
-pub const ONE_THREAD_FLUID_MLUPS: [f64; 4] = [165.0, 345.0, 92.0, 185.0];
+/// from 2 threads. `[half-way f64, half-way f32, Bouzidi f64, Bouzidi f32]`, all in place; the
+/// Bouzidi figures are the half-way ones times the ratio `bifurcation_asym_bouzidi` /
+/// `bifurcation_asym` measured on one thread (0.73 in f64, 0.65 in f32: medians of 5
+/// alternating rounds), since the cost of the wall nodes that go node by node depends on the
+/// geometry more than on the lattice size. Lattices that fit in cache run faster than these.
+pub const ONE_THREAD_FLUID_MLUPS: [f64; 4] = [165.0, 345.0, 120.0, 225.0];
 /// Immersed-boundary work per membrane node and step on one thread (membrane and contact
 /// forces, weights, spreading, interpolation): hct32_asym's IB share on the same machine,
 /// measured on one thread (`rbcflow bench --only hct32_asym --threads 1`: ib_fraction times

@@ -145,13 +145,15 @@ fn kernel_velocity_matches_the_moments() {
 
 /// Run `steps` steps of a perturbed asymmetric bifurcation with a uniform force (no
 /// velocity kept) or with a per-node force field and the velocity written out (the IB path),
-/// under the given streaming scheme. Returns the populations, moments and last velocities.
+/// under the given streaming scheme, with half-way or (`bouzidi`) interpolated walls.
+/// Returns the populations, moments and last velocities.
 fn streamed<T: Storage>(
     streaming: rbcflow::lattice::Streaming,
     field: bool,
     steps: usize,
+    bouzidi: bool,
 ) -> (Vec<T>, Vec<f64>, Vec<f64>) {
-    streamed_band::<T>(streaming, field, None, steps, Simd::active())
+    streamed_band::<T>(streaming, field, None, steps, Simd::active(), bouzidi)
 }
 
 /// The lattice [`streamed_band`] runs on: the asymmetric bifurcation at dx = 1 um.
@@ -167,13 +169,15 @@ fn streamed_scene() -> rbcflow::case::Scene {
 
 /// [`streamed`], with `band = Some(flag)`: the force field is zero outside the middle third of
 /// the rows, and with `flag` the kernel is told so (the rows outside are flagged as feeling
-/// the drive alone, and their velocities as not wanted), as the IB step tells it.
+/// the drive alone, and their velocities as not wanted), as the IB step tells it. With
+/// `bouzidi` the walls are interpolated (Bouzidi) instead of half-way.
 fn streamed_band<T: Storage>(
     streaming: rbcflow::lattice::Streaming,
     field: bool,
     band: Option<bool>,
     steps: usize,
     simd: Simd,
+    bouzidi: bool,
 ) -> (Vec<T>, Vec<f64>, Vec<f64>) {
     use rbcflow::lattice::{FieldForce, Fluid, StreamPlan, Trt, UniformForce, VelocityField};
     let sc = streamed_scene();
@@ -182,6 +186,10 @@ fn streamed_band<T: Storage>(
     let plan = StreamPlan::new(solid, g.nx, g.ny);
     let mut fluid = Fluid::<T>::with_streaming(plan, streaming);
     fluid.set_simd(simd);
+    if bouzidi {
+        let f = rbcflow::lattice::bouzidi::link_fractions(fluid.plan(), &g, &sc.case.geometry);
+        fluid.set_link_fractions(f);
+    }
     let n = g.nodes();
     let mut s = 5;
     for idx in (0..n).filter(|&k| !solid[k]) {
@@ -238,7 +246,8 @@ fn streamed_band<T: Storage>(
 
 /// The in-place (AA) kernel computes the same numbers as the two-grid kernel, to the last
 /// bit, after odd and even step counts, with a uniform force and with the IB force field,
-/// in both precisions; and it conserves mass as exactly.
+/// with half-way and with Bouzidi walls, in both precisions; and it conserves mass as
+/// exactly.
 #[test]
 fn in_place_streaming_equals_two_grid_streaming() {
     use rbcflow::lattice::Streaming::{InPlace, TwoGrid};
@@ -248,30 +257,27 @@ fn in_place_streaming_equals_two_grid_streaming() {
                 .zip(b)
                 .all(|(x, y)| x.to_f64().to_bits() == y.to_f64().to_bits())
     }
-    for field in [false, true] {
-        for steps in [1, 2, 7, 40] {
-            let (pa, ua, va) = streamed::<f64>(InPlace, field, steps);
-            let (pb, ub, vb) = streamed::<f64>(TwoGrid, field, steps);
-            assert!(
-                same(&pa, &pb),
-                "f64 populations, field {field}, {steps} steps"
-            );
-            assert!(
-                same(&ua, &ub) && same(&va, &vb),
-                "f64 velocity, field {field}, {steps} steps"
-            );
-            let (pa, ua, _) = streamed::<f32>(InPlace, field, steps);
-            let (pb, ub, _) = streamed::<f32>(TwoGrid, field, steps);
-            assert!(
-                same(&pa, &pb),
-                "f32 populations, field {field}, {steps} steps"
-            );
-            assert!(same(&ua, &ub), "f32 velocity, field {field}, {steps} steps");
+    for bz in [false, true] {
+        for field in [false, true] {
+            for steps in [1, 2, 7, 40] {
+                let what = format!("field {field}, {steps} steps, Bouzidi {bz}");
+                let (pa, ua, va) = streamed::<f64>(InPlace, field, steps, bz);
+                let (pb, ub, vb) = streamed::<f64>(TwoGrid, field, steps, bz);
+                assert!(same(&pa, &pb), "f64 populations, {what}");
+                assert!(same(&ua, &ub) && same(&va, &vb), "f64 velocity, {what}");
+                let (pa, ua, _) = streamed::<f32>(InPlace, field, steps, bz);
+                let (pb, ub, _) = streamed::<f32>(TwoGrid, field, steps, bz);
+                assert!(same(&pa, &pb), "f32 populations, {what}");
+                assert!(same(&ua, &ub), "f32 velocity, {what}");
+            }
         }
     }
-    // And the comparison can fail: one step more is a different state.
-    let (pa, _, _) = streamed::<f64>(InPlace, false, 7);
-    let (pb, _, _) = streamed::<f64>(TwoGrid, false, 8);
+    // And the comparison can fail: one step more is a different state, and Bouzidi walls
+    // are not half-way ones.
+    let (pa, _, _) = streamed::<f64>(InPlace, false, 7, false);
+    let (pb, _, _) = streamed::<f64>(TwoGrid, false, 8, false);
+    assert!(!same(&pa, &pb));
+    let (pb, _, _) = streamed::<f64>(InPlace, false, 7, true);
     assert!(!same(&pa, &pb));
 }
 
@@ -284,8 +290,9 @@ fn rows_without_cells_take_the_cell_free_path_with_the_same_bits() {
     use rbcflow::lattice::Streaming::InPlace;
     fn check<T: Storage>(steps: usize) {
         let bits = |v: &[T]| v.iter().map(|x| x.to_f64().to_bits()).collect::<Vec<_>>();
-        let (pa, ua, va) = streamed_band::<T>(InPlace, true, Some(true), steps, Simd::active());
-        let (pb, ub, vb) = streamed_band::<T>(InPlace, true, Some(false), steps, Simd::active());
+        let run =
+            |flag| streamed_band::<T>(InPlace, true, Some(flag), steps, Simd::active(), false);
+        let ((pa, ua, va), (pb, ub, vb)) = (run(true), run(false));
         assert_eq!(bits(&pa), bits(&pb), "populations, {steps} steps");
         let sc = streamed_scene();
         let g = sc.grid();
@@ -335,13 +342,19 @@ fn every_instruction_set_computes_the_same_bits() {
     for streaming in [InPlace, TwoGrid] {
         for (field, band) in forces {
             for steps in [1, 2, 7] {
-                let run64 = |p| bits(&streamed_band::<f64>(streaming, field, band, steps, p));
-                let run32 = |p| bits(&streamed_band::<f32>(streaming, field, band, steps, p));
-                let (f64_ref, f32_ref) = (run64(Simd::Generic), run32(Simd::Generic));
-                for &simd in &levels {
-                    let what = format!("{streaming:?}, field {field} {band:?}, {steps} steps");
-                    assert!(run64(simd) == f64_ref, "f64, {what}, {simd:?}");
-                    assert!(run32(simd) == f32_ref, "f32, {what}, {simd:?}");
+                for bz in [false, true] {
+                    let run64 =
+                        |p| bits(&streamed_band::<f64>(streaming, field, band, steps, p, bz));
+                    let run32 =
+                        |p| bits(&streamed_band::<f32>(streaming, field, band, steps, p, bz));
+                    let (f64_ref, f32_ref) = (run64(Simd::Generic), run32(Simd::Generic));
+                    for &simd in &levels {
+                        let what = format!(
+                            "{streaming:?}, field {field} {band:?}, {steps} steps, Bouzidi {bz}"
+                        );
+                        assert!(run64(simd) == f64_ref, "f64, {what}, {simd:?}");
+                        assert!(run32(simd) == f32_ref, "f32, {what}, {simd:?}");
+                    }
                 }
             }
         }

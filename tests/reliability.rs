@@ -64,6 +64,35 @@ fn a_run_resumed_half_way_ends_bit_identical_to_a_straight_run() {
     }
 }
 
+/// The same with interpolated (Bouzidi) walls on curved ones, which the in-place kernel
+/// runs with a side array of kept populations, checkpointed after an odd step count (73):
+/// the resumed run rebuilds the side array from the populations and ends with the same bits.
+#[test]
+fn a_run_with_bouzidi_walls_resumed_after_an_odd_step_ends_bit_identical() {
+    let (straight, split) = (tmp("bz_straight"), tmp("bz_split"));
+    let case = common::case_path("empty_asymmetric.ron");
+    let args =
+        |until: &'static str| vec!["--dx", "1e-6", "--boundary", "bouzidi", "--until", until];
+    let o = common::run_case(&case, &straight, &args("2e-5"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut first = args("1.02e-5");
+    first.extend(["--checkpoint-every", "1.02e-5"]);
+    let o = common::run_case(&case, &split, &first);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(summary(&split)["steps"], 73);
+    let o = rbcflow(&[
+        "resume",
+        split.to_str().unwrap(),
+        "--until",
+        "2e-5",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (a, b) = (summary(&straight), summary(&split));
+    assert_eq!(a["steps"], 144);
+    assert_eq!(a["state_digest"], b["state_digest"]);
+}
+
 #[test]
 fn sigint_checkpoints_and_exits_130_and_the_run_resumes() {
     let out = tmp("sigint");

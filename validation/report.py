@@ -376,7 +376,9 @@ def main():
           "An in-place kernel (AA pattern) moves 2 x 9: "
           f"{roofline_mlups(8, True):.0f} and {roofline_mlups(4, True):.0f}. rbcflow streams in "
           "place (AA pattern) by default; `channel_2048_twogrid` is the same scene on its two-grid "
-          "pull kernel (used for Bouzidi walls), in the same run. `box_560x160` fits in cache and "
+          "pull kernel, in the same run; `bifurcation_asym_bouzidi` and its `_twogrid` twin "
+          "are the empty bifurcation with Bouzidi walls, in place and on two grids. "
+          "`box_560x160` fits in cache and "
           "measures the arithmetic alone. An in-place kernel reads each cache line and writes it "
           "back while it is still in cache, so it can move more than a triad (whose destination "
           "lines must first be fetched) and its share can pass 100 %. This machine is shared: "
@@ -391,6 +393,16 @@ def main():
         if prec in two and prec in one:
             L.append(f"- {prec}: in place / two-grid = {one[prec]['mlups'] / two[prec]['mlups']:.2f} "
                      "on the 2048^2 channel.")
+    by_name = {(r["name"], r["precision"]): r for r in ours}
+    for prec in ["f64", "f32"]:
+        hw = by_name.get(("bifurcation_asym", prec))
+        bz = by_name.get(("bifurcation_asym_bouzidi", prec))
+        bz2 = by_name.get(("bifurcation_asym_bouzidi_twogrid", prec))
+        if hw and bz and bz2:
+            L.append(f"- {prec}, empty bifurcation with Bouzidi walls: in place / two-grid = "
+                     f"{bz['mlups'] / bz2['mlups']:.2f}; Bouzidi costs "
+                     f"{hw['mlups'] / bz['mlups']:.2f} x half-way's time in place (its wall nodes with "
+                     "an interpolated link, about 2 % of the fluid, go node by node).")
     L.append("")
     if theirs:
         by = {(r["name"], r["precision"]): r for r in theirs}
@@ -485,11 +497,6 @@ def main():
                      + (f"; the target is met only at tau = 3, a five times larger time step "
                         f"({fast[1]} min, with the same 18 counts; \"Run to completion\" above)"
                         if fast and float(fast[0]) <= 600 else "") + ".")
-    short.append("- Bouzidi walls (the empty cases' default) run on the two-grid kernel: the "
-                 "in-place kernel does not do interpolated bounce-back. A wall node's incoming "
-                 "population needs its own post-collision f*_q(x), which in the AA odd step the "
-                 "neighbour x + c_q reads and overwrites in the same step; in-place Bouzidi would "
-                 "have to save it first.")
     L += ["## What falls short", ""] + short + [""]
     open(os.path.join(HERE, "REPORT.md"), "w").write("\n".join(L) + "\n")
     print("\n".join(L))

@@ -19,11 +19,12 @@ pub use super::node::{
     BodyForce, FieldForce, NoVelocity, UniformForce, VelocityField, VelocitySink,
 };
 use super::node::{RowWriter, field_node, update_node};
-use super::plan::{RowPlan, StreamPlan};
+use super::plan::{RowPlan, StreamPlan, WallRun, group_edges};
 use super::precision::Storage;
 use super::real::{LANES, Lanes, Scalar, map_lanes};
 use super::simd::{Simd, dispatch};
 use super::stencil::{CX, CY, OPP, Q, W, map_q};
+use crate::numeric::wrap_index;
 use rayon::prelude::*;
 
 /// Macroscopic fields in lattice units, row-major, zero on solid nodes.
@@ -52,8 +53,7 @@ pub enum Streaming {
     /// One array, the AA pattern ([`super::inplace`]): two transfers of nine populations per
     /// node and step instead of three, half the memory. The default.
     InPlace,
-    /// Two arrays, pull from one and write the other. Interpolated (Bouzidi) bounce-back
-    /// needs it.
+    /// Two arrays, pull from one and write the other.
     TwoGrid,
 }
 
@@ -83,9 +83,27 @@ pub struct Fluid<T: Storage> {
     layout: Option<Layout>,
     /// The instruction set the kernels run ([`Simd::active`] unless set).
     simd: Simd,
-    /// Per row, per edge node: Bouzidi wall fractions ([`super::bouzidi`]); `None` for
-    /// half-way bounce-back.
-    fractions: Option<Vec<Vec<[f64; Q]>>>,
+    /// Interpolated (Bouzidi) walls; `None` for half-way bounce-back.
+    bouzidi: Option<BouzidiWalls<T>>,
+}
+
+/// What the kernels need for interpolated (Bouzidi) walls ([`super::bouzidi`]), row by row.
+struct BouzidiWalls<T> {
+    /// Per edge node (`RowPlan::edge`): the wall fractions.
+    fractions: Vec<Vec<[f64; Q]>>,
+    /// For the in-place kernel: the wall runs of the edge nodes whose wall links are all
+    /// half-way (fraction 1/2), which stream as runs, as without Bouzidi walls ...
+    runs: Vec<Vec<WallRun>>,
+    /// ... and the indices into `RowPlan::edge` of the others (an interpolated link, or on
+    /// the seam), which go node by node.
+    single: Vec<Vec<u32>>,
+    /// In place: per edge node, the node's own last post-collision populations along its
+    /// walled pull directions, which the AA pattern hands to a neighbour
+    /// ([`super::inplace`]). Rebuilt from the storage when `kept_fresh` is false.
+    kept: Vec<Vec<[T; Q]>>,
+    /// Whether `kept` matches the storage: cleared by everything that rewrites the state
+    /// other than a step.
+    kept_fresh: bool,
 }
 
 /// A zeroed population buffer of `len` values, backed by transparent huge pages where the
@@ -403,9 +421,9 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
         let idx = row_base + i;
         // The pull source of direction q, x - c_q (wrapped in x).
         let source = |q: usize| {
-            let si = (i as isize - CX[q] as isize).rem_euclid(nx as isize);
+            let si = wrap_index(i as i64 - CX[q] as i64, nx);
             let sj = j as isize - CY[q] as isize;
-            sj as usize * nx + si as usize
+            sj as usize * nx + si
         };
         let mut g = [0.0f64; Q];
         for q in 0..Q {
@@ -468,19 +486,15 @@ impl<T: Storage> Fluid<T> {
             },
             layout: (!two).then_some(Layout::Swapped),
             simd: Simd::active(),
-            fractions: None,
+            bouzidi: None,
         }
     }
 
-    /// Switch the streaming scheme, keeping the state. Interpolated walls need two grids.
+    /// Switch the streaming scheme, keeping the state.
     pub fn set_streaming(&mut self, streaming: Streaming) {
         if streaming == self.streaming() {
             return;
         }
-        assert!(
-            streaming == Streaming::TwoGrid || self.fractions.is_none(),
-            "interpolated (Bouzidi) walls need two-grid streaming"
-        );
         let pops = self.canonical();
         match streaming {
             Streaming::TwoGrid => {
@@ -524,7 +538,7 @@ impl<T: Storage> Fluid<T> {
                 if walls & (1 << OPP[q]) != 0 {
                     self.src[OPP[q] * n + idx]
                 } else {
-                    let si = (i as isize + CX[q] as isize).rem_euclid(nx as isize) as usize;
+                    let si = wrap_index(i as i64 + CX[q] as i64, nx);
                     let sj = (j as isize + CY[q] as isize) as usize;
                     self.src[q * n + sj * nx + si]
                 }
@@ -570,6 +584,14 @@ impl<T: Storage> Fluid<T> {
         if in_place {
             self.layout = Some(Layout::Swapped);
         }
+        self.state_rewritten();
+    }
+
+    /// Note that the state changed other than by a step.
+    fn state_rewritten(&mut self) {
+        if let Some(b) = &mut self.bouzidi {
+            b.kept_fresh = false;
+        }
     }
 
     /// Set one node's state to the equilibrium of `(1 + drho, ux, uy)` under force `(fx, fy)`,
@@ -588,18 +610,56 @@ impl<T: Storage> Fluid<T> {
             let cf = CX[q] as f64 * fx + CY[q] as f64 * fy;
             self.src[slot(q) * self.stride + idx] = T::from_f64(eq[q] + 3.0 * W[q] * cf);
         }
+        self.state_rewritten();
     }
 
     /// Use interpolated (Bouzidi) bounce-back with these wall fractions, one array per edge
-    /// node of the plan, row by row ([`super::bouzidi::link_fractions`]). Bouzidi needs
-    /// two-grid streaming, so an in-place fluid switches to it (keeping its state).
+    /// node of the plan, row by row ([`super::bouzidi::link_fractions`]), with either
+    /// streaming scheme.
     pub fn set_link_fractions(&mut self, fractions: Vec<Vec<[f64; Q]>>) {
         assert_eq!(fractions.len(), self.plan.rows.len(), "one list per row");
         for (f, r) in fractions.iter().zip(&self.plan.rows) {
             assert_eq!(f.len(), r.edge.len(), "one entry per edge node");
         }
-        self.set_streaming(Streaming::TwoGrid);
-        self.fractions = Some(fractions);
+        let (runs, single) = fractions
+            .iter()
+            .zip(&self.plan.rows)
+            .map(|(f, r)| group_edges(&r.edge, self.plan.nx, |k| f[k].iter().any(|&d| d != 0.5)))
+            .unzip();
+        self.bouzidi = Some(BouzidiWalls {
+            fractions,
+            runs,
+            single,
+            kept: Vec::new(),
+            kept_fresh: false,
+        });
+    }
+
+    /// Rebuild [`BouzidiWalls::kept`] from the storage: each edge node's `g*_q` along its
+    /// walled pull directions (zero along the others, which are never read).
+    fn refresh_kept(&mut self) {
+        let kept = (0..self.plan.ny)
+            .map(|j| {
+                let row = &self.plan.rows[j];
+                row.edge
+                    .iter()
+                    .map(|e| {
+                        let i = e.i as usize;
+                        std::array::from_fn(|q| {
+                            if q > 0 && e.walls & (1 << q) != 0 {
+                                self.post(q, i, j, e.walls)
+                            } else {
+                                T::default()
+                            }
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        if let Some(b) = &mut self.bouzidi {
+            b.kept = kept;
+            b.kept_fresh = true;
+        }
     }
 
     pub fn plan(&self) -> &StreamPlan {
@@ -657,7 +717,7 @@ impl<T: Storage> Fluid<T> {
         let (nx, stride, simd) = (self.plan.nx, self.stride, self.simd);
         let src: &[T] = &self.src;
         let out = RowWriter(self.dst.as_mut_ptr());
-        let fractions = self.fractions.as_deref();
+        let fractions = self.bouzidi.as_ref().map(|b| b.fractions.as_slice());
         for_each_row(&self.plan, |j, row| {
             let args = RowArgs {
                 j,
@@ -680,8 +740,16 @@ impl<T: Storage> Fluid<T> {
         force: &F,
         vel: &V,
     ) {
+        if self.bouzidi.as_ref().is_some_and(|b| !b.kept_fresh) {
+            self.refresh_kept();
+        }
         let (nx, stride, simd) = (self.plan.nx, self.stride, self.simd);
         let a = RowWriter(self.src.as_mut_ptr());
+        // The side arrays are written through a pointer, row by row; the rest is shared.
+        let bouzidi = self.bouzidi.as_mut().map(|b| {
+            let kept = RowWriter(b.kept.as_mut_ptr());
+            (&b.fractions, &b.runs, &b.single, kept)
+        });
         for_each_row(&self.plan, |j, row| {
             let args = inplace::RowArgs {
                 j,
@@ -689,6 +757,15 @@ impl<T: Storage> Fluid<T> {
                 stride,
                 a,
                 odd,
+                // SAFETY: row j's side array is touched by row j's task alone.
+                bouzidi: bouzidi.as_ref().map(|(fractions, runs, single, kept)| {
+                    inplace::BouzidiRow {
+                        fractions: &fractions[j],
+                        runs: &runs[j],
+                        single: &single[j],
+                        kept: RowWriter(unsafe { (*kept.ptr().add(j)).as_mut_ptr() }),
+                    }
+                }),
             };
             inplace::row_simd(simd, row, &args, coll, force, vel);
         });
