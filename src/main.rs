@@ -197,15 +197,20 @@ fn cmd_bench(a: BenchArgs) -> ExitCode {
         Ok(p) => p,
         Err(e) => return usage_error(&e),
     };
-    let scenes: Vec<_> = rbcflow::bench::scenes()
+    let all = rbcflow::bench::scenes();
+    let mut names: Vec<&str> = Vec::new();
+    for s in &all {
+        if !names.contains(&s.name) {
+            names.push(s.name);
+        }
+    }
+    let names = names.join(", ");
+    let scenes: Vec<_> = all
         .into_iter()
         .filter(|s| a.only.as_deref().is_none_or(|n| n == s.name))
         .collect();
     if scenes.is_empty() {
-        return usage_error(
-            "--only names no benchmark scene (channel_2048, channel_2048_twogrid, bifurcation_asym, \
-             box_560x160, hct32_asym)",
-        );
+        return usage_error(&format!("--only names no benchmark scene ({names})"));
     }
     if a.reps == 0 {
         return usage_error("--reps must be at least 1");

@@ -660,3 +660,46 @@ fn saved_fuzz_artifacts_are_refused() {
     }
     assert!(n >= 8);
 }
+
+/// `rbcflow bench --json` prints one record per precision of the scene asked for, with the
+/// documented fields; an unknown scene is a usage error that lists the scenes.
+#[test]
+fn bench_prints_json_records_and_names_its_scenes() {
+    let o = rbcflow(&[
+        "bench",
+        "--only",
+        "box_560x160",
+        "--reps",
+        "1",
+        "--json",
+        "--threads",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let recs = v.as_array().unwrap();
+    assert_eq!(recs.len(), 2);
+    for (r, p) in recs.iter().zip(["f64", "f32"]) {
+        assert_eq!(r["name"], "box_560x160");
+        assert_eq!(r["precision"], p);
+        assert_eq!((r["nx"].as_u64(), r["ny"].as_u64()), (Some(560), Some(160)));
+        for k in [
+            "steps",
+            "seconds",
+            "mlups",
+            "fluid_mlups",
+            "ib_fraction",
+            "threads",
+        ] {
+            assert!(r[k].is_number(), "{k}: {r}");
+        }
+        assert!(r["mlups"].as_f64().unwrap() > 0.0);
+        assert_eq!(r["ib_fraction"].as_f64(), Some(0.0));
+    }
+    let o = rbcflow(&["bench", "--only", "nope"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    for name in ["channel_2048", "bifurcation_asym_bouzidi", "hct32_asym"] {
+        assert!(e.contains(name), "{e}");
+    }
+}
