@@ -710,11 +710,11 @@ pub fn available_memory_bytes() -> Option<u64> {
     Some(kib * 1024)
 }
 
-/// Fluid-node updates per second (millions) of one thread, by kernel, for the wall-time
-/// estimate before a run: `rbcflow bench`'s medians on this project's 2-core benchmark machine
-/// (validation/REPORT.md: channel_2048 and channel_2048_twogrid at commit 1a7c210), halved
-/// from 2 threads. `[half-way f64, half-way f32, Bouzidi f64, Bouzidi f32]`, all in place; the
-/// Bouzidi figures are the half-way ones times the ratio `bifurcation_asym_bouzidi` /
+/// Fluid-node updates per second (millions) of one thread, by wall rule and precision, for the
+/// wall-time estimate before a run, all on the in-place kernel: `[half-way f64, half-way f32,
+/// Bouzidi f64, Bouzidi f32]`. The half-way figures are `rbcflow bench`'s channel_2048 medians
+/// on this project's 2-core benchmark machine (validation/REPORT.md at commit 1a7c210), halved
+/// from 2 threads; the Bouzidi figures are the half-way ones times the ratio `bifurcation_asym_bouzidi` /
 /// `bifurcation_asym` measured on one thread (0.73 in f64, 0.65 in f32: medians of 5
 /// alternating rounds), since the cost of the wall nodes that go node by node depends on the
 /// geometry more than on the lattice size. Lattices that fit in cache run faster than these.

@@ -624,7 +624,13 @@ impl<T: Storage> Fluid<T> {
         let (runs, single) = fractions
             .iter()
             .zip(&self.plan.rows)
-            .map(|(f, r)| group_edges(&r.edge, self.plan.nx, |k| f[k].iter().any(|&d| d != 0.5)))
+            .map(|(f, r)| {
+                let interpolated = |k: usize| {
+                    let walls = r.edge[k].walls;
+                    (1..Q).any(|q| walls & (1 << q) != 0 && f[k][q] != 0.5)
+                };
+                group_edges(&r.edge, self.plan.nx, interpolated)
+            })
             .unzip();
         self.bouzidi = Some(BouzidiWalls {
             fractions,
@@ -743,6 +749,10 @@ impl<T: Storage> Fluid<T> {
         if self.bouzidi.as_ref().is_some_and(|b| !b.kept_fresh) {
             self.refresh_kept();
         }
+        // The kernel indexes the side arrays without bounds checks.
+        debug_assert!(self.bouzidi.as_ref().is_none_or(|b| {
+            (b.kept.iter().map(Vec::len)).eq(self.plan.rows.iter().map(|r| r.edge.len()))
+        }));
         let (nx, stride, simd) = (self.plan.nx, self.stride, self.simd);
         let a = RowWriter(self.src.as_mut_ptr());
         // The side arrays are written through a pointer, row by row; the rest is shared.

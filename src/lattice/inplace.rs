@@ -21,7 +21,8 @@
 //! slot q at `x + c_q` belongs to node x), so rows run in parallel without races. Within a run
 //! of nodes that share a wall mask (a bulk run, or a wall run of a straight wall) and lie off
 //! the periodic seam, the slots are nine disjoint `&mut` slices the compiler can vectorise;
-//! only the seam nodes, which wrap in x, go node by node. Each
+//! only the seam nodes, which wrap in x, go node by node (and, with Bouzidi walls, the nodes
+//! with an interpolated link: below). Each
 //! node computes exactly what the two-grid kernel computes, in the same order, so the results
 //! are identical to the last bit (see the tests in `fluid.rs`).
 //!
@@ -30,8 +31,9 @@
 //! `f*_p(x)`, which either step loads as the half-way value of direction q; `f*_p(x - c_p)`,
 //! loaded as direction p (when `x - c_p` is fluid); and `f*_q(x)`. That last one the AA
 //! pattern has handed on: it sits in slot p of x (swapped) or slot q of `x + c_q` (pushed),
-//! and in either step it is node `x + c_q`'s slot, loaded and overwritten by that node
-//! during the step. So each node keeps its own `f*_q` of every walled q in a small side
+//! and where `x + c_q` is fluid, that is in either step a slot of node `x + c_q`, loaded and
+//! overwritten by that node during the step. (In a gap one node wide, with `x + c_q` solid
+//! too, it is x's own slot p.) So each node keeps its own `f*_q` of every walled q in a small side
 //! array (`BouzidiRow::kept`) when it collides, and reads it back in the next step. The
 //! nodes with an interpolated link go node by node; bulk runs, and the wall runs of nodes
 //! whose links are all half-way, are unchanged.
@@ -314,7 +316,8 @@ pub(super) fn row<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink
 }
 
 /// One edge node of row `args.j`, by itself in f64, wrapping in x: the seam nodes, and with
-/// Bouzidi walls (`bouzidi`: the node's fractions and kept populations) every edge node.
+/// Bouzidi walls (`bouzidi`: the node's fractions and kept populations) the nodes with an
+/// interpolated link too.
 #[inline(always)]
 fn edge_node<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink>(
     args: &RowArgs<'_, T>,

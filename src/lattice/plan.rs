@@ -7,7 +7,9 @@
 //!
 //! For the in-place kernel the edge nodes are also grouped: the ones off the seam into *wall
 //! runs* of contiguous nodes that share a mask (a straight wall is one run per row), which
-//! stream with fixed offsets like bulk runs, and the *seam* nodes, which wrap in x.
+//! stream with fixed offsets like bulk runs, and the *seam* nodes, which wrap in x. With
+//! Bouzidi walls the fluid regroups them with `group_edges`, taking the nodes with an
+//! interpolated link out of the wall runs to go node by node with the seam nodes.
 //!
 //! Solid nodes appear nowhere, so they cost nothing.
 
