@@ -13,6 +13,13 @@ fn tmp(name: &str) -> PathBuf {
     common::fresh_tmp("rel", name)
 }
 
+/// `rbcflow resume DIR --until T --quiet`, plus `extra`.
+fn resume(dir: &Path, until: &str, extra: &[&str]) -> Output {
+    let mut args = vec!["resume", dir.to_str().unwrap(), "--until", until, "--quiet"];
+    args.extend_from_slice(extra);
+    rbcflow(&args)
+}
+
 /// One cell in the straight channel at dx = 0.5 um: cells, contact and IB all take part.
 fn run(out: &Path, until: &str, threads: &str, extra: &[&str]) -> Output {
     let case = common::case_path("single_cell_channel.ron");
@@ -43,15 +50,7 @@ fn a_run_resumed_half_way_ends_bit_identical_to_a_straight_run() {
     let o = run(&split, "2e-5", "1", &["--checkpoint-every", "1e-5"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(split.join("checkpoint.bin").is_file());
-    let o = rbcflow(&[
-        "resume",
-        split.to_str().unwrap(),
-        "--until",
-        "4e-5",
-        "--quiet",
-        "--threads",
-        "2",
-    ]);
+    let o = resume(&split, "4e-5", &["--threads", "2"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let (a, b) = (summary(&straight), summary(&split));
     assert_eq!(a["state_digest"], b["state_digest"]);
@@ -80,13 +79,7 @@ fn a_run_with_bouzidi_walls_resumed_after_an_odd_step_ends_bit_identical() {
     let o = common::run_case(&case, &split, &first);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(summary(&split)["steps"], 73);
-    let o = rbcflow(&[
-        "resume",
-        split.to_str().unwrap(),
-        "--until",
-        "2e-5",
-        "--quiet",
-    ]);
+    let o = resume(&split, "2e-5", &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let (a, b) = (summary(&straight), summary(&split));
     assert_eq!(a["steps"], 144);
@@ -138,13 +131,7 @@ fn sigint_checkpoints_and_exits_130_and_the_run_resumes() {
     // Resume a little further and compare with a straight run to the same time.
     let dt = s["lattice"]["dt_s"].as_f64().unwrap();
     let until = format!("{:e}", (steps + 50) as f64 * dt);
-    let o = rbcflow(&[
-        "resume",
-        out.to_str().unwrap(),
-        "--until",
-        &until,
-        "--quiet",
-    ]);
+    let o = resume(&out, &until, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let straight = tmp("sigint_straight");
     let o = rbcflow(&[
