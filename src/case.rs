@@ -714,11 +714,12 @@ pub fn available_memory_bytes() -> Option<u64> {
 /// wall-time estimate before a run, all on the in-place kernel: `[half-way f64, half-way f32,
 /// Bouzidi f64, Bouzidi f32]`. The half-way figures are `rbcflow bench`'s channel_2048 medians
 /// on this project's 2-core benchmark machine (validation/REPORT.md at commit 1a7c210), halved
-/// from 2 threads; the Bouzidi figures are the half-way ones times the ratio `bifurcation_asym_bouzidi` /
-/// `bifurcation_asym` measured on one thread (0.73 in f64, 0.65 in f32: medians of 5
-/// alternating rounds), since the cost of the wall nodes that go node by node depends on the
-/// geometry more than on the lattice size. Lattices that fit in cache run faster than these.
-pub const ONE_THREAD_FLUID_MLUPS: [f64; 4] = [165.0, 345.0, 120.0, 225.0];
+/// from 2 threads; the Bouzidi figures are the half-way ones times the ratio
+/// `bifurcation_asym_bouzidi` / `bifurcation_asym` measured on one thread (0.89 in f64, 0.93
+/// in f32: medians of 5 paired rounds), since the cost of the pass over the interpolated links
+/// depends on the geometry more than on the lattice size. Lattices that fit in cache run
+/// faster than these.
+pub const ONE_THREAD_FLUID_MLUPS: [f64; 4] = [165.0, 345.0, 147.0, 321.0];
 /// Immersed-boundary work per membrane node and step on one thread (membrane and contact
 /// forces, weights, spreading, interpolation): hct32_asym's IB share on the same machine,
 /// measured on one thread (`rbcflow bench --only hct32_asym --threads 1`: ib_fraction times

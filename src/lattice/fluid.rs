@@ -5,8 +5,11 @@
 //! weight-shifted (`g = f* - w`). The default kernel streams in place
 //! in one array (the AA pattern, [`super::inplace`]); the two-grid kernel here pulls each fluid
 //! node's populations from its neighbours in one array (or, across a wall, reflects its own:
-//! [`super::boundary`], [`super::bouzidi`]), collides with Guo forcing and writes the other,
-//! then swaps them. Both compute the same numbers to the last bit; whatever the scheme,
+//! [`super::boundary`]), collides with Guo forcing and writes the other, then swaps them.
+//! Interpolated (Bouzidi) walls ([`super::bouzidi`]) are a pass before either kernel: it
+//! writes each interpolated link's incoming population where the kernel loads the half-way
+//! one, so the kernels themselves only know half-way bounce-back. Both compute the same
+//! numbers to the last bit; whatever the scheme,
 //! [`Fluid::populations`], [`Fluid::moments`] and [`Fluid::total_mass`] see the last
 //! collision's populations. Rows are independent, so they run in parallel with rayon; each row
 //! writes only its own nodes and every reduction sums per-row results in row order, so the
@@ -19,7 +22,7 @@ pub use super::node::{
     BodyForce, FieldForce, NoVelocity, UniformForce, VelocityField, VelocitySink,
 };
 use super::node::{RowWriter, field_node, update_node};
-use super::plan::{RowPlan, StreamPlan, WallRun, group_edges};
+use super::plan::{RowPlan, StreamPlan};
 use super::precision::Storage;
 use super::real::{LANES, Lanes, Scalar, map_lanes};
 use super::simd::{Simd, dispatch};
@@ -83,27 +86,33 @@ pub struct Fluid<T: Storage> {
     layout: Option<Layout>,
     /// The instruction set the kernels run ([`Simd::active`] unless set).
     simd: Simd,
-    /// Interpolated (Bouzidi) walls; `None` for half-way bounce-back.
-    bouzidi: Option<BouzidiWalls<T>>,
+    /// The interpolated (Bouzidi) wall links, those whose fraction is not 1/2; empty for
+    /// half-way bounce-back.
+    links: WallLinks,
 }
 
-/// What the kernels need for interpolated (Bouzidi) walls ([`super::bouzidi`]), row by row.
-struct BouzidiWalls<T> {
-    /// Per edge node (`RowPlan::edge`): the wall fractions.
-    fractions: Vec<Vec<[f64; Q]>>,
-    /// For the in-place kernel: the wall runs of the edge nodes whose wall links are all
-    /// half-way (fraction 1/2), which stream as runs, as without Bouzidi walls ...
-    runs: Vec<Vec<WallRun>>,
-    /// ... and the indices into `RowPlan::edge` of the others (an interpolated link, or on
-    /// the seam), which go node by node.
-    single: Vec<Vec<u32>>,
-    /// In place: per edge node, the node's own last post-collision populations along its
-    /// walled pull directions, which the AA pattern hands to a neighbour
-    /// ([`super::inplace`]). Rebuilt from the storage when `kept_fresh` is false.
-    kept: Vec<Vec<[T; Q]>>,
-    /// Whether `kept` matches the storage: cleared by everything that rewrites the state
-    /// other than a step.
-    kept_fresh: bool,
+/// The interpolated wall links ([`Fluid::interpolate_walls`]). Link k: fluid node x pulls
+/// direction q across a wall that cuts the link along `p = q'` at the fraction `delta[k]` of
+/// its length. Where the three populations it needs are kept depends on the storage layout,
+/// so their indices are listed once per layout.
+#[derive(Clone, Debug, Default)]
+struct WallLinks {
+    delta: Vec<f64>,
+    /// Per layout (two grids, in place swapped, in place pushed; [`layout_slot`]), per link:
+    /// the storage indices of `f*_p(x)`, `f*_q(x)` and `f*_p(x - c_p)`, the last `None` where
+    /// `x - c_p` is solid.
+    at: [Vec<(usize, usize, Option<usize>)>; 3],
+    /// Scratch: one value per link.
+    values: Vec<f64>,
+}
+
+/// The index of `layout` in [`WallLinks::at`].
+fn layout_slot(layout: Option<Layout>) -> usize {
+    match layout {
+        None => 0,
+        Some(Layout::Swapped) => 1,
+        Some(Layout::Pushed) => 2,
+    }
 }
 
 /// A zeroed population buffer of `len` values, backed by transparent huge pages where the
@@ -376,8 +385,6 @@ struct RowArgs<'a, T> {
     stride: usize,
     src: &'a [T],
     out: RowWriter<T>,
-    /// Bouzidi wall fractions of this row's edge nodes, when the case uses them.
-    frac: Option<&'a [[f64; Q]]>,
 }
 
 /// Stream and collide the fluid nodes of row `j`: bulk runs with fixed offsets, then the
@@ -416,7 +423,7 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
         });
         stream_run(&s, d, len, start, coll, force, vel);
     }
-    for (k, e) in row.edge.iter().enumerate() {
+    for e in &row.edge {
         let i = e.i as usize;
         let idx = row_base + i;
         // The pull source of direction q, x - c_q (wrapped in x).
@@ -428,19 +435,9 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
         let mut g = [0.0f64; Q];
         for q in 0..Q {
             g[q] = if e.walls & (1 << q) != 0 {
-                let p = OPP[q];
-                let own_p = src[p * stride + idx].to_f64();
-                match a.frac {
-                    // Half-way bounce-back.
-                    None => own_p,
-                    // Interpolated: see `super::bouzidi`. x - c_p is solid iff bit p is set.
-                    Some(fr) => bouzidi::incoming(
-                        fr[k][q],
-                        own_p,
-                        src[q * stride + idx].to_f64(),
-                        (e.walls & (1 << p) == 0).then(|| src[p * stride + source(p)].to_f64()),
-                    ),
-                }
+                // Half-way bounce-back (or the interpolated value left in the same slot by
+                // `Fluid::interpolate_walls`).
+                src[OPP[q] * stride + idx].to_f64()
             } else {
                 src[q * stride + source(q)].to_f64()
             };
@@ -486,7 +483,7 @@ impl<T: Storage> Fluid<T> {
             },
             layout: (!two).then_some(Layout::Swapped),
             simd: Simd::active(),
-            bouzidi: None,
+            links: WallLinks::default(),
         }
     }
 
@@ -529,20 +526,67 @@ impl<T: Storage> Fluid<T> {
     /// `walls`, wherever the streaming scheme keeps it.
     #[inline(always)]
     fn post(&self, q: usize, i: usize, j: usize, walls: u16) -> T {
+        self.src[self.post_index(q, i, j, walls)]
+    }
+
+    /// Where [`Fluid::post`] finds `g*_q` at node `(i, j)` in `src`.
+    #[inline(always)]
+    fn post_index(&self, q: usize, i: usize, j: usize, walls: u16) -> usize {
+        self.post_index_in(self.layout, q, i, j, walls)
+    }
+
+    /// [`Fluid::post_index`] for the storage layout `layout`.
+    #[inline(always)]
+    fn post_index_in(
+        &self,
+        layout: Option<Layout>,
+        q: usize,
+        i: usize,
+        j: usize,
+        walls: u16,
+    ) -> usize {
         let (nx, n) = (self.plan.nx, self.stride);
         let idx = j * nx + i;
-        match self.layout {
-            None => self.src[q * n + idx],
-            Some(Layout::Swapped) => self.src[OPP[q] * n + idx],
+        match layout {
+            None => q * n + idx,
+            Some(Layout::Swapped) => OPP[q] * n + idx,
             Some(Layout::Pushed) => {
                 if walls & (1 << OPP[q]) != 0 {
-                    self.src[OPP[q] * n + idx]
+                    OPP[q] * n + idx
                 } else {
                     let si = wrap_index(i as i64 + CX[q] as i64, nx);
                     let sj = (j as isize + CY[q] as isize) as usize;
-                    self.src[q * n + sj * nx + si]
+                    q * n + sj * nx + si
                 }
             }
+        }
+    }
+
+    /// Interpolated walls, before a step: for each link ([`WallLinks`]) the population that
+    /// must arrive along q ([`bouzidi::incoming`], from the last collision's `f*_p(x)`,
+    /// `f*_q(x)` and `f*_p(x - c_p)`) is written where `f*_p(x)` is kept, which is where
+    /// either kernel loads its half-way value. Node x alone reads that slot in the step
+    /// (`x + c_p` is solid), and the step overwrites it. All values are computed before any
+    /// is written, so links that read each other's slots (a gap one node wide) see the last
+    /// collision's values.
+    fn interpolate_walls(&mut self) {
+        let links = &mut self.links;
+        if links.delta.is_empty() {
+            return;
+        }
+        let at = &links.at[layout_slot(self.layout)];
+        let src = &mut self.src;
+        links.values.clear();
+        links.values.extend(
+            at.iter()
+                .zip(&links.delta)
+                .map(|(&(own_p, own_q, behind), &d)| {
+                    let behind = behind.map(|b| src[b].to_f64());
+                    bouzidi::incoming(d, src[own_p].to_f64(), src[own_q].to_f64(), behind)
+                }),
+        );
+        for (&(own_p, _, _), &v) in at.iter().zip(&links.values) {
+            src[own_p] = T::from_f64(v);
         }
     }
 
@@ -584,14 +628,6 @@ impl<T: Storage> Fluid<T> {
         if in_place {
             self.layout = Some(Layout::Swapped);
         }
-        self.state_rewritten();
-    }
-
-    /// Note that the state changed other than by a step.
-    fn state_rewritten(&mut self) {
-        if let Some(b) = &mut self.bouzidi {
-            b.kept_fresh = false;
-        }
     }
 
     /// Set one node's state to the equilibrium of `(1 + drho, ux, uy)` under force `(fx, fy)`,
@@ -610,62 +646,41 @@ impl<T: Storage> Fluid<T> {
             let cf = CX[q] as f64 * fx + CY[q] as f64 * fy;
             self.src[slot(q) * self.stride + idx] = T::from_f64(eq[q] + 3.0 * W[q] * cf);
         }
-        self.state_rewritten();
     }
 
     /// Use interpolated (Bouzidi) bounce-back with these wall fractions, one array per edge
     /// node of the plan, row by row ([`super::bouzidi::link_fractions`]), with either
-    /// streaming scheme.
+    /// streaming scheme. Links with fraction 1/2 stay half-way.
     pub fn set_link_fractions(&mut self, fractions: Vec<Vec<[f64; Q]>>) {
         assert_eq!(fractions.len(), self.plan.rows.len(), "one list per row");
-        for (f, r) in fractions.iter().zip(&self.plan.rows) {
+        let nx = self.plan.nx;
+        let mut links = WallLinks::default();
+        for (j, (f, r)) in fractions.iter().zip(&self.plan.rows).enumerate() {
             assert_eq!(f.len(), r.edge.len(), "one entry per edge node");
+            for (e, d) in r.edge.iter().zip(f) {
+                let (i, walls) = (e.i as usize, e.walls);
+                for q in (1..Q).filter(|&q| walls & (1 << q) != 0 && d[q] != 0.5) {
+                    let p = OPP[q];
+                    links.delta.push(d[q]);
+                    let layouts = [None, Some(Layout::Swapped), Some(Layout::Pushed)];
+                    for (at, layout) in links.at.iter_mut().zip(layouts) {
+                        // x - c_p, fluid where bit p is clear; its own bit q is clear, as x
+                        // is fluid.
+                        let behind = (walls & (1 << p) == 0).then(|| {
+                            let bi = wrap_index(i as i64 - CX[p] as i64, nx);
+                            let bj = (j as isize - CY[p] as isize) as usize;
+                            self.post_index_in(layout, p, bi, bj, 0)
+                        });
+                        at.push((
+                            self.post_index_in(layout, p, i, j, walls),
+                            self.post_index_in(layout, q, i, j, walls),
+                            behind,
+                        ));
+                    }
+                }
+            }
         }
-        let (runs, single) = fractions
-            .iter()
-            .zip(&self.plan.rows)
-            .map(|(f, r)| {
-                let interpolated = |k: usize| {
-                    let walls = r.edge[k].walls;
-                    (1..Q).any(|q| walls & (1 << q) != 0 && f[k][q] != 0.5)
-                };
-                group_edges(&r.edge, self.plan.nx, interpolated)
-            })
-            .unzip();
-        self.bouzidi = Some(BouzidiWalls {
-            fractions,
-            runs,
-            single,
-            kept: Vec::new(),
-            kept_fresh: false,
-        });
-    }
-
-    /// Rebuild [`BouzidiWalls::kept`] from the storage: each edge node's `g*_q` along its
-    /// walled pull directions (zero along the others, which are never read).
-    fn refresh_kept(&mut self) {
-        let kept = (0..self.plan.ny)
-            .map(|j| {
-                let row = &self.plan.rows[j];
-                row.edge
-                    .iter()
-                    .map(|e| {
-                        let i = e.i as usize;
-                        std::array::from_fn(|q| {
-                            if q > 0 && e.walls & (1 << q) != 0 {
-                                self.post(q, i, j, e.walls)
-                            } else {
-                                T::default()
-                            }
-                        })
-                    })
-                    .collect()
-            })
-            .collect();
-        if let Some(b) = &mut self.bouzidi {
-            b.kept = kept;
-            b.kept_fresh = true;
-        }
+        self.links = links;
     }
 
     pub fn plan(&self) -> &StreamPlan {
@@ -716,6 +731,7 @@ impl<T: Storage> Fluid<T> {
         force: &F,
         vel: &V,
     ) {
+        self.interpolate_walls();
         if let Some(layout) = self.layout {
             self.step_in_place(layout == Layout::Swapped, coll, force, vel);
             return;
@@ -723,7 +739,6 @@ impl<T: Storage> Fluid<T> {
         let (nx, stride, simd) = (self.plan.nx, self.stride, self.simd);
         let src: &[T] = &self.src;
         let out = RowWriter(self.dst.as_mut_ptr());
-        let fractions = self.bouzidi.as_ref().map(|b| b.fractions.as_slice());
         for_each_row(&self.plan, |j, row| {
             let args = RowArgs {
                 j,
@@ -731,7 +746,6 @@ impl<T: Storage> Fluid<T> {
                 stride,
                 src,
                 out,
-                frac: fractions.map(|f| f[j].as_slice()),
             };
             stream_row_simd(simd, row, &args, coll, force, vel);
         });
@@ -746,20 +760,8 @@ impl<T: Storage> Fluid<T> {
         force: &F,
         vel: &V,
     ) {
-        if self.bouzidi.as_ref().is_some_and(|b| !b.kept_fresh) {
-            self.refresh_kept();
-        }
-        // The kernel indexes the side arrays without bounds checks.
-        debug_assert!(self.bouzidi.as_ref().is_none_or(|b| {
-            (b.kept.iter().map(Vec::len)).eq(self.plan.rows.iter().map(|r| r.edge.len()))
-        }));
         let (nx, stride, simd) = (self.plan.nx, self.stride, self.simd);
         let a = RowWriter(self.src.as_mut_ptr());
-        // The side arrays are written through a pointer, row by row; the rest is shared.
-        let bouzidi = self.bouzidi.as_mut().map(|b| {
-            let kept = RowWriter(b.kept.as_mut_ptr());
-            (&b.fractions, &b.runs, &b.single, kept)
-        });
         for_each_row(&self.plan, |j, row| {
             let args = inplace::RowArgs {
                 j,
@@ -767,15 +769,6 @@ impl<T: Storage> Fluid<T> {
                 stride,
                 a,
                 odd,
-                // SAFETY: row j's side array is touched by row j's task alone.
-                bouzidi: bouzidi.as_ref().map(|(fractions, runs, single, kept)| {
-                    inplace::BouzidiRow {
-                        fractions: &fractions[j],
-                        runs: &runs[j],
-                        single: &single[j],
-                        kept: RowWriter(unsafe { (*kept.ptr().add(j)).as_mut_ptr() }),
-                    }
-                }),
             };
             inplace::row_simd(simd, row, &args, coll, force, vel);
         });

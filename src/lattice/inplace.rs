@@ -21,26 +21,14 @@
 //! slot q at `x + c_q` belongs to node x), so rows run in parallel without races. Within a run
 //! of nodes that share a wall mask (a bulk run, or a wall run of a straight wall) and lie off
 //! the periodic seam, the slots are nine disjoint `&mut` slices the compiler can vectorise;
-//! only the seam nodes, which wrap in x, go node by node (and, with Bouzidi walls, the nodes
-//! with an interpolated link: below). Each
+//! only the seam nodes, which wrap in x, go node by node. Each
 //! node computes exactly what the two-grid kernel computes, in the same order, so the results
-//! are identical to the last bit (see the tests in `fluid.rs`).
-//!
-//! Interpolated (Bouzidi) bounce-back ([`super::bouzidi`]) at node x, for a pull direction q
-//! whose link `p = q'` ends in a wall, needs three of the last collision's populations:
-//! `f*_p(x)`, which either step loads as the half-way value of direction q; `f*_p(x - c_p)`,
-//! loaded as direction p (when `x - c_p` is fluid); and `f*_q(x)`. That last one the AA
-//! pattern has handed on: it sits in slot p of x (swapped) or slot q of `x + c_q` (pushed),
-//! and where `x + c_q` is fluid, that is in either step a slot of node `x + c_q`, loaded and
-//! overwritten by that node during the step. (In a gap one node wide, with `x + c_q` solid
-//! too, it is x's own slot p.) So each node keeps its own `f*_q` of every walled q in a small side
-//! array (`BouzidiRow::kept`) when it collides, and reads it back in the next step. The
-//! nodes with an interpolated link go node by node; bulk runs, and the wall runs of nodes
-//! whose links are all half-way, are unchanged.
+//! are identical to the last bit (see the tests in `fluid.rs`). Interpolated (Bouzidi) walls
+//! need nothing here: before the step, the fluid writes each interpolated link's incoming
+//! population into the slot this kernel loads as the half-way value (`Fluid::step_with`).
 
-use super::bouzidi;
 use super::node::{BodyForce, RowWriter, VelocitySink, field_node, update_node};
-use super::plan::{EdgeNode, RowPlan, WallRun};
+use super::plan::RowPlan;
 use super::precision::Storage;
 use super::real::Scalar;
 use super::simd::dispatch;
@@ -49,7 +37,7 @@ use crate::numeric::wrap_index;
 
 /// What one row's in-place update needs besides the operators.
 #[derive(Clone, Copy)]
-pub(super) struct RowArgs<'a, T> {
+pub(super) struct RowArgs<T> {
     pub j: usize,
     pub nx: usize,
     /// Distance between two directions' arrays (`fluid::padded_stride`).
@@ -57,22 +45,6 @@ pub(super) struct RowArgs<'a, T> {
     pub a: RowWriter<T>,
     /// An odd step (gather from neighbours, scatter to neighbours); else an even (local) one.
     pub odd: bool,
-    /// Interpolated walls: this row's part of them; `None` for half-way bounce-back.
-    pub bouzidi: Option<BouzidiRow<'a, T>>,
-}
-
-/// One row's Bouzidi data, entry k for the row's edge node k (`RowPlan::edge`).
-#[derive(Clone, Copy)]
-pub(super) struct BouzidiRow<'a, T> {
-    /// Per pull direction q, the wall fraction of the link along q' (0.5 where q has no wall).
-    pub fractions: &'a [[f64; Q]],
-    /// The wall runs of the edge nodes whose links are all half-way ...
-    pub runs: &'a [WallRun],
-    /// ... and the indices of the others, which go node by node.
-    pub single: &'a [u32],
-    /// Per walled pull direction q, the node's `f*_q` of the last collision (module docs),
-    /// `fractions.len()` entries that this row's task alone reads and writes.
-    pub kept: RowWriter<[T; Q]>,
 }
 
 /// The arithmetic a run computes in: [`Native`] (the storage's, f32 for f32 runs) for bulk
@@ -226,7 +198,7 @@ fn load_slot(q: usize, walls: u16, odd: bool) -> (usize, bool) {
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn run<T: Storage, A: Arith<T>, C: super::Collision, F: BodyForce, V: VelocitySink>(
-    args: &RowArgs<'_, T>,
+    args: &RowArgs<T>,
     start: usize,
     len: usize,
     walls: u16,
@@ -275,55 +247,7 @@ fn run<T: Storage, A: Arith<T>, C: super::Collision, F: BodyForce, V: VelocitySi
 #[inline(always)]
 pub(super) fn row<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink>(
     row: &RowPlan,
-    args: &RowArgs<'_, T>,
-    coll: &C,
-    force: &F,
-    vel: &V,
-) {
-    let row_base = args.j * args.nx;
-    let wanted = vel.wants_row(args.j);
-    let quiet_unwanted = force.row_uniform(args.j).filter(|_| !wanted);
-    for b in &row.bulk {
-        let (start, len) = (row_base + b.start as usize, (b.end - b.start) as usize);
-        run::<T, Native, C, F, V>(args, start, len, 0, quiet_unwanted, coll, force, vel);
-    }
-    let walled = args.bouzidi.map_or(&row.walled[..], |bz| bz.runs);
-    for w in walled {
-        let (start, len) = (row_base + w.cols.start as usize, w.cols.len());
-        run::<T, Wide, C, F, V>(args, start, len, w.walls, quiet_unwanted, coll, force, vel);
-    }
-    let Some(bz) = args.bouzidi else {
-        for &e in &row.seam {
-            edge_node(args, e, None, wanted, coll, force, vel);
-        }
-        return;
-    };
-    for &k in bz.single {
-        let k = k as usize;
-        // SAFETY: entry k of this row's side array is node k's alone (`BouzidiRow`).
-        let kept = unsafe { &mut *bz.kept.ptr().add(k) };
-        let e = row.edge[k];
-        edge_node(
-            args,
-            e,
-            Some((&bz.fractions[k], kept)),
-            wanted,
-            coll,
-            force,
-            vel,
-        );
-    }
-}
-
-/// One edge node of row `args.j`, by itself in f64, wrapping in x: the seam nodes, and with
-/// Bouzidi walls (`bouzidi`: the node's fractions and kept populations) the nodes with an
-/// interpolated link too.
-#[inline(always)]
-fn edge_node<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink>(
-    args: &RowArgs<'_, T>,
-    e: EdgeNode,
-    bouzidi: Option<(&[f64; Q], &mut [T; Q])>,
-    wanted: bool,
+    args: &RowArgs<T>,
     coll: &C,
     force: &F,
     vel: &V,
@@ -334,49 +258,46 @@ fn edge_node<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink>(
         stride,
         a,
         odd,
-        ..
     } = *args;
-    let i = e.i as usize;
-    let idx = j * nx + i;
-    // The storage index of `load_slot(q)`, wrapped in x; only shifted for links whose far
-    // end is fluid.
-    let at: [usize; Q] = std::array::from_fn(|q| {
-        let (slot, shifted) = load_slot(q, e.walls, odd);
-        let node = if shifted {
-            let si = wrap_index(i as i64 - CX[q] as i64, nx);
-            let sj = j as isize - CY[q] as isize;
-            sj as usize * nx + si
-        } else {
-            idx
-        };
-        slot * stride + node
-    });
-    let p = a.ptr();
-    // SAFETY: every slot touched here belongs to this node (module docs) and lies in the
-    // Q * stride array; no other task touches it during this step.
-    let mut g: [f64; Q] = std::array::from_fn(|q| unsafe { p.add(at[q]).read().to_f64() });
-    if let Some((fr, kept)) = &bouzidi {
-        // As the two-grid kernel: the half-way value g[q] is f*_p(x), g[p] is
-        // f*_p(x - c_p) where bit p is clear, and f*_q(x) is the kept one.
-        let loaded = g;
-        for q in (1..Q).filter(|&q| e.walls & (1 << q) != 0) {
-            let p = OPP[q];
-            let behind = (e.walls & (1 << p) == 0).then_some(loaded[p]);
-            g[q] = bouzidi::incoming(fr[q], loaded[q], kept[q].to_f64(), behind);
+    let row_base = j * nx;
+    let wanted = vel.wants_row(j);
+    let quiet_unwanted = force.row_uniform(j).filter(|_| !wanted);
+    for b in &row.bulk {
+        let (start, len) = (row_base + b.start as usize, (b.end - b.start) as usize);
+        run::<T, Native, C, F, V>(args, start, len, 0, quiet_unwanted, coll, force, vel);
+    }
+    for w in &row.walled {
+        let (start, len) = (row_base + w.cols.start as usize, w.cols.len());
+        run::<T, Wide, C, F, V>(args, start, len, w.walls, quiet_unwanted, coll, force, vel);
+    }
+    for e in &row.seam {
+        let i = e.i as usize;
+        let idx = row_base + i;
+        // The storage index of `load_slot(q)`, wrapped in x; only shifted for links whose far
+        // end is fluid.
+        let at: [usize; Q] = std::array::from_fn(|q| {
+            let (slot, shifted) = load_slot(q, e.walls, odd);
+            let node = if shifted {
+                let si = wrap_index(i as i64 - CX[q] as i64, nx);
+                let sj = j as isize - CY[q] as isize;
+                sj as usize * nx + si
+            } else {
+                idx
+            };
+            slot * stride + node
+        });
+        let p = a.ptr();
+        // SAFETY: every slot touched here belongs to this node (module docs) and lies in the
+        // Q * stride array; no other task touches it during this step.
+        let mut g: [f64; Q] = std::array::from_fn(|q| unsafe { p.add(at[q]).read().to_f64() });
+        let (fx, fy) = force.at(idx);
+        let (ux, uy) = update_node(&mut g, coll, fx, fy);
+        if wanted {
+            vel.put(idx, ux, uy);
         }
-    }
-    let (fx, fy) = force.at(idx);
-    let (ux, uy) = update_node(&mut g, coll, fx, fy);
-    if wanted {
-        vel.put(idx, ux, uy);
-    }
-    for (q, &gq) in g.iter().enumerate() {
-        // SAFETY: as above.
-        unsafe { p.add(at[OPP[q]]).write(T::from_f64(gq)) };
-    }
-    if let Some((_, kept)) = bouzidi {
-        for q in (1..Q).filter(|&q| e.walls & (1 << q) != 0) {
-            kept[q] = T::from_f64(g[q]);
+        for (q, &gq) in g.iter().enumerate() {
+            // SAFETY: as above.
+            unsafe { p.add(at[OPP[q]]).write(T::from_f64(gq)) };
         }
     }
 }
@@ -384,6 +305,6 @@ fn edge_node<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink>(
 dispatch!(
     /// [`row`] compiled for the instruction set `simd`, like the two-grid kernel's.
     pub(super) fn row_simd<T: Storage, C: super::Collision, F: BodyForce, V: VelocitySink>(
-        plan: &RowPlan, args: &RowArgs<'_, T>, coll: &C, force: &F, vel: &V
+        plan: &RowPlan, args: &RowArgs<T>, coll: &C, force: &F, vel: &V
     ) => row
 );

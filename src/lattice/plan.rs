@@ -7,9 +7,7 @@
 //!
 //! For the in-place kernel the edge nodes are also grouped: the ones off the seam into *wall
 //! runs* of contiguous nodes that share a mask (a straight wall is one run per row), which
-//! stream with fixed offsets like bulk runs, and the *seam* nodes, which wrap in x. With
-//! Bouzidi walls the fluid regroups them with `group_edges`, taking the nodes with an
-//! interpolated link out of the wall runs to go node by node with the seam nodes.
+//! stream with fixed offsets like bulk runs, and the *seam* nodes, which wrap in x.
 //!
 //! Solid nodes appear nowhere, so they cost nothing.
 
@@ -52,37 +50,21 @@ pub struct RowPlan {
 impl RowPlan {
     /// Fill `walled` and `seam` from `edge`.
     fn group_edges(&mut self, nx: usize) {
-        let (walled, single) = group_edges(&self.edge, nx, |_| false);
-        self.walled = walled;
-        self.seam = single.iter().map(|&k| self.edge[k as usize]).collect();
-    }
-}
-
-/// Group one row's edge nodes (`edge`, in column order) for the in-place kernel: the nodes on
-/// the seam and those that `single` picks (by their index in `edge`) go node by node and are
-/// returned as indices into `edge`; the others form wall runs of contiguous nodes that share
-/// a mask.
-pub(crate) fn group_edges(
-    edge: &[EdgeNode],
-    nx: usize,
-    single: impl Fn(usize) -> bool,
-) -> (Vec<WallRun>, Vec<u32>) {
-    let (mut walled, mut singles) = (Vec::<WallRun>::new(), Vec::new());
-    for (k, &e) in edge.iter().enumerate() {
-        let i = e.i as usize;
-        if i == 0 || i + 1 == nx || single(k) {
-            singles.push(k as u32);
-            continue;
-        }
-        match walled.last_mut() {
-            Some(r) if r.cols.end == e.i && r.walls == e.walls => r.cols.end += 1,
-            _ => walled.push(WallRun {
-                cols: e.i..e.i + 1,
-                walls: e.walls,
-            }),
+        for &e in &self.edge {
+            let i = e.i as usize;
+            if i == 0 || i + 1 == nx {
+                self.seam.push(e);
+                continue;
+            }
+            match self.walled.last_mut() {
+                Some(r) if r.cols.end == e.i && r.walls == e.walls => r.cols.end += 1,
+                _ => self.walled.push(WallRun {
+                    cols: e.i..e.i + 1,
+                    walls: e.walls,
+                }),
+            }
         }
     }
-    (walled, singles)
 }
 
 /// Streaming plan for a whole lattice.
@@ -205,32 +187,6 @@ mod tests {
                 .iter()
                 .any(|r| r.walled.iter().any(|w| w.cols.len() > 3))
         );
-    }
-
-    /// Grouping with nodes picked out (Bouzidi's interpolated ones): each edge node lands in
-    /// exactly one wall run or in the singles, the picked and seam nodes in the singles, and
-    /// a picked node splits the run it sits in.
-    #[test]
-    fn picked_nodes_go_node_by_node_and_split_their_runs() {
-        let (nx, ny) = (10, 4);
-        let solid: Vec<bool> = (0..nx * ny).map(|k| k / nx == 0 || k / nx == 3).collect();
-        let p = StreamPlan::new(&solid, nx, ny);
-        let edge = &p.rows[1].edge;
-        let picked = |k: usize| edge[k].i == 4;
-        let (runs, single) = group_edges(edge, nx, picked);
-        let mask = edge[4].walls;
-        let at = |a: u32, b: u32| WallRun {
-            cols: a..b,
-            walls: mask,
-        };
-        assert_eq!(runs, vec![at(1, 4), at(5, 9)]);
-        let cols: Vec<u32> = single.iter().map(|&k| edge[k as usize].i).collect();
-        assert_eq!(cols, vec![0, 4, 9]);
-        // Nothing picked: the plan's own grouping.
-        let (runs, single) = group_edges(edge, nx, |_| false);
-        assert_eq!(runs, p.rows[1].walled);
-        let seam: Vec<EdgeNode> = single.iter().map(|&k| edge[k as usize]).collect();
-        assert_eq!(seam, p.rows[1].seam);
     }
 
     #[test]
