@@ -63,10 +63,10 @@ fn a_run_resumed_half_way_ends_bit_identical_to_a_straight_run() {
     }
 }
 
-/// The same with interpolated (Bouzidi) walls on curved ones, which the in-place kernel
-/// with a pass before each step that finds the last collision's populations wherever the
-/// AA pattern left them, checkpointed after an odd step count (73): the resumed run starts
-/// from the other layout and ends with the same bits.
+/// The same with interpolated (Bouzidi) walls on curved ones, which the in-place kernel runs
+/// with a pass before each step that finds the last collision's populations wherever the AA
+/// pattern left them, checkpointed after an odd step count (73): the resumed run starts from
+/// the other layout and ends with the same bits.
 #[test]
 fn a_run_with_bouzidi_walls_resumed_after_an_odd_step_ends_bit_identical() {
     let (straight, split) = (tmp("bz_straight"), tmp("bz_split"));

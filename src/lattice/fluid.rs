@@ -576,15 +576,19 @@ impl<T: Storage> Fluid<T> {
         }
         let at = &links.at[layout_slot(self.layout)];
         let src = &mut self.src;
-        links.values.clear();
-        links.values.extend(
-            at.iter()
-                .zip(&links.delta)
-                .map(|(&(own_p, own_q, behind), &d)| {
-                    let behind = behind.map(|b| src[b].to_f64());
-                    bouzidi::incoming(d, src[own_p].to_f64(), src[own_q].to_f64(), behind)
-                }),
-        );
+        // In parallel (each value is a function of the last collision's state alone, so the
+        // thread count changes nothing), which also keeps the pool's threads awake for the
+        // step that follows; a serial pass let them fall asleep.
+        let read: &[T] = src;
+        let min_len = 256;
+        at.par_iter()
+            .zip(&links.delta)
+            .with_min_len(min_len)
+            .map(|(&(own_p, own_q, behind), &d)| {
+                let behind = behind.map(|b| read[b].to_f64());
+                bouzidi::incoming(d, read[own_p].to_f64(), read[own_q].to_f64(), behind)
+            })
+            .collect_into_vec(&mut links.values);
         for (&(own_p, _, _), &v) in at.iter().zip(&links.values) {
             src[own_p] = T::from_f64(v);
         }
@@ -830,6 +834,155 @@ impl<T: Storage> Fluid<T> {
 #[cfg(test)]
 mod tests {
     use super::padded_stride;
+    use super::{Fluid, StreamPlan, Streaming, UniformForce};
+    use crate::lattice::{Storage, Trt};
+
+    /// A 12 x 10 channel (walls at rows 0 and 9) with a slit one node wide: node (5, 4) has
+    /// walls both above and below, so each of its two vertical links reads the slot the other
+    /// writes (fractions 0.7 and 0.85, where the rule reads it). With `bouzidi`, every walled link gets a fraction other than 1/2, those of the
+    /// seam nodes (whose `x - c_p` wraps in x) too. The state is perturbed at random.
+    fn slit<T: Storage>(streaming: Streaming, bouzidi: bool) -> (Fluid<T>, Vec<Vec<[f64; 9]>>) {
+        let (nx, ny) = (12, 10);
+        let solid: Vec<bool> = (0..nx * ny)
+            .map(|k| {
+                let (i, j) = (k % nx, k / nx);
+                j == 0 || j == ny - 1 || (i == 5 && (j == 3 || j == 5))
+            })
+            .collect();
+        let plan = StreamPlan::new(&solid, nx, ny);
+        let mut seed = 0.1234f64;
+        let mut next = || {
+            seed = (seed * 9301.0 + 0.49297).fract();
+            seed
+        };
+        let mut fractions: Vec<Vec<[f64; 9]>> = plan
+            .rows
+            .iter()
+            .map(|r| {
+                r.edge
+                    .iter()
+                    .map(|e| {
+                        std::array::from_fn(|q| {
+                            if q > 0 && e.walls & (1 << q) != 0 {
+                                0.05 + 0.9 * next()
+                            } else {
+                                0.5
+                            }
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        // In the slit both links use f*_q(x), the other link's half-way slot (delta > 1/2).
+        let k = plan.rows[4].edge.iter().position(|e| e.i == 5).unwrap();
+        (fractions[4][k][2], fractions[4][k][4]) = (0.7, 0.85);
+        // Pull directions 2 (N) and 4 (S) both come from walls at the slit.
+        assert!(
+            plan.rows[4]
+                .edge
+                .iter()
+                .any(|e| e.i == 5 && e.walls & 0b10100 == 0b10100)
+        );
+        let mut f = Fluid::<T>::with_streaming(plan, streaming);
+        if bouzidi {
+            f.set_link_fractions(fractions.clone());
+        }
+        for k in (0..nx * ny).filter(|&k| !solid[k]) {
+            let (a, b, c) = (next(), next(), next());
+            f.set_node(
+                k,
+                1e-3 * (a - 0.5),
+                1e-2 * (b - 0.5),
+                1e-2 * (c - 0.5),
+                1e-5,
+                0.0,
+            );
+        }
+        (f, fractions)
+    }
+
+    fn advance<T: Storage>(f: &mut Fluid<T>, steps: usize) {
+        for _ in 0..steps {
+            f.step(
+                &Trt::new(0.8, 3.0 / 16.0),
+                &UniformForce { fx: 1e-5, fy: 0.0 },
+            );
+        }
+    }
+
+    /// In place and on two grids, Bouzidi walls give the same populations to the last bit
+    /// after odd and even step counts, in both precisions, on the seam and in the slit, and
+    /// they differ from half-way walls.
+    #[test]
+    fn bouzidi_on_the_seam_and_in_a_one_node_slit_is_the_same_in_place_and_on_two_grids() {
+        fn run<T: Storage>(streaming: Streaming, bouzidi: bool, steps: usize) -> Vec<u64> {
+            let (mut f, _) = slit::<T>(streaming, bouzidi);
+            advance(&mut f, steps);
+            f.populations()
+                .iter()
+                .map(|x| x.to_f64().to_bits())
+                .collect()
+        }
+        for steps in [1, 2, 5, 12] {
+            let a = run::<f64>(Streaming::InPlace, true, steps);
+            assert_eq!(
+                a,
+                run::<f64>(Streaming::TwoGrid, true, steps),
+                "f64, {steps} steps"
+            );
+            assert_ne!(a, run::<f64>(Streaming::InPlace, false, steps));
+            let a = run::<f32>(Streaming::InPlace, true, steps);
+            assert_eq!(
+                a,
+                run::<f32>(Streaming::TwoGrid, true, steps),
+                "f32, {steps} steps"
+            );
+        }
+    }
+
+    /// The pass before a step, checked on its own against the rule applied to the canonical
+    /// populations (`q * n + idx`, neighbours found with `rem_euclid`, not the layouts'
+    /// index tables): on two grids and in both in-place layouts, each interpolated link's
+    /// half-way slot holds `incoming(delta, f*_p(x), f*_q(x), f*_p(x - c_p))` afterwards.
+    #[test]
+    fn the_wall_pass_writes_the_rule_applied_to_the_last_collision() {
+        use super::{CX, CY, OPP, Q, bouzidi};
+        for (streaming, steps) in [
+            (Streaming::TwoGrid, 3),
+            (Streaming::InPlace, 2),
+            (Streaming::InPlace, 3),
+        ] {
+            let (mut f, fractions) = slit::<f64>(streaming, true);
+            advance(&mut f, steps);
+            let (nx, n) = (f.plan.nx, f.n);
+            let pops = f.populations();
+            f.interpolate_walls();
+            let mut checked = 0;
+            for (j, (row, fr)) in f.plan.rows.iter().zip(&fractions).enumerate() {
+                for (e, d) in row.edge.iter().zip(fr) {
+                    let (i, x) = (e.i as usize, j * nx + e.i as usize);
+                    for q in (1..Q).filter(|&q| e.walls & (1 << q) != 0) {
+                        let p = OPP[q];
+                        let behind = (e.walls & (1 << p) == 0).then(|| {
+                            let bi = (i as i64 - CX[p] as i64).rem_euclid(nx as i64) as usize;
+                            let bj = (j as i64 - CY[p] as i64) as usize;
+                            pops[p * n + bj * nx + bi]
+                        });
+                        let want =
+                            bouzidi::incoming(d[q], pops[p * n + x], pops[q * n + x], behind);
+                        let got = f.src[f.post_index(p, i, j, e.walls)];
+                        assert_eq!(
+                            want.to_bits(),
+                            got.to_bits(),
+                            "{streaming:?} {steps}: ({i}, {j}) q {q}"
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+            assert!(checked > 40, "{checked}");
+        }
+    }
 
     #[test]
     fn the_nine_arrays_start_at_different_places_in_a_page() {
