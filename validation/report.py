@@ -401,8 +401,8 @@ def main():
         if hw and bz and bz2:
             L.append(f"- {prec}, empty bifurcation with Bouzidi walls: in place / two-grid = "
                      f"{bz['mlups'] / bz2['mlups']:.2f}; Bouzidi costs "
-                     f"{hw['mlups'] / bz['mlups']:.2f} x half-way's time in place (a pass before each step "
-                     "sets the incoming population of each of its interpolated wall links).")
+                     f"{hw['mlups'] / bz['mlups']:.2f} x half-way's time in place (each row sets its "
+                     "interpolated wall links' incoming populations before its update).")
     L.append("")
     if theirs:
         by = {(r["name"], r["precision"]): r for r in theirs}

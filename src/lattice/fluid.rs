@@ -6,9 +6,11 @@
 //! in one array (the AA pattern, [`super::inplace`]); the two-grid kernel here pulls each fluid
 //! node's populations from its neighbours in one array (or, across a wall, reflects its own:
 //! [`super::boundary`]), collides with Guo forcing and writes the other, then swaps them.
-//! Interpolated (Bouzidi) walls ([`super::bouzidi`]) are a pass before either kernel: it
-//! writes each interpolated link's incoming population where the kernel loads the half-way
-//! one, so the kernels themselves only know half-way bounce-back. Both compute the same
+//! Interpolated (Bouzidi) walls ([`super::bouzidi`]) are work done before each row's update
+//! (in place, `Fluid::step_in_place`) or before the step (two grids,
+//! `Fluid::interpolate_walls`): each interpolated link's incoming population is written
+//! where the kernel loads the half-way one, so the kernels themselves only know half-way
+//! bounce-back. Both compute the same
 //! numbers to the last bit; whatever the scheme,
 //! [`Fluid::populations`], [`Fluid::moments`] and [`Fluid::total_mass`] see the last
 //! collision's populations. Rows are independent, so they run in parallel with rayon; each row
@@ -88,22 +90,44 @@ pub struct Fluid<T: Storage> {
     simd: Simd,
     /// The interpolated (Bouzidi) wall links, those whose fraction is not 1/2; empty for
     /// half-way bounce-back.
-    links: WallLinks,
+    links: WallLinks<T>,
 }
 
-/// The interpolated wall links ([`Fluid::interpolate_walls`]). Link k: fluid node x pulls
-/// direction q across a wall that cuts the link along `p = q'` at the fraction `delta[k]` of
-/// its length. Where the three populations it needs are kept depends on the storage layout,
-/// so their indices are listed once per layout.
-#[derive(Clone, Debug, Default)]
-struct WallLinks {
+/// The interpolated wall links ([`Fluid::interpolate_walls`]), in row order. Link k: fluid
+/// node x pulls direction q across a wall that cuts the link along `p = q'` at the fraction
+/// `delta[k]` of its length. Where the three populations it needs are kept depends on the
+/// storage layout, so their indices are listed once per layout.
+#[derive(Clone, Debug)]
+struct WallLinks<T> {
     delta: Vec<f64>,
     /// Per layout (two grids, in place swapped, in place pushed; [`layout_slot`]), per link:
     /// the storage indices of `f*_p(x)`, `f*_q(x)` and `f*_p(x - c_p)`, the last `None` where
     /// `x - c_p` is solid.
     at: [Vec<(usize, usize, Option<usize>)>; 3],
+    /// Per row, the range of its links.
+    rows: Vec<std::ops::Range<usize>>,
+    /// In place: per link, `f*_q(x)` of the last collision, saved by the row's task after the
+    /// step (its slot belongs to the node `x + c_q` during the next step, which may overwrite
+    /// it before row x is done; `Fluid::step_in_place`).
+    kept: Vec<T>,
+    /// Whether `kept` matches the storage; cleared by everything that rewrites the state
+    /// other than an in-place step.
+    kept_fresh: bool,
     /// Scratch: one value per link.
     values: Vec<f64>,
+}
+
+impl<T> Default for WallLinks<T> {
+    fn default() -> Self {
+        WallLinks {
+            delta: Vec::new(),
+            at: Default::default(),
+            rows: Vec::new(),
+            kept: Vec::new(),
+            kept_fresh: false,
+            values: Vec::new(),
+        }
+    }
 }
 
 /// The index of `layout` in [`WallLinks::at`].
@@ -562,7 +586,8 @@ impl<T: Storage> Fluid<T> {
         }
     }
 
-    /// Interpolated walls, before a step: for each link ([`WallLinks`]) the population that
+    /// Interpolated walls, before a two-grid step (the in-place step does the same row by
+    /// row, [`Fluid::step_in_place`]): for each link ([`WallLinks`]) the population that
     /// must arrive along q ([`bouzidi::incoming`], from the last collision's `f*_p(x)`,
     /// `f*_q(x)` and `f*_p(x - c_p)`) is written where `f*_p(x)` is kept, which is where
     /// either kernel loads its half-way value. Node x alone reads that slot in the step
@@ -632,6 +657,7 @@ impl<T: Storage> Fluid<T> {
         if in_place {
             self.layout = Some(Layout::Swapped);
         }
+        self.links.kept_fresh = false;
     }
 
     /// Set one node's state to the equilibrium of `(1 + drho, ux, uy)` under force `(fx, fy)`,
@@ -650,6 +676,7 @@ impl<T: Storage> Fluid<T> {
             let cf = CX[q] as f64 * fx + CY[q] as f64 * fy;
             self.src[slot(q) * self.stride + idx] = T::from_f64(eq[q] + 3.0 * W[q] * cf);
         }
+        self.links.kept_fresh = false;
     }
 
     /// Use interpolated (Bouzidi) bounce-back with these wall fractions, one array per edge
@@ -661,6 +688,7 @@ impl<T: Storage> Fluid<T> {
         let mut links = WallLinks::default();
         for (j, (f, r)) in fractions.iter().zip(&self.plan.rows).enumerate() {
             assert_eq!(f.len(), r.edge.len(), "one entry per edge node");
+            let first = links.delta.len();
             for (e, d) in r.edge.iter().zip(f) {
                 let (i, walls) = (e.i as usize, e.walls);
                 for q in (1..Q).filter(|&q| walls & (1 << q) != 0 && d[q] != 0.5) {
@@ -683,7 +711,9 @@ impl<T: Storage> Fluid<T> {
                     }
                 }
             }
+            links.rows.push(first..links.delta.len());
         }
+        links.kept = vec![T::default(); links.delta.len()];
         self.links = links;
     }
 
@@ -735,11 +765,12 @@ impl<T: Storage> Fluid<T> {
         force: &F,
         vel: &V,
     ) {
-        self.interpolate_walls();
         if let Some(layout) = self.layout {
             self.step_in_place(layout == Layout::Swapped, coll, force, vel);
             return;
         }
+        self.interpolate_walls();
+        self.links.kept_fresh = false;
         let (nx, stride, simd) = (self.plan.nx, self.stride, self.simd);
         let src: &[T] = &self.src;
         let out = RowWriter(self.dst.as_mut_ptr());
@@ -757,6 +788,15 @@ impl<T: Storage> Fluid<T> {
     }
 
     /// One AA-pattern step ([`super::inplace`]): odd (gather and scatter) or even (local).
+    ///
+    /// With interpolated walls, each row's task first does [`Fluid::interpolate_walls`]'s work
+    /// for its own links, in the same parallel pass (a separate pass would cost a second
+    /// wake-up of the thread pool every step). That is safe row by row because of where
+    /// the inputs live: `f*_p(x)` (the half-way slot written) and `f*_p(x - c_p)` are slots
+    /// that only node x touches in either kind of step, but `f*_q(x)` sits in a slot of node
+    /// `x + c_q`, which another row's task may already have overwritten. So each row's task
+    /// also saves its links' new `f*_q(x)` after updating the row, and the next step reads the
+    /// saved copy (`WallLinks::kept`, rebuilt from the storage when stale).
     fn step_in_place<C: Collision, F: BodyForce, V: VelocitySink>(
         &mut self,
         odd: bool,
@@ -764,9 +804,38 @@ impl<T: Storage> Fluid<T> {
         force: &F,
         vel: &V,
     ) {
+        let after = if odd { Layout::Pushed } else { Layout::Swapped };
+        let walls = !self.links.delta.is_empty();
+        if walls && !self.links.kept_fresh {
+            let at = &self.links.at[layout_slot(self.layout)];
+            for (k, &(_, own_q, _)) in self.links.kept.iter_mut().zip(at) {
+                *k = self.src[own_q];
+            }
+        }
         let (nx, stride, simd) = (self.plan.nx, self.stride, self.simd);
         let a = RowWriter(self.src.as_mut_ptr());
+        let links = &mut self.links;
+        let (now, next) = (
+            &links.at[layout_slot(self.layout)],
+            &links.at[layout_slot(Some(after))],
+        );
+        let (delta, rows) = (&links.delta, &links.rows);
+        let kept = RowWriter(links.kept.as_mut_ptr());
         for_each_row(&self.plan, |j, row| {
+            let mine = if walls { rows[j].clone() } else { 0..0 };
+            let p = a.ptr();
+            for k in mine.clone() {
+                let (own_p, _, behind) = now[k];
+                // SAFETY: these slots are node x's alone in this step (above), x is in row j,
+                // and link k is row j's; the indices lie in the Q * stride array.
+                unsafe {
+                    let own_q = kept.ptr().add(k).read().to_f64();
+                    let behind = behind.map(|b| p.add(b).read().to_f64());
+                    let v =
+                        bouzidi::incoming(delta[k], p.add(own_p).read().to_f64(), own_q, behind);
+                    p.add(own_p).write(T::from_f64(v));
+                }
+            }
             let args = inplace::RowArgs {
                 j,
                 nx,
@@ -775,8 +844,14 @@ impl<T: Storage> Fluid<T> {
                 odd,
             };
             inplace::row_simd(simd, row, &args, coll, force, vel);
+            for k in mine {
+                // SAFETY: node x has stored its new f*_q there in this row's update, and no
+                // other node touches that slot for the rest of the step; entry k is row j's.
+                unsafe { kept.ptr().add(k).write(p.add(next[k].1).read()) };
+            }
         });
-        self.layout = Some(if odd { Layout::Pushed } else { Layout::Swapped });
+        links.kept_fresh = walls;
+        self.layout = Some(after);
     }
 
     /// Density deviation and force-corrected velocity of the current state.

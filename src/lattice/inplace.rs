@@ -24,8 +24,9 @@
 //! only the seam nodes, which wrap in x, go node by node. Each
 //! node computes exactly what the two-grid kernel computes, in the same order, so the results
 //! are identical to the last bit (see the tests in `fluid.rs`). Interpolated (Bouzidi) walls
-//! need nothing here: before the step, the fluid writes each interpolated link's incoming
-//! population into the slot this kernel loads as the half-way value (`Fluid::step_with`).
+//! need nothing here: before each row, the fluid writes the row's interpolated links'
+//! incoming populations into the slots this kernel loads as half-way values
+//! (`Fluid::step_in_place`).
 
 use super::node::{BodyForce, RowWriter, VelocitySink, field_node, update_node};
 use super::plan::RowPlan;
