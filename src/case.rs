@@ -716,8 +716,8 @@ pub fn available_memory_bytes() -> Option<u64> {
 /// on this project's 2-core benchmark machine (validation/REPORT.md at commit 1a7c210), halved
 /// from 2 threads; the Bouzidi figures are the half-way ones times the ratio
 /// `bifurcation_asym_bouzidi` / `bifurcation_asym` measured on one thread (0.89 in f64, 0.93
-/// in f32: medians of 5 paired rounds), since the cost of the pass over the interpolated links
-/// depends on the geometry more than on the lattice size. Lattices that fit in cache run
+/// in f32: medians of 5 paired rounds), since the cost of the interpolated links depends on
+/// the geometry more than on the lattice size. Lattices that fit in cache run
 /// faster than these.
 pub const ONE_THREAD_FLUID_MLUPS: [f64; 4] = [165.0, 345.0, 147.0, 321.0];
 /// Immersed-boundary work per membrane node and step on one thread (membrane and contact

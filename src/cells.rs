@@ -323,28 +323,26 @@ pub struct IbPhases {
 }
 
 impl IbPhases {
+    /// `f` applied phase by phase to `self` and `o`.
+    fn zip_with(self, o: &IbPhases, f: impl Fn(f64, f64) -> f64) -> IbPhases {
+        IbPhases {
+            membrane: f(self.membrane, o.membrane),
+            contact: f(self.contact, o.contact),
+            stencils: f(self.stencils, o.stencils),
+            spread: f(self.spread, o.spread),
+            add_patches: f(self.add_patches, o.add_patches),
+            interpolate_move: f(self.interpolate_move, o.interpolate_move),
+        }
+    }
+
     /// The phases of `self` and `o` added.
     pub fn plus(self, o: &IbPhases) -> IbPhases {
-        IbPhases {
-            membrane: self.membrane + o.membrane,
-            contact: self.contact + o.contact,
-            stencils: self.stencils + o.stencils,
-            spread: self.spread + o.spread,
-            add_patches: self.add_patches + o.add_patches,
-            interpolate_move: self.interpolate_move + o.interpolate_move,
-        }
+        self.zip_with(o, |a, b| a + b)
     }
 
     /// Every phase times `k`.
     pub fn scaled(self, k: f64) -> IbPhases {
-        IbPhases {
-            membrane: self.membrane * k,
-            contact: self.contact * k,
-            stencils: self.stencils * k,
-            spread: self.spread * k,
-            add_patches: self.add_patches * k,
-            interpolate_move: self.interpolate_move * k,
-        }
+        self.zip_with(&self, |a, _| a * k)
     }
 }
 

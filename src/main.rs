@@ -197,19 +197,17 @@ fn cmd_bench(a: BenchArgs) -> ExitCode {
         Ok(p) => p,
         Err(e) => return usage_error(&e),
     };
-    let all = rbcflow::bench::scenes();
-    let mut names: Vec<&str> = Vec::new();
-    for s in &all {
-        if !names.contains(&s.name) {
-            names.push(s.name);
-        }
-    }
-    let names = names.join(", ");
-    let scenes: Vec<_> = all
+    let (scenes, others): (Vec<_>, Vec<_>) = rbcflow::bench::scenes()
         .into_iter()
-        .filter(|s| a.only.as_deref().is_none_or(|n| n == s.name))
-        .collect();
+        .partition(|s| a.only.as_deref().is_none_or(|n| n == s.name));
     if scenes.is_empty() {
+        let mut names: Vec<&str> = Vec::new();
+        for s in &others {
+            if !names.contains(&s.name) {
+                names.push(s.name);
+            }
+        }
+        let names = names.join(", ");
         return usage_error(&format!("--only names no benchmark scene ({names})"));
     }
     if a.reps == 0 {
