@@ -292,6 +292,17 @@ impl Case {
         Case::parse(&text, &origin)
     }
 
+    /// FNV-1a 64 (hex) of the case's compact RON form: equal digests mean equal cases, name
+    /// and every value included. `summary.json` records the digest of the case a run ran (its
+    /// command-line overrides applied), and `rbcflow sweep` compares it with the point's before
+    /// it reuses a completed run.
+    pub fn digest(&self) -> String {
+        let text = ron::ser::to_string(self).expect("a case serialises");
+        let mut h = crate::checkpoint::Fnv64::default();
+        h.bytes(text.as_bytes());
+        format!("{:016x}", h.finish())
+    }
+
     /// Parse RON text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Case, InputError> {
         // implicit_some: optional fields are written as plain values (`vtk_every_s: 1e-4`).

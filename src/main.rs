@@ -37,7 +37,7 @@ fn check_checkpoint_every(v: Option<f64>) -> Result<(), String> {
 #[derive(Parser)]
 #[command(
     name = "rbcflow",
-    version,
+    version = concat!(env!("CARGO_PKG_VERSION"), " (source ", env!("RBCFLOW_SOURCE_DIGEST"), ")"),
     about = "Red blood cells through microvessel bifurcations on a D2Q9 lattice Boltzmann fluid"
 )]
 struct Cli {
@@ -894,17 +894,38 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
     }
     let t0 = std::time::Instant::now();
     let mut codes: Vec<Option<i32>> = vec![None; points.len()];
+    let earlier: Vec<sweep::Earlier> = points.iter().map(|p| sweep::earlier(p, dir)).collect();
     let todo: Vec<usize> = (0..points.len())
-        .filter(|&i| a.force || !sweep::completed(&points[i], dir))
+        .filter(|&i| a.force || earlier[i] != sweep::Earlier::Reusable)
         .collect();
-    if todo.len() < points.len() {
-        eprintln!(
-            "sweep       {} of {} points already completed in {}; running the other {}",
-            points.len() - todo.len(),
-            points.len(),
-            dir.display(),
-            todo.len()
-        );
+    if !a.force {
+        let count = |e| earlier.iter().filter(|&&x| x == e).count();
+        let reused = points.len() - todo.len();
+        if reused > 0 {
+            eprintln!(
+                "sweep       {reused} of {} points already completed in {}; running the other {}",
+                points.len(),
+                dir.display(),
+                todo.len()
+            );
+        }
+        for (e, why) in [
+            (
+                sweep::Earlier::OtherCase,
+                "completed, but from another case (the spec, its base case or an override \
+                 changed since)",
+            ),
+            (
+                sweep::Earlier::OtherBuild,
+                "completed, but by a build from other source (`rbcflow --version` names this \
+                 one's; `--collect` gathers the old results as they are)",
+            ),
+        ] {
+            let n = count(e);
+            if n > 0 {
+                eprintln!("sweep       rerunning {n} point(s) {why}");
+            }
+        }
     }
     let mut running: Vec<(usize, std::process::Child, std::time::Instant)> = Vec::new();
     let mut next = 0;

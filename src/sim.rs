@@ -736,6 +736,9 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         separation_efficiency_passed: ratios.separation_efficiency_passed,
         cells: cells_summary.map(|(c, _)| c),
         state_digest: sim.state_digest(),
+        case_digest: scene.case.digest(),
+        rbcflow_version: crate::VERSION.into(),
+        source_digest: crate::SOURCE_DIGEST.into(),
     };
     write_summary(&opts.out_dir, &summary)?;
     Ok(summary)

@@ -25,7 +25,8 @@
 //! - `DIR/sweep.slurm`, `DIR/cases.txt`: a job array for a batch scheduler (`--emit`).
 //!
 //! A point whose `summary.json` says `completed` is skipped when the sweep runs again, so an
-//! interrupted sweep resumes where it stopped. A point that fails is recorded (status, exit
+//! interrupted sweep resumes where it stopped, provided that run was of the point's case as it
+//! is now and by a build from the same source (see [`earlier`]); otherwise the point runs again. A point that fails is recorded (status, exit
 //! code, reason) and does not stop the others.
 
 use crate::case::{Case, InputError, Overrides, Scene};
@@ -298,12 +299,37 @@ pub fn write_cases(points: &[Point], dir: &Path) -> std::io::Result<()> {
     Ok(())
 }
 
-/// Whether a point's run has completed (its summary.json says so).
-pub fn completed(p: &Point, dir: &Path) -> bool {
-    std::fs::read_to_string(p.out_dir(dir).join("summary.json"))
+/// What a sweep that runs again does with a point's earlier run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Earlier {
+    /// Completed, from this point's case, by a build from the same source: reused.
+    Reusable,
+    /// No run, or one that did not complete (diverged, interrupted, half-written).
+    NotCompleted,
+    /// Completed, but from another case: the spec, the base case or an override changed.
+    OtherCase,
+    /// Completed from this case, but by a build from other source (or one too old to say).
+    OtherBuild,
+}
+
+/// Classify a point's earlier run in `dir` by its summary.json. A completed run is reused only
+/// when it ran this point's case ([`Case::digest`]) with a build from the same source
+/// ([`crate::SOURCE_DIGEST`]), so resuming a sweep never mixes results of different cases or
+/// code into one table.
+pub fn earlier(p: &Point, dir: &Path) -> Earlier {
+    let summary = std::fs::read_to_string(p.out_dir(dir).join("summary.json"))
         .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .is_some_and(|v| v["status"] == "completed")
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
+    let Some(v) = summary.filter(|v| v["status"] == "completed") else {
+        return Earlier::NotCompleted;
+    };
+    if v["case_digest"] != p.case.digest().as_str() {
+        Earlier::OtherCase
+    } else if v["source_digest"] != crate::SOURCE_DIGEST {
+        Earlier::OtherBuild
+    } else {
+        Earlier::Reusable
+    }
 }
 
 /// One row of `index.csv`.
@@ -311,7 +337,8 @@ pub fn completed(p: &Point, dir: &Path) -> bool {
 pub struct SweepRow {
     pub case: String,
     pub params: Vec<(String, String)>,
-    /// `completed`, `diverged`, `interrupted`, or `missing` when there is no summary.json.
+    /// `completed`, `diverged`, `interrupted`, `missing` when there is no summary.json, or
+    /// `stale` when the summary is of another case than the point's.
     pub status: String,
     pub reason: String,
     /// The process exit code, when this invocation ran the point.
@@ -331,6 +358,8 @@ pub struct SweepRow {
     pub cfl_thickness_m: Option<f64>,
     pub area_drift_max_rel: Option<f64>,
     pub state_digest: Option<String>,
+    /// [`crate::SOURCE_DIGEST`] of the build that ran the point.
+    pub source_digest: Option<String>,
 }
 
 fn get<'a>(v: &'a serde_json::Value, path: &[&str]) -> Option<&'a serde_json::Value> {
@@ -360,11 +389,32 @@ pub fn read_row(p: &Point, dir: &Path, exit_code: Option<i32>) -> SweepRow {
     let num = |path: &[&str]| get(&v, path).and_then(|x| x.as_f64());
     let int = |path: &[&str]| get(&v, path).and_then(|x| x.as_u64());
     let s = |k: &str| v.get(k).and_then(|x| x.as_str()).unwrap_or("").to_string();
+    // A run of another case (the spec, its base case or an override changed since) is not
+    // this point's result. Summaries from before case digests existed cannot say; they are
+    // taken as they are.
+    let stale = v
+        .get("case_digest")
+        .and_then(|x| x.as_str())
+        .is_some_and(|d| d != p.case.digest());
+    let (status, reason) = if stale {
+        (
+            "stale".to_string(),
+            format!(
+                "{} is of another case than this point's (was {}: {}); run the sweep with \
+                 --out to redo it",
+                path.display(),
+                s("status"),
+                s("reason")
+            ),
+        )
+    } else {
+        (s("status"), s("reason"))
+    };
     SweepRow {
         case: p.name.clone(),
         params: p.params.clone(),
-        status: s("status"),
-        reason: s("reason"),
+        status,
+        reason,
         exit_code,
         time_s: num(&["time_s"]),
         steps: int(&["steps"]),
@@ -386,6 +436,10 @@ pub fn read_row(p: &Point, dir: &Path, exit_code: Option<i32>) -> SweepRow {
         area_drift_max_rel: num(&["cells", "area_drift_max_rel"]),
         state_digest: v
             .get("state_digest")
+            .and_then(|x| x.as_str())
+            .map(String::from),
+        source_digest: v
+            .get("source_digest")
             .and_then(|x| x.as_str())
             .map(String::from),
     }
@@ -412,7 +466,7 @@ pub fn to_csv(rows: &[SweepRow]) -> String {
     }
     t += "status,reason,exit_code,time_s,steps,wall_s,fluid_mlups,cells,upper,lower,pending,\
           parent_flux_m2_s,flow_ratio,separation_efficiency,mean_transit_velocity_m_s,\
-          cfl_thickness_m,area_drift_max_rel,state_digest\n";
+          cfl_thickness_m,area_drift_max_rel,state_digest,source_digest\n";
     for r in rows {
         let reason = r.reason.replace(['"', ',', '\n'], ";");
         t += &format!("{},", r.case);
@@ -425,7 +479,7 @@ pub fn to_csv(rows: &[SweepRow]) -> String {
             t += &format!("{},", v.unwrap_or(""));
         }
         t += &format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.status,
             reason,
             opt(&r.exit_code),
@@ -444,6 +498,7 @@ pub fn to_csv(rows: &[SweepRow]) -> String {
             opt(&r.cfl_thickness_m),
             opt(&r.area_drift_max_rel),
             opt(&r.state_digest),
+            opt(&r.source_digest),
         );
     }
     t

@@ -395,6 +395,53 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
         "{}",
         stderr(&again)
     );
+    let digest_of = |point: &str| -> String {
+        let s = std::fs::read_to_string(out.join(point).join("summary.json")).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&s).unwrap();
+        v["state_digest"].as_str().unwrap().to_string()
+    };
+    let (a_before, b_before) = (digest_of("a"), digest_of("b"));
+
+    assert!(text.contains("tau: 1.0"));
+    // Edit one case: its completed run is of another case now, so it alone runs again, and
+    // with the new value (a different final state).
+    std::fs::write(&a, text.replace("tau: 1.0", "tau: 0.9")).unwrap();
+    let edited = rbcflow(&args);
+    assert!(edited.status.success(), "{}", stderr(&edited));
+    assert!(
+        stderr(&edited).contains("1 of 2 points already completed")
+            && stderr(&edited).contains("rerunning 1 point(s) completed, but from another case"),
+        "{}",
+        stderr(&edited)
+    );
+    assert_ne!(digest_of("a"), a_before);
+    assert_eq!(digest_of("b"), b_before);
+
+    // A run made by a build from other source is not mixed into the table either.
+    let summary = out.join("b/summary.json");
+    let s = std::fs::read_to_string(&summary).unwrap();
+    let ours = rbcflow::SOURCE_DIGEST;
+    assert!(s.contains(ours), "summary.json records the source digest");
+    std::fs::write(&summary, s.replace(ours, "0123456789abcdef")).unwrap();
+    let rebuilt = rbcflow(&args);
+    assert!(
+        stderr(&rebuilt).contains("rerunning 1 point(s) completed, but by a build from other"),
+        "{}",
+        stderr(&rebuilt)
+    );
+    assert!(std::fs::read_to_string(&summary).unwrap().contains(ours));
+
+    // --collect does not run anything: a run of another case is tabulated as stale.
+    std::fs::write(&a, text.replace("tau: 1.0", "tau: 0.8")).unwrap();
+    let mut collect = args.to_vec();
+    collect[3] = "--collect";
+    let o = rbcflow(&collect);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("index.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert!(rows[0].ends_with(",state_digest,source_digest"), "{csv}");
+    assert!(rows[1].starts_with("a,stale,"), "{csv}");
+    assert!(rows[2].starts_with("b,completed,end_time,"), "{csv}");
 
     // A bad case anywhere in the list: exit 2, naming the file, and nothing started.
     let bad = write_case(&inputs, "bad.ron", &text.replace("tau:", "tau_typo:"));

@@ -19,7 +19,7 @@ import sys
 import tempfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-BIN = os.path.join(ROOT, "target", "release", "rbcflow")
+BIN = os.environ.get("RBCFLOW", os.path.join(ROOT, "target", "release", "rbcflow"))
 
 
 def run(case, dx, collision, threads, out_root):

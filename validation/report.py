@@ -28,6 +28,14 @@ about two and a half hours and half an hour more at tau 3, corner_order.py about
     python3 validation/ensembles.py --dx 0.25e-6
     python3 validation/ensembles.py --dx 0.25e-6 --tau 3 --against validation/ensembles_dx0.25.csv
 
+`--full` records each finished step in out/report_full.json with the source digest of the
+binary (`rbcflow --version`); run again after an interruption, it skips the steps that build
+has finished, and each study's sweeps skip their finished points. A rebuild from changed
+source starts over, and `--fresh` starts over regardless. The studies run a copy of the
+binary (out/report_full_rbcflow, through $RBCFLOW, which every script here honours), so a
+rebuild during the run does not reach them. When every step is of one build,
+the report says so under its commit line.
+
 `--run` executes, on the same machine, the STREAM triad (validation/stream_triad.c), then
 `--rounds N` (default 5) alternating rounds of
     ./target/release/rbcflow bench --json --threads 2
@@ -43,6 +51,7 @@ import json
 import os
 import platform
 import re
+import shutil
 import subprocess
 import sys
 
@@ -76,7 +85,6 @@ def roofline_mlups(bytes_per_pop, in_place):
 
 def run_stream():
     """Compile and run the triad (2 threads) into stream.json, where gcc is available."""
-    import shutil
     import tempfile
     if not shutil.which("gcc"):
         return
@@ -103,7 +111,7 @@ def median_record(records, key):
 def run_benchmarks(rounds):
     """`rounds` rounds of rbcflow bench then lbmpy_bench, alternating, so that each pair of
     figures is measured minutes apart at most; the saved figures are the median rounds."""
-    exe = os.path.join(ROOT, "target", "release", "rbcflow")
+    exe = os.environ.get("RBCFLOW", EXE)
     if not os.path.exists(exe):
         sys.exit("build first: cargo build --release")
     run_stream()
@@ -161,10 +169,72 @@ STUDIES = [
 ]
 
 
-def run_studies():
+EXE = os.environ.get("RBCFLOW", os.path.join(ROOT, "target", "release", "rbcflow"))
+BENCH_KEY = "benchmarks (report.py --run)"
+# What `--full` has finished, so that an interrupted `--full` resumes (not under validation/:
+# it describes this checkout's runs, not the committed results).
+PROGRESS = os.path.join(ROOT, "out", "report_full.json")
+
+
+def source_digest(exe=EXE):
+    """The source digest of an rbcflow binary (`rbcflow --version`; see build.rs)."""
+    out = subprocess.run([exe, "--version"], capture_output=True, text=True, check=True).stdout
+    m = re.search(r"\(source ([0-9a-f]+)\)", out)
+    if not m:
+        sys.exit(f"cannot read the source digest from `{EXE} --version`: {out!r}")
+    return m.group(1)
+
+
+def file_digest(path):
+    import hashlib
+    return hashlib.sha256(open(path, "rb").read()).hexdigest()[:16]
+
+
+def load_progress(src, fresh):
+    """The record of finished steps, if it is of this build (`src`) and `fresh` is not set."""
+    p = load_json(PROGRESS)
+    if fresh or not p or p.get("source_digest") != src:
+        return {"source_digest": src, "started": now(), "done": {}}
+    return p
+
+
+def mark_done(prog, key, script):
+    prog["done"][key] = {"script": file_digest(script), "finished": now()}
+    os.makedirs(os.path.dirname(PROGRESS), exist_ok=True)
+    tmp = PROGRESS + ".tmp"
+    json.dump(prog, open(tmp, "w"), indent=1)
+    os.replace(tmp, PROGRESS)
+
+
+def now():
+    return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+
+
+def run_studies(prog):
+    """Run every study in order, skipping those `prog` records as finished by this build with
+    the script as it is now. Each study's own sweeps resume point by point too."""
     for st in STUDIES:
-        print("==", " ".join(st), file=sys.stderr, flush=True)
-        subprocess.run([sys.executable, os.path.join(HERE, st[0]), *st[1:]], check=True, cwd=ROOT)
+        key, script = " ".join(st), os.path.join(HERE, st[0])
+        if prog["done"].get(key, {}).get("script") == file_digest(script):
+            print("== done already:", key, file=sys.stderr, flush=True)
+            continue
+        print("==", key, file=sys.stderr, flush=True)
+        subprocess.run([sys.executable, script, *st[1:]], check=True, cwd=ROOT)
+        mark_done(prog, key, script)
+
+
+def full_record(src):
+    """One line on whether every step of `--full` ran from this build, or None."""
+    p = load_json(PROGRESS)
+    if not p or p.get("source_digest") != src:
+        return None
+    keys = [" ".join(st) for st in STUDIES] + [BENCH_KEY]
+    if not all(k in p["done"] for k in keys):
+        return None
+    last = max(v["finished"] for v in p["done"].values())
+    return (f"Every study and the benchmarks ran by `report.py --full` from one build (rbcflow "
+            f"source digest {src}, from `rbcflow --version`), started {p['started']}, last "
+            f"step finished {last}.")
 
 
 def embed(name, title, sections=None):
@@ -204,8 +274,11 @@ def cpu_name():
 
 
 def load(name):
-    p = os.path.join(HERE, name)
-    return json.load(open(p)) if os.path.exists(p) else None
+    return load_json(os.path.join(HERE, name))
+
+
+def load_json(path):
+    return json.load(open(path)) if os.path.exists(path) else None
 
 
 def ratio(r, o):
@@ -273,11 +346,28 @@ def main():
     ap.add_argument("--run", action="store_true", help="run both benchmarks first")
     ap.add_argument("--rounds", type=int, default=5,
                     help="alternating rounds of the two benchmarks (--run; default 5)")
-    ap.add_argument("--full", action="store_true", help="run every study, then the benchmarks")
+    ap.add_argument("--full", action="store_true",
+                    help="run every study, then the benchmarks; resumes an interrupted --full of "
+                         "the same build")
+    ap.add_argument("--fresh", action="store_true",
+                    help="with --full: run every step again, even those already finished")
     a = ap.parse_args()
+    src = source_digest() if os.path.exists(EXE) else None
     if a.full:
-        run_studies()
-    if a.run or a.full:
+        if src is None:
+            sys.exit("build first: cargo build --release")
+        prog = load_progress(src, a.fresh)
+        # The studies and benchmarks run a copy of the binary, so that a rebuild while the
+        # hours of runs go on cannot mix two builds into one report.
+        frozen = os.path.join(os.path.dirname(PROGRESS), "report_full_rbcflow")
+        if not (os.path.exists(frozen) and prog["done"]) or source_digest(frozen) != src:
+            shutil.copy2(EXE, frozen)
+        os.environ["RBCFLOW"] = frozen
+        run_studies(prog)
+        if prog["done"].get(BENCH_KEY, {}).get("script") != file_digest(__file__):
+            run_benchmarks(a.rounds)
+            mark_done(prog, BENCH_KEY, __file__)
+    elif a.run:
         run_benchmarks(a.rounds)
     ours = load("bench.json") or []
     theirs = load("lbmpy_bench.json") or []
@@ -289,6 +379,7 @@ def main():
          "only the benchmarks, and `python3 validation/report.py` only reassembles this file from "
          "the saved results. Each section names the command that produced it.", "",
          f"Commit {rev}; {cpu_name()}, {os.cpu_count()} cores, {platform.system()}.", "",
+         *([rec, ""] if (rec := src and full_record(src)) else []),
          "## Physics", "",
          "- Poiseuille flow, BGK slip and second-order convergence, mass conservation, the symmetric "
          "flux split and the asymmetric flow ratio: `cargo test --release` (tests/poiseuille.rs, "

@@ -777,8 +777,9 @@ def git_state(binary):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--rbcflow", default=os.path.join("target", "release", "rbcflow"),
-                    help="the release binary (default target/release/rbcflow)")
+    ap.add_argument("--rbcflow", default=os.environ.get(
+                        "RBCFLOW", os.path.join("target", "release", "rbcflow")),
+                    help="the release binary (default $RBCFLOW, else target/release/rbcflow)")
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "stability"),
                     help="scratch directory for the runs (default out/stability)")
     ap.add_argument("--only", default=",".join(AXES), help="comma-separated axes to run")

@@ -66,6 +66,11 @@ pub struct Summary {
     /// FNV-1a 64 (hex) of the bits of every population and membrane node position at the end:
     /// equal digests mean bit-identical final states.
     pub state_digest: String,
+    /// [`crate::case::Case::digest`] of the case this run ran, overrides applied.
+    pub case_digest: String,
+    /// The rbcflow version and [`crate::SOURCE_DIGEST`] of the build that ran it.
+    pub rbcflow_version: String,
+    pub source_digest: String,
 }
 
 /// The `cells` object of `summary.json`.
