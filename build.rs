@@ -1,20 +1,43 @@
 //! Build script: embeds `RBCFLOW_SOURCE_DIGEST`, an FNV-1a 64 hash of everything the binary is
-//! built from (src/, assets/, Cargo.toml, Cargo.lock, this file). Two builds with the same
-//! digest come from the same source and dependency versions, on any machine; `rbcflow sweep`
-//! reuses a completed point only when the build that ran it had the same digest.
+//! built from: src/, assets/, Cargo.toml, Cargo.lock, this file, and every file that src/ pulls
+//! in with `include_str!` or `include_bytes!` (the study tables in validation/, the case files
+//! the benchmarks and tests read). Two builds with the same digest come from the same source
+//! and dependency versions, on any machine; `rbcflow sweep` reuses a completed point only when
+//! the build that ran it had the same digest.
 
 use std::path::{Path, PathBuf};
 
+/// Regular files under `dir`, recursively; hidden entries (editor swap files, `.DS_Store`)
+/// and symbolic links are skipped.
 fn files_under(dir: &Path, out: &mut Vec<PathBuf>) {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
     };
     for e in entries.flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            files_under(&p, out);
-        } else {
-            out.push(p);
+        if e.file_name().to_string_lossy().starts_with('.') {
+            continue;
+        }
+        match e.file_type() {
+            Ok(t) if t.is_dir() => files_under(&e.path(), out),
+            Ok(t) if t.is_file() => out.push(e.path()),
+            _ => {}
+        }
+    }
+}
+
+/// The files a Rust source names in `include_str!("...")` / `include_bytes!("...")`, resolved
+/// against its directory as the compiler does.
+fn includes(rs: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(text) = std::fs::read_to_string(rs) else {
+        return;
+    };
+    for mac in ["include_str!(\"", "include_bytes!(\""] {
+        for (at, _) in text.match_indices(mac) {
+            let rest = &text[at + mac.len()..];
+            if let Some(end) = rest.find('"') {
+                let dir = rs.parent().expect("a file has a directory");
+                out.push(dir.join(&rest[..end]));
+            }
         }
     }
 }
@@ -30,19 +53,36 @@ fn main() {
         files_under(&root.join(d), &mut files);
         println!("cargo:rerun-if-changed={d}");
     }
+    let sources: Vec<PathBuf> = files
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "rs"))
+        .cloned()
+        .collect();
+    let mut included = Vec::new();
+    for rs in &sources {
+        includes(rs, &mut included);
+    }
+    for p in &included {
+        println!("cargo:rerun-if-changed={}", p.display());
+    }
+    files.extend(included);
     for f in ["Cargo.toml", "Cargo.lock", "build.rs"] {
         println!("cargo:rerun-if-changed={f}");
     }
-    // Relative paths with '/' separators, sorted: the digest does not depend on where the
-    // checkout lives or on the order the file system lists it.
+    // Relative, normalised paths with '/' separators, sorted and without repeats: the digest
+    // does not depend on where the checkout lives, on the order the file system lists it, or
+    // on how many sources include the same file.
     let mut named: Vec<(String, PathBuf)> = files
         .into_iter()
         .map(|p| {
-            let rel = p.strip_prefix(&root).unwrap_or(&p).to_string_lossy();
+            let p = p.canonicalize().unwrap_or(p);
+            let base = root.canonicalize().unwrap_or(root.clone());
+            let rel = p.strip_prefix(&base).unwrap_or(&p).to_string_lossy();
             (rel.replace('\\', "/"), p)
         })
         .collect();
     named.sort();
+    named.dedup_by(|a, b| a.0 == b.0);
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let mut eat = |bytes: &[u8]| {
         for &b in bytes {

@@ -23,8 +23,8 @@
 use serde::{Deserialize, Serialize};
 
 pub const MAGIC: &[u8; 8] = b"RBCFCKPT";
-/// Bump when the payload layout changes.
-pub const FORMAT_VERSION: u32 = 1;
+/// Bump when the payload layout changes (2: `LoopState::source_digest`).
+pub const FORMAT_VERSION: u32 = 2;
 const HEADER: usize = 28;
 
 /// The checkpoint's file name inside a run directory.
@@ -67,6 +67,22 @@ pub struct LoopState {
     pub vtk_snapshots: usize,
     pub last_vtk_step: Option<u64>,
     pub last_profile_step: Option<u64>,
+    /// [`crate::SOURCE_DIGEST`] of the build that ran this run so far; when a resume changed
+    /// builds, their digests in order, joined by `+` (see [`continue_sources`]).
+    pub source_digest: String,
+}
+
+/// The `source_digest` of a run that `earlier` ran so far and this build continues: the same
+/// digest when the build is the same, else both, joined by `+`. A sweep reuses only runs whose
+/// digest is exactly this build's, so a run that changed builds half-way is never taken for
+/// one of this build.
+pub fn continue_sources(earlier: &str) -> String {
+    let ours = crate::SOURCE_DIGEST;
+    match earlier.rsplit('+').next() {
+        _ if earlier.is_empty() => ours.into(),
+        Some(last) if last == ours => earlier.into(),
+        _ => format!("{earlier}+{ours}"),
+    }
 }
 
 /// Everything needed to continue a run.
@@ -196,6 +212,20 @@ mod tests {
                 ..Default::default()
             },
         }
+    }
+
+    #[test]
+    fn a_change_of_build_is_kept_in_the_source_digest() {
+        let ours = crate::SOURCE_DIGEST;
+        assert_eq!(continue_sources(""), ours);
+        assert_eq!(continue_sources(ours), ours);
+        let mixed = format!("0123456789abcdef+{ours}");
+        assert_eq!(continue_sources("0123456789abcdef"), mixed);
+        assert_eq!(continue_sources(&mixed), mixed);
+        assert_eq!(
+            continue_sources(&format!("{ours}+0123456789abcdef")),
+            format!("{ours}+0123456789abcdef+{ours}")
+        );
     }
 
     #[test]

@@ -25,8 +25,8 @@ pub mod units;
 /// The crate version, as in Cargo.toml.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
-/// FNV-1a 64 (hex) of the source this binary was built from: src/, assets/, Cargo.toml and
-/// Cargo.lock (see build.rs). Equal digests mean the same code and dependency versions, on any
+/// FNV-1a 64 (hex) of the source this binary was built from: src/, assets/, Cargo.toml,
+/// Cargo.lock and the files src/ includes with `include_str!`/`include_bytes!` (see build.rs). Equal digests mean the same code and dependency versions, on any
 /// machine. `summary.json` records it, and `rbcflow sweep` reuses a completed point only when
 /// the digest it ran under is this one.
 pub const SOURCE_DIGEST: &str = env!("RBCFLOW_SOURCE_DIGEST");

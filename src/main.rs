@@ -729,6 +729,15 @@ fn cmd_resume(a: ResumeArgs) -> ExitCode {
         Ok(p) => p,
         Err(e) => return usage_error(&e),
     };
+    let sources = rbcflow::checkpoint::continue_sources(&ck.run.source_digest);
+    if sources != rbcflow::SOURCE_DIGEST {
+        eprintln!(
+            "warning: this checkpoint was written by a build from other source ({}); this \
+             build ({}) continues it, and summary.json will say `source_digest: \"{sources}\"`",
+            ck.run.source_digest,
+            rbcflow::SOURCE_DIGEST
+        );
+    }
     if !a.quiet {
         eprintln!(
             "resume      {} from step {} (t = {:.6e} s)",
@@ -940,6 +949,15 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
                     return ExitCode::from(1);
                 }
             };
+            // An earlier run's summary goes first: if this run dies before it writes its
+            // own, the table must not show the old one as this point's result.
+            let old = p.out_dir(dir).join("summary.json");
+            if let Err(e) = std::fs::remove_file(&old)
+                && e.kind() != std::io::ErrorKind::NotFound
+            {
+                eprintln!("error: cannot remove {}: {e}", old.display());
+                return ExitCode::from(1);
+            }
             // --force: a half-written directory from an interrupted sweep is redone.
             let child = std::process::Command::new(&exe)
                 .arg("run")

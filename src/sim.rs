@@ -453,6 +453,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     let profiles_path = opts.out_dir.join("profiles.csv");
     let (mut profiles, mut vtk, mut cfl, mut monitor, mut residual, wall_before);
     let (mut last_vtk_step, mut last_profile_step);
+    let source_digest: String;
     match &opts.resume {
         None => {
             profiles = ProfileCsv::new(&profiles_path);
@@ -463,6 +464,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             wall_before = 0.0;
             last_vtk_step = None;
             last_profile_step = None;
+            source_digest = crate::SOURCE_DIGEST.into();
         }
         Some(ck) => {
             sim.restore(ck)
@@ -476,6 +478,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             wall_before = r.wall_s;
             last_vtk_step = r.last_vtk_step;
             last_profile_step = r.last_profile_step;
+            source_digest = checkpoint::continue_sources(&r.source_digest);
         }
     }
 
@@ -514,6 +517,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
                 vtk_snapshots: vtk.len(),
                 last_vtk_step,
                 last_profile_step,
+                source_digest: source_digest.clone(),
             }
         };
     }
@@ -738,7 +742,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         state_digest: sim.state_digest(),
         case_digest: scene.case.digest(),
         rbcflow_version: crate::VERSION.into(),
-        source_digest: crate::SOURCE_DIGEST.into(),
+        source_digest: source_digest.clone(),
     };
     write_summary(&opts.out_dir, &summary)?;
     Ok(summary)

@@ -308,7 +308,8 @@ pub enum Earlier {
     NotCompleted,
     /// Completed, but from another case: the spec, the base case or an override changed.
     OtherCase,
-    /// Completed from this case, but by a build from other source (or one too old to say).
+    /// Completed, but by a build from other source, or by one too old to record its case and
+    /// source, or resumed from a checkpoint by another build than the one that started it.
     OtherBuild,
 }
 
@@ -323,7 +324,9 @@ pub fn earlier(p: &Point, dir: &Path) -> Earlier {
     let Some(v) = summary.filter(|v| v["status"] == "completed") else {
         return Earlier::NotCompleted;
     };
-    if v["case_digest"] != p.case.digest().as_str() {
+    if v.get("case_digest").is_none() {
+        Earlier::OtherBuild
+    } else if v["case_digest"] != p.case.digest().as_str() {
         Earlier::OtherCase
     } else if v["source_digest"] != crate::SOURCE_DIGEST {
         Earlier::OtherBuild

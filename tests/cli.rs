@@ -395,12 +395,15 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
         "{}",
         stderr(&again)
     );
+    // The whole file: a rerun gives the same state digest but another wall time.
+    let summary_of = |point: &str| -> String {
+        std::fs::read_to_string(out.join(point).join("summary.json")).unwrap()
+    };
     let digest_of = |point: &str| -> String {
-        let s = std::fs::read_to_string(out.join(point).join("summary.json")).unwrap();
-        let v: serde_json::Value = serde_json::from_str(&s).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&summary_of(point)).unwrap();
         v["state_digest"].as_str().unwrap().to_string()
     };
-    let (a_before, b_before) = (digest_of("a"), digest_of("b"));
+    let (a_before, b_before) = (digest_of("a"), summary_of("b"));
 
     assert!(text.contains("tau: 1.0"));
     // Edit one case: its completed run is of another case now, so it alone runs again, and
@@ -415,7 +418,7 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
         stderr(&edited)
     );
     assert_ne!(digest_of("a"), a_before);
-    assert_eq!(digest_of("b"), b_before);
+    assert_eq!(summary_of("b"), b_before, "b was not rerun");
 
     // A run made by a build from other source is not mixed into the table either.
     let summary = out.join("b/summary.json");
@@ -423,12 +426,17 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
     let ours = rbcflow::SOURCE_DIGEST;
     assert!(s.contains(ours), "summary.json records the source digest");
     std::fs::write(&summary, s.replace(ours, "0123456789abcdef")).unwrap();
+    let a_summary = summary_of("a");
     let rebuilt = rbcflow(&args);
+    assert!(rebuilt.status.success(), "{}", stderr(&rebuilt));
     assert!(
-        stderr(&rebuilt).contains("rerunning 1 point(s) completed, but by a build from other"),
+        stderr(&rebuilt).contains("1 of 2 points already completed")
+            && stderr(&rebuilt)
+                .contains("rerunning 1 point(s) completed, but by a build from other"),
         "{}",
         stderr(&rebuilt)
     );
+    assert_eq!(summary_of("a"), a_summary, "a was not rerun");
     assert!(std::fs::read_to_string(&summary).unwrap().contains(ours));
 
     // --collect does not run anything: a run of another case is tabulated as stale.

@@ -64,9 +64,9 @@ fn a_run_resumed_half_way_ends_bit_identical_to_a_straight_run() {
 }
 
 /// The same with interpolated (Bouzidi) walls on curved ones, which the in-place kernel runs
-/// with a pass before each step that finds the last collision's populations wherever the AA
-/// pattern left them, checkpointed after an odd step count (73): the resumed run starts from
-/// the other layout and ends with the same bits.
+/// by having each row set its interpolated links' populations (found wherever the AA pattern
+/// left them) before its update, checkpointed after an odd step count (73): the resumed run
+/// starts from the other layout and ends with the same bits.
 #[test]
 fn a_run_with_bouzidi_walls_resumed_after_an_odd_step_ends_bit_identical() {
     let (straight, split) = (tmp("bz_straight"), tmp("bz_split"));
@@ -85,6 +85,38 @@ fn a_run_with_bouzidi_walls_resumed_after_an_odd_step_ends_bit_identical() {
     let (a, b) = (summary(&straight), summary(&split));
     assert_eq!(a["steps"], 144);
     assert_eq!(a["state_digest"], b["state_digest"]);
+}
+
+/// summary.json names the build that ran a run; a run that another build started and this one
+/// finished names both, so that a sweep never takes it for this build's.
+#[test]
+fn a_resume_by_another_build_is_recorded_in_the_summary() {
+    let dir = tmp("other_build");
+    let o = run(&dir, "2e-5", "1", &["--checkpoint-every", "1e-5"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ours = rbcflow::SOURCE_DIGEST;
+    assert_eq!(summary(&dir)["source_digest"], ours);
+    let o = resume(&dir, "3e-5", &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(summary(&dir)["source_digest"], ours);
+    assert!(!stderr(&o).contains("warning"), "{}", stderr(&o));
+
+    // Pretend the checkpoint came from another build.
+    let path = dir.join(rbcflow::checkpoint::FILE_NAME);
+    let mut ck = rbcflow::checkpoint::decode(&std::fs::read(&path).unwrap()).unwrap();
+    ck.run.source_digest = "0123456789abcdef".into();
+    std::fs::write(&path, rbcflow::checkpoint::encode(&ck)).unwrap();
+    let o = resume(&dir, "4e-5", &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("written by a build from other source (0123456789abcdef)"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(
+        summary(&dir)["source_digest"],
+        format!("0123456789abcdef+{ours}")
+    );
 }
 
 #[test]

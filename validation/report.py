@@ -29,12 +29,16 @@ about two and a half hours and half an hour more at tau 3, corner_order.py about
     python3 validation/ensembles.py --dx 0.25e-6 --tau 3 --against validation/ensembles_dx0.25.csv
 
 `--full` records each finished step in out/report_full.json with the source digest of the
-binary (`rbcflow --version`); run again after an interruption, it skips the steps that build
-has finished, and each study's sweeps skip their finished points. A rebuild from changed
-source starts over, and `--fresh` starts over regardless. The studies run a copy of the
-binary (out/report_full_rbcflow, through $RBCFLOW, which every script here honours), so a
-rebuild during the run does not reach them. When every step is of one build,
-the report says so under its commit line.
+binary (`rbcflow --version`) and a digest of the step's inputs (its script, cases/, and the
+`--against` tables). Run again after an interruption, it skips the steps finished by the
+same build with the same inputs; the interrupted study starts over, though the studies that
+run through `rbcflow sweep` (ensembles, lbm_vs_fem, corner_order, pareto, hematocrit,
+transit) skip the points that build finished. A
+rebuild from changed source starts over. `--fresh` runs every step again, but the sweeps
+still reuse that build's finished points (delete out/ to redo those too). The steps run a
+copy of the binary (out/report_full_rbcflow, through $RBCFLOW, which every script here
+honours), so a rebuild during the run does not reach them. When every step is of one build
+and its inputs are unchanged, the report says so under its commit line.
 
 `--run` executes, on the same machine, the STREAM triad (validation/stream_triad.c), then
 `--rounds N` (default 5) alternating rounds of
@@ -170,7 +174,6 @@ STUDIES = [
 
 
 EXE = os.environ.get("RBCFLOW", os.path.join(ROOT, "target", "release", "rbcflow"))
-BENCH_KEY = "benchmarks (report.py --run)"
 # What `--full` has finished, so that an interrupted `--full` resumes (not under validation/:
 # it describes this checkout's runs, not the committed results).
 PROGRESS = os.path.join(ROOT, "out", "report_full.json")
@@ -181,13 +184,32 @@ def source_digest(exe=EXE):
     out = subprocess.run([exe, "--version"], capture_output=True, text=True, check=True).stdout
     m = re.search(r"\(source ([0-9a-f]+)\)", out)
     if not m:
-        sys.exit(f"cannot read the source digest from `{EXE} --version`: {out!r}")
+        sys.exit(f"cannot read the source digest from `{exe} --version`: {out!r}")
     return m.group(1)
 
 
-def file_digest(path):
+def step_digest(step):
+    """What a step of `--full` depends on besides the binary: its script, every case file
+    under cases/ (the studies edit copies of them), and any file named among its arguments
+    (the `--against` tables of earlier steps). A change reruns the step."""
     import hashlib
-    return hashlib.sha256(open(path, "rb").read()).hexdigest()[:16]
+    h = hashlib.sha256()
+    files = [os.path.join(HERE, step[0])]
+    for d, _, names in sorted(os.walk(os.path.join(ROOT, "cases"))):
+        files += [os.path.join(d, n) for n in sorted(names)]
+    files += [os.path.join(ROOT, x) for x in step[1:] if os.path.isfile(os.path.join(ROOT, x))]
+    for f in files:
+        h.update(os.path.relpath(f, ROOT).encode() + b"\0")
+        h.update(open(f, "rb").read())
+    return h.hexdigest()[:16]
+
+
+BENCH_STEP = ["report.py", "--run"]
+
+
+def steps():
+    """Every step of `--full`, in order: the studies, then the benchmarks."""
+    return STUDIES + [BENCH_STEP]
 
 
 def load_progress(src, fresh):
@@ -198,8 +220,12 @@ def load_progress(src, fresh):
     return p
 
 
-def mark_done(prog, key, script):
-    prog["done"][key] = {"script": file_digest(script), "finished": now()}
+def is_done(prog, step):
+    return prog["done"].get(" ".join(step), {}).get("inputs") == step_digest(step)
+
+
+def mark_done(prog, step):
+    prog["done"][" ".join(step)] = {"inputs": step_digest(step), "finished": now()}
     os.makedirs(os.path.dirname(PROGRESS), exist_ok=True)
     tmp = PROGRESS + ".tmp"
     json.dump(prog, open(tmp, "w"), indent=1)
@@ -210,31 +236,42 @@ def now():
     return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
 
 
-def run_studies(prog):
-    """Run every study in order, skipping those `prog` records as finished by this build with
-    the script as it is now. Each study's own sweeps resume point by point too."""
-    for st in STUDIES:
-        key, script = " ".join(st), os.path.join(HERE, st[0])
-        if prog["done"].get(key, {}).get("script") == file_digest(script):
+def run_full(src, fresh, rounds):
+    """Every study in order, then the benchmarks, skipping the steps that `--full` already
+    finished with this build (`src`) and the same inputs (step_digest)."""
+    prog = load_progress(src, fresh)
+    # The steps run a copy of the binary, so that a rebuild while the hours of runs go on
+    # cannot mix two builds into one report. Copied whole, then renamed into place.
+    frozen = os.path.join(os.path.dirname(PROGRESS), "report_full_rbcflow")
+    if not os.path.exists(frozen) or source_digest(frozen) != src:
+        os.makedirs(os.path.dirname(frozen), exist_ok=True)
+        shutil.copy2(EXE, frozen + ".tmp")
+        os.replace(frozen + ".tmp", frozen)
+    os.environ["RBCFLOW"] = frozen
+    for st in steps():
+        key = " ".join(st)
+        if is_done(prog, st):
             print("== done already:", key, file=sys.stderr, flush=True)
             continue
         print("==", key, file=sys.stderr, flush=True)
-        subprocess.run([sys.executable, script, *st[1:]], check=True, cwd=ROOT)
-        mark_done(prog, key, script)
+        if st is BENCH_STEP:
+            run_benchmarks(rounds)
+        else:
+            subprocess.run([sys.executable, os.path.join(HERE, st[0]), *st[1:]], check=True,
+                           cwd=ROOT)
+        mark_done(prog, st)
 
 
-def full_record(src):
-    """One line on whether every step of `--full` ran from this build, or None."""
+def full_record():
+    """A line saying that every step of `--full` ran from one build with the inputs as they
+    are now, or None."""
     p = load_json(PROGRESS)
-    if not p or p.get("source_digest") != src:
-        return None
-    keys = [" ".join(st) for st in STUDIES] + [BENCH_KEY]
-    if not all(k in p["done"] for k in keys):
+    if not p or not all(is_done(p, st) for st in steps()):
         return None
     last = max(v["finished"] for v in p["done"].values())
     return (f"Every study and the benchmarks ran by `report.py --full` from one build (rbcflow "
-            f"source digest {src}, from `rbcflow --version`), started {p['started']}, last "
-            f"step finished {last}.")
+            f"source digest {p['source_digest']}, from `rbcflow --version`), started "
+            f"{p['started']}, last step finished {last}.")
 
 
 def embed(name, title, sections=None):
@@ -352,21 +389,10 @@ def main():
     ap.add_argument("--fresh", action="store_true",
                     help="with --full: run every step again, even those already finished")
     a = ap.parse_args()
-    src = source_digest() if os.path.exists(EXE) else None
     if a.full:
-        if src is None:
+        if not os.path.exists(EXE):
             sys.exit("build first: cargo build --release")
-        prog = load_progress(src, a.fresh)
-        # The studies and benchmarks run a copy of the binary, so that a rebuild while the
-        # hours of runs go on cannot mix two builds into one report.
-        frozen = os.path.join(os.path.dirname(PROGRESS), "report_full_rbcflow")
-        if not (os.path.exists(frozen) and prog["done"]) or source_digest(frozen) != src:
-            shutil.copy2(EXE, frozen)
-        os.environ["RBCFLOW"] = frozen
-        run_studies(prog)
-        if prog["done"].get(BENCH_KEY, {}).get("script") != file_digest(__file__):
-            run_benchmarks(a.rounds)
-            mark_done(prog, BENCH_KEY, __file__)
+        run_full(source_digest(), a.fresh, a.rounds)
     elif a.run:
         run_benchmarks(a.rounds)
     ours = load("bench.json") or []
@@ -379,7 +405,7 @@ def main():
          "only the benchmarks, and `python3 validation/report.py` only reassembles this file from "
          "the saved results. Each section names the command that produced it.", "",
          f"Commit {rev}; {cpu_name()}, {os.cpu_count()} cores, {platform.system()}.", "",
-         *([rec, ""] if (rec := src and full_record(src)) else []),
+         *([rec, ""] if (rec := full_record()) else []),
          "## Physics", "",
          "- Poiseuille flow, BGK slip and second-order convergence, mass conservation, the symmetric "
          "flux split and the asymmetric flow ratio: `cargo test --release` (tests/poiseuille.rs, "

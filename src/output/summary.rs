@@ -68,7 +68,8 @@ pub struct Summary {
     pub state_digest: String,
     /// [`crate::case::Case::digest`] of the case this run ran, overrides applied.
     pub case_digest: String,
-    /// The rbcflow version and [`crate::SOURCE_DIGEST`] of the build that ran it.
+    /// The rbcflow version and [`crate::SOURCE_DIGEST`] of the build that ran it (the digests
+    /// of both, joined by `+`, when a resume from a checkpoint changed builds).
     pub rbcflow_version: String,
     pub source_digest: String,
 }
