@@ -7,9 +7,10 @@ fraction, the IB share, and pointers to the physics validations.
     python3 validation/report.py --run     # runs both benchmarks back to back, then writes
     python3 validation/report.py           # rewrites REPORT.md from the saved files
 
-`--full` first runs, one after the other (about seven hours on two cores; the dx = 0.25 um
-tables take 37 minutes of it at tau 1 and 20 more at tau 2 and 3, the dx = 0.25 um ensembles
-about two and a half hours and half an hour more at tau 3, corner_order.py about one):
+`--full` first runs, one after the other (about four hours on two cores; at 2413005 the
+studies before the dx = 0.25 um ensembles took 1 h 55 min, the dx = 0.25 um tables 32
+minutes of it at tau 1 and 17 more at tau 2 and 3, corner_order.py 13; the dx = 0.25 um
+ensembles, 48 runs of up to 8 ms, take about one and a half hours more):
     python3 validation/end_to_end.py
     python3 validation/ensembles.py --cases sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5
     python3 validation/shapes.py
