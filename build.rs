@@ -1,7 +1,7 @@
 //! Build script: embeds `RBCFLOW_SOURCE_DIGEST`, an FNV-1a 64 hash of everything the binary is
 //! built from: src/, assets/, Cargo.toml, Cargo.lock, this file, and every file that src/ pulls
-//! in with `include_str!` or `include_bytes!` (the study tables in validation/, the case files
-//! the benchmarks and tests read). Two builds with the same digest come from the same source
+//! in with `include_str!` or `include_bytes!` (the case files the benchmarks and tests read),
+//! except the study tables under validation/ (see below). Two builds with the same digest come from the same source
 //! and dependency versions, on any machine; `rbcflow sweep` reuses a completed point only when
 //! the build that ran it had the same digest.
 
@@ -62,6 +62,13 @@ fn main() {
     for rs in &sources {
         includes(rs, &mut included);
     }
+    // The study tables that `rbcflow info` embeds (validation/pareto.csv, lbm_vs_fem.csv) are
+    // left out: they change only the text of its accuracy estimate, never a run's result, and
+    // `report.py --full` rewrites them (their wall times), so hashing them would give every
+    // build after a full report a new digest and make the next `--full` start over.
+    let tables = root.join("validation");
+    let tables = tables.canonicalize().unwrap_or(tables);
+    included.retain(|p| !p.canonicalize().unwrap_or(p.clone()).starts_with(&tables));
     for p in &included {
         println!("cargo:rerun-if-changed={}", p.display());
     }

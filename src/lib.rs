@@ -26,7 +26,8 @@ pub mod units;
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
 /// FNV-1a 64 (hex) of the source this binary was built from: src/, assets/, Cargo.toml,
-/// Cargo.lock and the files src/ includes with `include_str!`/`include_bytes!` (see build.rs). Equal digests mean the same code and dependency versions, on any
+/// Cargo.lock and the files src/ includes with `include_str!`/`include_bytes!`, except the
+/// study tables under validation/ that only `rbcflow info`'s estimate reads (see build.rs). Equal digests mean the same code and dependency versions, on any
 /// machine. `summary.json` records it, and `rbcflow sweep` reuses a completed point only when
 /// the digest it ran under is this one.
 pub const SOURCE_DIGEST: &str = env!("RBCFLOW_SOURCE_DIGEST");

@@ -926,8 +926,9 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
             ),
             (
                 sweep::Earlier::OtherBuild,
-                "completed, but by a build from other source (`rbcflow --version` names this \
-                 one's; `--collect` gathers the old results as they are)",
+                "completed, but by a build from other source or by one too old to record its \
+                 source (`rbcflow --version` names this one's; `--collect` gathers the old \
+                 results as they are)",
             ),
         ] {
             let n = count(e);

@@ -318,10 +318,7 @@ pub enum Earlier {
 /// ([`crate::SOURCE_DIGEST`]), so resuming a sweep never mixes results of different cases or
 /// code into one table.
 pub fn earlier(p: &Point, dir: &Path) -> Earlier {
-    let summary = std::fs::read_to_string(p.out_dir(dir).join("summary.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
-    let Some(v) = summary.filter(|v| v["status"] == "completed") else {
+    let Some(v) = summary(p, dir).filter(|v| v["status"] == "completed") else {
         return Earlier::NotCompleted;
     };
     if v.get("case_digest").is_none() {
@@ -333,6 +330,12 @@ pub fn earlier(p: &Point, dir: &Path) -> Earlier {
     } else {
         Earlier::Reusable
     }
+}
+
+/// A point's summary.json, if there is a readable one.
+fn summary(p: &Point, dir: &Path) -> Option<serde_json::Value> {
+    let text = std::fs::read_to_string(p.out_dir(dir).join("summary.json")).ok()?;
+    serde_json::from_str(&text).ok()
 }
 
 /// One row of `index.csv`.
@@ -376,10 +379,7 @@ fn get<'a>(v: &'a serde_json::Value, path: &[&str]) -> Option<&'a serde_json::Va
 /// Read one point's summary.json into a row (status `missing` if absent or unreadable).
 pub fn read_row(p: &Point, dir: &Path, exit_code: Option<i32>) -> SweepRow {
     let path = p.out_dir(dir).join("summary.json");
-    let parsed = std::fs::read_to_string(&path)
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
-    let Some(v) = parsed else {
+    let Some(v) = summary(p, dir) else {
         return SweepRow {
             case: p.name.clone(),
             params: p.params.clone(),
