@@ -7,6 +7,9 @@
 
 use std::path::{Path, PathBuf};
 
+#[path = "src/fnv.rs"]
+mod fnv;
+
 /// Regular files under `dir`, recursively; hidden entries (editor swap files, `.DS_Store`)
 /// and symbolic links are skipped.
 fn files_under(dir: &Path, out: &mut Vec<PathBuf>) {
@@ -90,20 +93,14 @@ fn main() {
         .collect();
     named.sort();
     named.dedup_by(|a, b| a.0 == b.0);
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |bytes: &[u8]| {
-        for &b in bytes {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    };
+    let mut h = fnv::Fnv64::default();
     for (rel, p) in &named {
         // A missing file (Cargo.lock in a fresh checkout of a library) hashes as empty.
         let body = std::fs::read(p).unwrap_or_default();
-        eat(rel.as_bytes());
-        eat(&[0]);
-        eat(&(body.len() as u64).to_le_bytes());
-        eat(&body);
+        h.bytes(rel.as_bytes());
+        h.bytes(&[0]);
+        h.bytes(&(body.len() as u64).to_le_bytes());
+        h.bytes(&body);
     }
-    println!("cargo:rustc-env=RBCFLOW_SOURCE_DIGEST={h:016x}");
+    println!("cargo:rustc-env=RBCFLOW_SOURCE_DIGEST={:016x}", h.finish());
 }

@@ -298,7 +298,7 @@ impl Case {
     /// it reuses a completed run.
     pub fn digest(&self) -> String {
         let text = ron::ser::to_string(self).expect("a case serialises");
-        let mut h = crate::checkpoint::Fnv64::default();
+        let mut h = crate::fnv::Fnv64::default();
         h.bytes(text.as_bytes());
         format!("{:016x}", h.finish())
     }

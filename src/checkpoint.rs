@@ -100,27 +100,7 @@ pub struct Checkpoint {
     pub run: LoopState,
 }
 
-/// FNV-1a, 64 bits.
-#[derive(Clone, Copy, Debug)]
-pub struct Fnv64(u64);
-
-impl Default for Fnv64 {
-    fn default() -> Self {
-        Fnv64(0xcbf2_9ce4_8422_2325)
-    }
-}
-
-impl Fnv64 {
-    pub fn bytes(&mut self, b: &[u8]) {
-        for &x in b {
-            self.0 ^= x as u64;
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    pub fn finish(self) -> u64 {
-        self.0
-    }
-}
+use crate::fnv::Fnv64;
 
 /// Serialise a checkpoint with its header.
 pub fn encode(c: &Checkpoint) -> Vec<u8> {

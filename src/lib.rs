@@ -11,6 +11,7 @@ pub mod case;
 pub mod cells;
 pub mod checkpoint;
 pub mod compare;
+pub mod fnv;
 pub mod geometry;
 pub mod ib;
 pub mod lattice;
