@@ -466,6 +466,45 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
     assert!(!out2.exists());
 }
 
+/// A point that is rerun loses its earlier summary before the rerun starts, so a rerun that
+/// dies cannot leave the old result in the table as if it were the new one.
+#[test]
+fn a_rerun_that_fails_does_not_keep_the_earlier_result() {
+    let out = tmp("sweep_rerun_fails");
+    let inputs = out.with_extension("in");
+    let a = write_case(&inputs, "a.ron", &poiseuille_text());
+    let args = [
+        "sweep",
+        a.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--dx",
+        "1e-6",
+        "--until",
+        "5e-5",
+    ];
+    let o = rbcflow(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("a/summary.json").is_file());
+    // The rerun cannot create its vtk/ directory, so it fails before it writes anything.
+    let vtk = out.join("a/vtk");
+    if vtk.is_dir() {
+        std::fs::remove_dir_all(&vtk).unwrap();
+    }
+    std::fs::write(&vtk, "a file where the run wants a directory").unwrap();
+    let mut forced = args.to_vec();
+    forced.push("--force");
+    let o = rbcflow(&forced);
+    assert!(!o.status.success(), "the point failed: {}", stderr(&o));
+    assert!(
+        !out.join("a/summary.json").exists(),
+        "the earlier run's summary is gone"
+    );
+    let csv = std::fs::read_to_string(out.join("index.csv")).unwrap();
+    let row = csv.lines().nth(1).unwrap();
+    assert!(!row.contains("completed"), "{csv}");
+}
+
 /// A lattice that would not fit in memory is refused before anything is allocated or written.
 #[test]
 fn a_lattice_too_big_for_memory_is_refused() {
