@@ -71,12 +71,13 @@ def main():
         h = r["h_off_um"]
         paper[f"{r['geometry']}_s{r['reduced_area']}_h{h}"] = r["paper"]
     def key(r):
-        k = f"{r['upper']}/{r['lower']}" + (f" ({r['pending']} pending)"
-                                             if r["pending"] not in ("", "0") else "")
-        return k + (f", {r['status']}" if r["status"] != "completed" else "")
+        notes = ([f"{r['pending']} pending"] if r["pending"] not in ("", "0") else []) + (
+            [r["status"]] if r["status"] != "completed" else [])
+        return f"{r['upper']}/{r['lower']}" + (f" ({', '.join(notes)})" if notes else "")
 
     def shown(dist):
-        return ", ".join(f"{k}: {v}" for k, v in dist.most_common())
+        # "; " between entries: an entry's own note may hold a comma.
+        return "; ".join(f"{k}: {v}" for k, v in dist.most_common())
 
     other = collections.defaultdict(collections.Counter)
     twin = {}  # member name -> its counts in the --against run (the same seeded shift)

@@ -162,7 +162,7 @@ def main():
                  and r["status"] == "completed"]
             if len(v) >= 2:
                 trend = ("decreases" if all(b < a_ for a_, b in zip(v, v[1:]))
-                         else "does not increase" if all(b <= a_ for a_, b in zip(v, v[1:]))
+                         else "decreases or stays level" if all(b <= a_ for a_, b in zip(v, v[1:]))
                          else "does not decrease monotonically")
                 L.append(f"- {g}: {what} {trend} with Hct ({', '.join(f(x) for x in v)}{unit}).")
     bad = [r for r in rows if r["status"] != "completed"]

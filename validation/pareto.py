@@ -288,7 +288,7 @@ def main():
               "answer, not how far any of them is from the truth (tau = 0.8 takes a smaller time step "
               "than the reference, and its difference is no smaller an error).", "",
               "| dx (um) | tau | kernel | collision | precision | status | steps | wall s | "
-              "branch | transit (m/s) | difference | front |",
+              "branch | transit (m/s) | relative difference | front |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         # The reference's own difference is zero by construction, so the front is taken over
         # the other runs: which settings buy the most agreement per second.
@@ -310,14 +310,14 @@ def main():
               + ". * is the reference (the shipped default). The front, over the other "
               "runs, cheapest first:", ""]
         for r in cfr:
-            L.append(f"- {r['wall_s']:.2f} s: {label(r)}: transit difference "
+            L.append(f"- {r['wall_s']:.2f} s: {label(r)}: relative transit difference "
                      f"{r['transit_err']:.2e}, {r['branch']} branch")
         taus = sorted({r["tau"] for r in cells})
         if len(taus) > 1:
             L += ["", "By tau (TRT, cosine kernel; wall time relative to tau = 1 at the same dx "
                   "and precision):", "",
-                  "| dx (um) | precision | tau | steps | wall s | x tau=1 time | transit "
-                  "difference | branch |", "|---|---|---|---|---|---|---|---|"]
+                  "| dx (um) | precision | tau | steps | wall s | x tau=1 time | relative "
+                  "transit difference | branch |", "|---|---|---|---|---|---|---|---|"]
             sel = [r for r in cells if r["kernel"] == "cosine" and r["collision"] == "trt"]
             for r in sorted(sel, key=lambda r: (-r["dx_m"], r["precision"], r["tau"])):
                 base1 = next((o for o in sel if o["tau"] == 1.0 and o["dx_m"] == r["dx_m"]

@@ -53,6 +53,7 @@ import argparse
 import csv
 import datetime
 import json
+import math
 import os
 import platform
 import re
@@ -301,6 +302,24 @@ def embed(name, title, sections=None):
     return [f"## {title}", "", f"From [{name}]({name}).", ""] + lines + [""]
 
 
+def grid_study():
+    """' (flow ratio A / B / C at dx = ..., order P)' from fluid_convergence.csv (asymmetric,
+    TRT), or '' when it is missing."""
+    p = os.path.join(HERE, "fluid_convergence.csv")
+    if not os.path.exists(p):
+        return ""
+    rows = sorted((r for r in csv.DictReader(open(p))
+                   if r["geometry"] == "asymmetric" and r["collision"] == "trt"),
+                  key=lambda r: -float(r["dx_um"]))
+    if len(rows) != 3:
+        return ""
+    a, b, c = (float(r["ratio_parent_upper"]) for r in rows)
+    ok = (b - c) != 0 and (a - b) / (b - c) > 0
+    p_obs = f", order {math.log((a - b) / (b - c)) / math.log(2):.2f}" if ok else ""
+    return (" (TRT, flow ratio " + " / ".join(f"{x:.4f}" for x in (a, b, c)) + " at dx = "
+            + " / ".join(f"{float(r['dx_um']):g}" for r in rows) + f" um{p_obs})")
+
+
 def cpu_name():
     try:
         for line in open("/proc/cpuinfo"):
@@ -411,8 +430,8 @@ def main():
          "- Poiseuille flow, BGK slip and second-order convergence, mass conservation, the symmetric "
          "flux split and the asymmetric flow ratio: `cargo test --release` (tests/poiseuille.rs, "
          "tests/conservation.rs, tests/bifurcation.rs).",
-         "- Grid study of the asymmetric bifurcation (flow ratio 6.118 / 6.074 / 6.066 at dx = 0.5 / "
-         "0.25 / 0.125 um, order 2.3): [fluid_convergence.md](fluid_convergence.md), from "
+         f"- Grid study of the asymmetric bifurcation{grid_study()}: "
+         "[fluid_convergence.md](fluid_convergence.md), from "
          "`python3 validation/fluid_convergence.py`.",
          "- LBM against the finite-element Navier-Stokes reference (below, and "
          "[lbm_vs_fem.md](lbm_vs_fem.md)), from `python3 validation/lbm_vs_fem.py --fine`; the FEM "
