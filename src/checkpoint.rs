@@ -240,14 +240,4 @@ mod tests {
                 .contains("not an rbcflow checkpoint")
         );
     }
-
-    #[test]
-    fn fnv_matches_the_reference_vectors() {
-        let mut h = Fnv64::default();
-        h.bytes(b"a");
-        assert_eq!(h.finish(), 0xaf63_dc4c_8601_ec8c);
-        let mut h = Fnv64::default();
-        h.bytes(b"foobar");
-        assert_eq!(h.finish(), 0x8594_4171_f739_67e8);
-    }
 }

@@ -23,3 +23,23 @@ impl Fnv64 {
         self.0
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Fnv64;
+
+    fn hash(s: &str) -> u64 {
+        let mut h = Fnv64::default();
+        h.bytes(s.as_bytes());
+        h.finish()
+    }
+
+    /// The published FNV-1a 64 test vectors: the digests in summaries and checkpoints are
+    /// the standard hash, reproducible by any FNV implementation.
+    #[test]
+    fn matches_the_published_vectors() {
+        assert_eq!(hash(""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(hash("a"), 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(hash("foobar"), 0x8594_4171_f739_67e8);
+    }
+}
