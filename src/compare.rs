@@ -151,7 +151,7 @@ pub fn load_side(dir: &Path) -> Result<Side, String> {
     let p = dir.join("profiles.csv");
     let text = std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()))?;
     let (profiles, time_s) = parse_profiles(&text, &p.display().to_string())?;
-    let s = dir.join("summary.json");
+    let s = dir.join(crate::sim::SUMMARY_FILE);
     let fluxes = match std::fs::read_to_string(&s) {
         Ok(t) => {
             let v: serde_json::Value =

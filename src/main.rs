@@ -952,7 +952,7 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
             };
             // An earlier run's summary goes first: if this run dies before it writes its
             // own, the table must not show the old one as this point's result.
-            let old = p.out_dir(dir).join("summary.json");
+            let old = p.summary_file(dir);
             if let Err(e) = std::fs::remove_file(&old)
                 && e.kind() != std::io::ErrorKind::NotFound
             {

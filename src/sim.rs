@@ -769,7 +769,10 @@ fn finite_or_none(v: f64) -> f64 {
     if v.is_finite() { v } else { 0.0 }
 }
 
+/// The run's summary, in its output directory.
+pub const SUMMARY_FILE: &str = "summary.json";
+
 pub fn write_summary(dir: &std::path::Path, s: &Summary) -> io::Result<()> {
     let text = serde_json::to_string_pretty(s).map_err(io::Error::other)?;
-    crate::output::atomic_write(&dir.join("summary.json"), text.as_bytes())
+    crate::output::atomic_write(&dir.join(SUMMARY_FILE), text.as_bytes())
 }

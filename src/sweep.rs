@@ -90,6 +90,10 @@ impl Point {
     pub fn log_file(&self, dir: &Path) -> PathBuf {
         dir.join("logs").join(format!("{}.log", self.name))
     }
+    /// The summary the point's run writes (and a rerun deletes first).
+    pub fn summary_file(&self, dir: &Path) -> PathBuf {
+        self.out_dir(dir).join(crate::sim::SUMMARY_FILE)
+    }
 }
 
 fn stem(path: &Path) -> String {
@@ -334,7 +338,7 @@ pub fn earlier(p: &Point, dir: &Path) -> Earlier {
 
 /// A point's summary.json, if there is a readable one.
 fn summary(p: &Point, dir: &Path) -> Option<serde_json::Value> {
-    let text = std::fs::read_to_string(p.out_dir(dir).join("summary.json")).ok()?;
+    let text = std::fs::read_to_string(p.summary_file(dir)).ok()?;
     serde_json::from_str(&text).ok()
 }
 
@@ -378,7 +382,7 @@ fn get<'a>(v: &'a serde_json::Value, path: &[&str]) -> Option<&'a serde_json::Va
 
 /// Read one point's summary.json into a row (status `missing` if absent or unreadable).
 pub fn read_row(p: &Point, dir: &Path, exit_code: Option<i32>) -> SweepRow {
-    let path = p.out_dir(dir).join("summary.json");
+    let path = p.summary_file(dir);
     let Some(v) = summary(p, dir) else {
         return SweepRow {
             case: p.name.clone(),
@@ -701,7 +705,7 @@ mod tests {
         };
         std::fs::create_dir_all(p.out_dir(&dir)).unwrap();
         std::fs::write(
-            p.out_dir(&dir).join("summary.json"),
+            p.summary_file(&dir),
             r#"{"status": "diverged", "reason": "cell 0 spring 1 over-stretched",
                 "flux_m2_s": {"parent": 0.0, "upper": 0.0, "lower": 0.0}}"#,
         )

@@ -358,6 +358,21 @@ fn shape_writes_the_relaxed_nodes() {
 }
 
 /// `sweep` runs each case as its own process, tabulates them, and refuses bad input first.
+/// `rbcflow sweep CASES... --out OUT` at dx = 1 um to 5e-5 s: a few seconds of Poiseuille.
+fn short_sweep<'a>(cases: &[&'a Path], out: &'a Path) -> Vec<&'a str> {
+    let mut args = vec!["sweep"];
+    args.extend(cases.iter().map(|c| c.to_str().unwrap()));
+    args.extend([
+        "--out",
+        out.to_str().unwrap(),
+        "--dx",
+        "1e-6",
+        "--until",
+        "5e-5",
+    ]);
+    args
+}
+
 #[test]
 fn sweep_runs_cases_in_parallel_and_tabulates_them() {
     let out = tmp("sweep");
@@ -365,19 +380,8 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
     let text = poiseuille_text();
     let a = write_case(&inputs, "a.ron", &text);
     let b = write_case(&inputs, "b.ron", &text);
-    let args = [
-        "sweep",
-        a.to_str().unwrap(),
-        b.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--jobs",
-        "2",
-        "--dx",
-        "1e-6",
-        "--until",
-        "5e-5",
-    ];
+    let mut args = short_sweep(&[&a, &b], &out);
+    args.extend(["--jobs", "2"]);
     let o = rbcflow(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     let csv = std::fs::read_to_string(out.join("index.csv")).unwrap();
@@ -473,16 +477,7 @@ fn a_rerun_that_fails_does_not_keep_the_earlier_result() {
     let out = tmp("sweep_rerun_fails");
     let inputs = out.with_extension("in");
     let a = write_case(&inputs, "a.ron", &poiseuille_text());
-    let args = [
-        "sweep",
-        a.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--dx",
-        "1e-6",
-        "--until",
-        "5e-5",
-    ];
+    let args = short_sweep(&[&a], &out);
     let o = rbcflow(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(out.join("a/summary.json").is_file());
@@ -492,7 +487,7 @@ fn a_rerun_that_fails_does_not_keep_the_earlier_result() {
         std::fs::remove_dir_all(&vtk).unwrap();
     }
     std::fs::write(&vtk, "a file where the run wants a directory").unwrap();
-    let mut forced = args.to_vec();
+    let mut forced = args.clone();
     forced.push("--force");
     let o = rbcflow(&forced);
     assert!(!o.status.success(), "the point failed: {}", stderr(&o));
