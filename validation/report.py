@@ -10,7 +10,7 @@ fraction, the IB share, and pointers to the physics validations.
 `--full` first runs, one after the other (about four hours on two cores; at 2413005 the
 studies before the dx = 0.25 um ensembles took 1 h 55 min, the dx = 0.25 um tables 32
 minutes of it at tau 1 and 17 more at tau 2 and 3, corner_order.py 13; the dx = 0.25 um
-ensembles, 48 runs of up to 8 ms, take about one and a half hours more):
+ensembles, 48 runs of up to 8 ms, took 1 h 52 min more, their tau = 3 twins 23 minutes):
     python3 validation/end_to_end.py
     python3 validation/ensembles.py --cases sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5
     python3 validation/shapes.py
@@ -145,7 +145,10 @@ def run_benchmarks(rounds):
         print("lbmpy benchmark failed; REPORT.md keeps the rbcflow side only", file=sys.stderr)
     rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                          cwd=ROOT).stdout.strip()
-    meta = {"commit": rev, "date": datetime.date.today().isoformat(), "rounds": rounds}
+    version = subprocess.run([exe, "--version"], capture_output=True, text=True,
+                             check=True).stdout.strip()
+    meta = {"commit": rev, "binary": version, "date": datetime.date.today().isoformat(),
+            "rounds": rounds}
     open(os.path.join(HERE, "bench_meta.json"), "w").write(json.dumps(meta) + "\n")
 
 
@@ -305,6 +308,7 @@ def embed(name, title, sections=None):
 def grid_study():
     """' (flow ratio A / B / C at dx = ..., order P)' from fluid_convergence.csv (asymmetric,
     TRT), or '' when it is missing."""
+    from fluid_convergence import order
     p = os.path.join(HERE, "fluid_convergence.csv")
     if not os.path.exists(p):
         return ""
@@ -314,8 +318,8 @@ def grid_study():
     if len(rows) != 3:
         return ""
     a, b, c = (float(r["ratio_parent_upper"]) for r in rows)
-    ok = (b - c) != 0 and (a - b) / (b - c) > 0
-    p_obs = f", order {math.log((a - b) / (b - c)) / math.log(2):.2f}" if ok else ""
+    p_obs = order(a, b, c)
+    p_obs = "" if math.isnan(p_obs) else f", order {p_obs:.2f}"
     return (" (TRT, flow ratio " + " / ".join(f"{x:.4f}" for x in (a, b, c)) + " at dx = "
             + " / ".join(f"{float(r['dx_um']):g}" for r in rows) + f" um{p_obs})")
 
@@ -466,8 +470,13 @@ def main():
     L += embed("pareto.md", "The speed/accuracy trade")
     L += embed("stability.md", "Stability at the extremes", sections=["Findings"])
     meta = load("bench_meta.json")
-    when = (f"Benchmarks run at commit {meta['commit']} on {meta['date']}, {meta['rounds']} "
-            "rounds. " if meta else "")
+    when = ""
+    if meta:
+        # The binary says which source it was built from; the checkout may have moved on
+        # (`--full` runs a frozen copy of the binary).
+        built = f" by `{meta['binary']}`" if meta.get("binary") else ""
+        when = (f"Benchmarks run{built} on {meta['date']} (checkout at commit {meta['commit']}), "
+                f"{meta['rounds']} rounds. ")
     L += ["## Speed", "",
          when + "`rbcflow bench --json --threads 2`: in each round, the median of 5 repetitions of the "
          "listed steps after a warm-up of a quarter as many; the table shows each scene's median "
