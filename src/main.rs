@@ -912,7 +912,8 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
         let reused = points.len() - todo.len();
         if reused > 0 {
             eprintln!(
-                "sweep       {reused} of {} points already completed in {}; running the other {}",
+                "sweep       {reused} of {} points already finished in {} (completed or \
+                 diverged, by this build); running the other {}",
                 points.len(),
                 dir.display(),
                 todo.len()
@@ -1025,13 +1026,26 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
         threads,
         t0.elapsed().as_secs_f64()
     );
-    let ran: Vec<i32> = codes.iter().flatten().copied().collect();
-    if ran.iter().all(|&c| c == 0) {
-        ExitCode::SUCCESS
-    } else if ran.iter().all(|&c| c == 0 || c == EXIT_DIVERGED as i32) {
+    sweep_exit(&rows, &codes)
+}
+
+/// A sweep's exit code, from every point in the table, whether this invocation ran it or
+/// reused it: 0 when all completed, [`EXIT_DIVERGED`] when the others diverged, 1 when any
+/// point failed otherwise (no result, interrupted, or a run that exited with an error).
+fn sweep_exit(rows: &[rbcflow::sweep::SweepRow], codes: &[Option<i32>]) -> ExitCode {
+    let failed = codes
+        .iter()
+        .flatten()
+        .any(|&c| c != 0 && c != EXIT_DIVERGED as i32)
+        || rows
+            .iter()
+            .any(|r| r.status != "completed" && r.status != "diverged");
+    if failed {
+        ExitCode::from(1)
+    } else if rows.iter().any(|r| r.status == "diverged") {
         ExitCode::from(EXIT_DIVERGED)
     } else {
-        ExitCode::from(1)
+        ExitCode::SUCCESS
     }
 }
 

@@ -306,24 +306,29 @@ pub fn write_cases(points: &[Point], dir: &Path) -> std::io::Result<()> {
 /// What a sweep that runs again does with a point's earlier run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Earlier {
-    /// Completed, from this point's case, by a build from the same source: reused.
+    /// Finished, from this point's case, by a build from the same source: reused. Finished
+    /// means completed, or stopped as diverged: a divergence is a result of the case and the
+    /// code (runs do not depend on the thread count), so running it again repeats it.
     Reusable,
-    /// No run, or one that did not complete (diverged, interrupted, half-written).
-    NotCompleted,
-    /// Completed, but from another case: the spec, the base case or an override changed.
+    /// No run, or one that did not finish (interrupted, half-written, unreadable).
+    NotFinished,
+    /// Finished, but from another case: the spec, the base case or an override changed.
     OtherCase,
-    /// Completed, but by a build from other source, or by one too old to record its case and
+    /// Finished, but by a build from other source, or by one too old to record its case and
     /// source, or resumed from a checkpoint by another build than the one that started it.
     OtherBuild,
 }
 
-/// Classify a point's earlier run in `dir` by its summary.json. A completed run is reused only
+/// The statuses of a run that [`earlier`] can reuse.
+const FINISHED: [&str; 2] = ["completed", "diverged"];
+
+/// Classify a point's earlier run in `dir` by its summary.json. A finished run is reused only
 /// when it ran this point's case ([`Case::digest`]) with a build from the same source
 /// ([`crate::SOURCE_DIGEST`]), so resuming a sweep never mixes results of different cases or
 /// code into one table.
 pub fn earlier(p: &Point, dir: &Path) -> Earlier {
-    let Some(v) = summary(p, dir).filter(|v| v["status"] == "completed") else {
-        return Earlier::NotCompleted;
+    let Some(v) = summary(p, dir).filter(|v| FINISHED.iter().any(|s| v["status"] == *s)) else {
+        return Earlier::NotFinished;
     };
     if v.get("case_digest").is_none() {
         Earlier::OtherBuild

@@ -395,7 +395,7 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
     let again = rbcflow(&args);
     assert!(again.status.success(), "{}", stderr(&again));
     assert!(
-        stderr(&again).contains("2 of 2 points already completed"),
+        stderr(&again).contains("2 of 2 points already finished"),
         "{}",
         stderr(&again)
     );
@@ -416,7 +416,7 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
     let edited = rbcflow(&args);
     assert!(edited.status.success(), "{}", stderr(&edited));
     assert!(
-        stderr(&edited).contains("1 of 2 points already completed")
+        stderr(&edited).contains("1 of 2 points already finished")
             && stderr(&edited).contains("rerunning 1 point(s) completed, but from another case"),
         "{}",
         stderr(&edited)
@@ -434,7 +434,7 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
     let rebuilt = rbcflow(&args);
     assert!(rebuilt.status.success(), "{}", stderr(&rebuilt));
     assert!(
-        stderr(&rebuilt).contains("1 of 2 points already completed")
+        stderr(&rebuilt).contains("1 of 2 points already finished")
             && stderr(&rebuilt)
                 .contains("rerunning 1 point(s) completed, but by a build from other"),
         "{}",
@@ -468,6 +468,63 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("bad.ron"), "{}", stderr(&o));
     assert!(!out2.exists());
+}
+
+/// A point that diverged is a result, not a failure to retry: the same case and build diverge
+/// the same way again. A second sweep reuses it and exits with the divergence's code, read
+/// from the table; `--force` reruns it.
+#[test]
+fn a_restarted_sweep_keeps_its_diverged_points() {
+    let out = tmp("sweep_diverged");
+    let inputs = out.with_extension("in");
+    let text = poiseuille_text();
+    let ok = write_case(&inputs, "ok.ron", &text);
+    let boom = write_case(
+        &inputs,
+        "boom.ron",
+        &text.replace(
+            "pressure_gradient_pa_m: 1.2e6",
+            "pressure_gradient_pa_m: 1.0e10",
+        ),
+    );
+    let args = short_sweep(&[&ok, &boom], &out);
+    let first = rbcflow(&args);
+    assert_eq!(first.status.code(), Some(3), "{}", stderr(&first));
+    let summary = out.join("boom/summary.json");
+    let before = std::fs::read_to_string(&summary).unwrap();
+    assert!(before.contains("\"status\": \"diverged\""), "{before}");
+
+    let again = rbcflow(&args);
+    assert_eq!(again.status.code(), Some(3), "{}", stderr(&again));
+    assert!(
+        stderr(&again).contains("2 of 2 points already finished"),
+        "{}",
+        stderr(&again)
+    );
+    assert_eq!(
+        std::fs::read_to_string(&summary).unwrap(),
+        before,
+        "not rerun"
+    );
+    let csv = std::fs::read_to_string(out.join("index.csv")).unwrap();
+    assert!(
+        csv.lines().any(|l| l.starts_with("boom,diverged,")),
+        "{csv}"
+    );
+    assert!(csv.lines().any(|l| l.starts_with("ok,completed,")), "{csv}");
+
+    let mut forced = args.clone();
+    forced.push("--force");
+    let o = rbcflow(&forced);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    // The rerun diverges at the same step, in another wall time.
+    let after = std::fs::read_to_string(&summary).unwrap();
+    assert_ne!(after, before, "--force reran it");
+    let step = |s: &str| {
+        let v: serde_json::Value = serde_json::from_str(s).unwrap();
+        v["divergence"]["step"].as_u64().unwrap()
+    };
+    assert_eq!(step(&after), step(&before));
 }
 
 /// A point that is rerun loses its earlier summary before the rerun starts, so a rerun that
