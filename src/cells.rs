@@ -675,8 +675,7 @@ impl CellSystem {
             // One scratch per worker thread, not per cell: it stays in L1 from one cell to the
             // next, where 80 cells' own scratch would come in from memory every step.
             thread_local! {
-                static SCRATCH: std::cell::RefCell<(membrane::ForceScratch, Vec<[f64; 2]>)> =
-                    std::cell::RefCell::new(Default::default());
+                static SCRATCH: std::cell::RefCell<Scratch> = Default::default();
             }
             let IbPhases {
                 membrane: t_membrane,
@@ -686,13 +685,13 @@ impl CellSystem {
                 ..
             } = &mut c.phases;
             SCRATCH.with(|s| {
-                let (scratch, extra) = &mut *s.borrow_mut();
+                let (scratch, extra, near) = &mut *s.borrow_mut();
                 timed(on, t_membrane, || {
                     membrane::forces_with(&c.params, &c.pos, &mut c.force, scratch)
                 });
                 if let Some(contact) = &contact {
                     timed(on, t_contact, || {
-                        contact.gather(ci, extra);
+                        contact.gather(ci, extra, near);
                         for (f, e) in c.force.iter_mut().zip(extra.iter()) {
                             f[0] += e[0];
                             f[1] += e[1];
@@ -901,6 +900,10 @@ impl CellSystem {
     }
 }
 
+/// A worker's scratch for one cell's forces: the membrane's, the contact forces, and the
+/// other cell's nodes near it.
+type Scratch = (membrane::ForceScratch, Vec<[f64; 2]>, Vec<[f64; 2]>);
+
 /// Below this many membrane nodes, per-cell work runs serially: a rayon dispatch costs more
 /// than it saves. The result is the same either way.
 const PARALLEL_NODES: usize = 2048;
@@ -934,7 +937,8 @@ impl Contact<'_> {
 
     /// The wall and cell-cell repulsion on each node of cell `ci`, into `out` (N/m): the
     /// walls first, then the other cells in order.
-    fn gather(&self, ci: usize, out: &mut Vec<[f64; 2]>) {
+    /// `near` is scratch.
+    fn gather(&self, ci: usize, out: &mut Vec<[f64; 2]>, near: &mut Vec<[f64; 2]>) {
         let contact = &self.spec;
         let (wall, l, boxes) = (self.wall, self.box_length_m, self.boxes);
         let pos = self.nodes(ci);
@@ -942,11 +946,14 @@ impl Contact<'_> {
         out.resize(pos.len(), [0.0; 2]);
         let rc = contact.range_m;
         let me = boxes[ci];
-        // Every node is looked up; where it is surely out of range, `at_if_closer` reads one
-        // flag. (Skipping a whole cell by the distance at its centre cannot work here: the
-        // distance field saturates a few spacings beyond the range, short of any cell's
-        // radius plus the range.)
-        for (k, p) in pos.iter().enumerate() {
+        // A cell whose bounding box lies in blocks of the lattice with no point in range of
+        // the walls feels none (most cells, away from the walls). Otherwise every node is
+        // looked up; where it is surely out of range, `at_if_closer` reads one flag.
+        // (Skipping a whole cell by the distance at its centre cannot work here: the distance
+        // field saturates a few spacings beyond the range, short of any cell's radius plus
+        // the range.)
+        let near_walls = wall.any_near_in(me);
+        for (k, p) in pos.iter().enumerate().filter(|_| near_walls) {
             let Some((d, n)) = wall.at_if_closer(p[0], p[1]) else {
                 continue; // at least rc from the walls: no force
             };
@@ -962,11 +969,25 @@ impl Contact<'_> {
             let Some(shift) = boxes_within(me, ob, rc, l) else {
                 continue;
             };
-            let other = self.nodes(oj);
+            let mut other = self.nodes(oj);
             // When both cells and the range fit in half the box, the image `shift` that brings
             // the boxes together is every in-range pair's minimal image, and no per-pair wrap
             // is needed.
             let one_image = (me[2] - me[0]) + (ob[2] - ob[0]) + 2.0 * rc < 0.5 * l;
+            if one_image {
+                // Only the other cell's nodes near this cell's box (its image) can push any of
+                // its nodes; kept in order, so each node sums the same pushes in the same
+                // order. (A margin of two ranges leaves rounding no say.)
+                let m = 2.0 * rc;
+                near.clear();
+                near.extend(other.iter().filter(|q| {
+                    q[1] >= me[1] - m
+                        && q[1] <= me[3] + m
+                        && q[0] >= me[0] + shift - m
+                        && q[0] <= me[2] + shift + m
+                }));
+                other = &near[..];
+            }
             for (k, p) in pos.iter().enumerate() {
                 // Only nodes within range of the other cell's box can feel it.
                 let px = p[0] + shift;
@@ -1047,12 +1068,20 @@ mod tests {
     /// of several spacings (where the wall distance field is sampled furthest out).
     #[test]
     fn contact_search_skips_only_what_is_out_of_range() {
-        check_contact_search(include_str!("../cases/paper/asym_hct80.ron"), None);
+        let hct80 = include_str!("../cases/paper/asym_hct80.ron");
+        check_contact_search(hct80, None, false);
+        // Every other cell one box length on: its neighbours meet it through the periodic
+        // image, not side by side.
+        check_contact_search(hct80, None, true);
         // (At this range 80 cells do not fit: placement keeps them a range apart.)
-        check_contact_search(include_str!("../cases/paper/asym_hct16.ron"), Some(2.4e-6));
+        check_contact_search(
+            include_str!("../cases/paper/asym_hct16.ron"),
+            Some(2.4e-6),
+            false,
+        );
     }
 
-    fn check_contact_search(case_ron: &str, range_m: Option<f64>) {
+    fn check_contact_search(case_ron: &str, range_m: Option<f64>, odd_one_box_on: bool) {
         let mut case = Case::parse(case_ron, "hct").expect("the shipped case parses");
         case.lattice.dx_m = 0.5e-6;
         if let Some(r) = range_m {
@@ -1070,6 +1099,7 @@ mod tests {
         // seeded amounts, so that walls and neighbours on every side come within the contact
         // range (some nodes end up inside a wall or another cell, which the search must see).
         let mut lcg = Lcg(7);
+        let l = sys.box_length_m;
         for (k, c) in sys.cells.iter_mut().enumerate() {
             let cen = c.centroid();
             let outward = if cen[1] < 20e-6 { -1.0 } else { 1.0 };
@@ -1078,8 +1108,9 @@ mod tests {
                 -0.6e-6 * (1.0 + lcg.next_sym()),
                 1.2e-6 * (1.0 + lcg.next_sym()),
             );
+            let image = if odd_one_box_on && k % 2 == 1 { l } else { 0.0 };
             for p in &mut c.pos {
-                p[0] += sx;
+                p[0] += sx + image;
                 p[1] += toward_wall * sy;
             }
         }
@@ -1093,15 +1124,16 @@ mod tests {
             starts: &sys.starts,
         };
         let (mut in_range, mut total) = (0, 0);
-        let mut got = Vec::new();
+        let (mut got, mut near) = (Vec::new(), Vec::new());
         for ci in 0..sys.cells.len() {
-            contact.gather(ci, &mut got);
+            contact.gather(ci, &mut got, &mut near);
             let want = contact_by_brute_force(sys, ci);
             assert_eq!(got.len(), want.len());
             for (k, (g, w)) in got.iter().zip(&want).enumerate() {
                 assert!(
                     g[0].to_bits() == w[0].to_bits() && g[1].to_bits() == w[1].to_bits(),
-                    "range {range_m:?}, cell {ci} node {k}: search {g:?}, brute force {w:?}"
+                    "range {range_m:?} ({odd_one_box_on}), cell {ci} node {k}: search {g:?}, \
+                     brute force {w:?}"
                 );
                 total += 1;
                 if w[0] != 0.0 || w[1] != 0.0 {

@@ -376,7 +376,13 @@ pub struct WallDistance {
     /// range given to [`WallDistance::set_near`] (plus a rounding margin). Where it is not,
     /// every point of that cell is at least that range from the walls.
     near: Vec<bool>,
+    /// `near` summarised over blocks of [`NEAR_BLOCK`] x [`NEAR_BLOCK`] nodes (row-major,
+    /// `nx.div_ceil(NEAR_BLOCK)` blocks a row): whether any node of the block is near.
+    near_blocks: Vec<bool>,
 }
+
+/// The side (in nodes) of the blocks of [`WallDistance::any_near_in`].
+const NEAR_BLOCK: usize = 4;
 
 impl WallDistance {
     pub fn new(geometry: &Geometry, band_nodes: usize) -> Self {
@@ -414,6 +420,7 @@ impl WallDistance {
             d,
             band_m: r as f64 * g.dx_m - 0.5 * g.dx_m,
             near: vec![],
+            near_blocks: vec![],
         };
         w.set_near(f64::INFINITY);
         w
@@ -438,17 +445,69 @@ impl WallDistance {
                 }
             }
         }
+        let nbx = g.nx.div_ceil(NEAR_BLOCK);
+        let mut blocks = vec![false; nbx * g.ny.div_ceil(NEAR_BLOCK)];
+        for (k, _) in near.iter().enumerate().filter(|(_, n)| **n) {
+            let (i, j) = (k % g.nx, k / g.nx);
+            blocks[(j / NEAR_BLOCK) * nbx + i / NEAR_BLOCK] = true;
+        }
         self.near = near;
+        self.near_blocks = blocks;
+    }
+
+    /// Whether any point of the box `[x_min, y_min, x_max, y_max]` (m, x unwrapped) may be
+    /// closer to the walls than the range given to [`WallDistance::set_near`]: where this is
+    /// false, [`WallDistance::at_if_closer`] returns `None` for every point of the box, so a
+    /// cell whose bounding box it is can skip the per-node lookups. It reads the flags of the
+    /// blocks that the box's bilinear cells fall in; the lattice coordinates grow with the
+    /// position, so those cells lie between the ones of the box's two corners.
+    pub fn any_near_in(&self, b: [f64; 4]) -> bool {
+        if !b.iter().all(|v| v.is_finite()) {
+            return true;
+        }
+        let g = &self.grid;
+        let ((x0, y0), (x1, y1)) = (self.coords(b[0], b[1]), self.coords(b[2], b[3]));
+        let floor = crate::numeric::floor;
+        let (i0, i1) = (floor(x0), floor(x1));
+        // A box around the whole circumference, or one of a membrane blown far away (whose
+        // indices must stay far from i64's limits): no saving to make.
+        if i0.abs().max(i1.abs()) >= 1e15 || i1 - i0 >= g.nx as f64 - 1.0 {
+            return true;
+        }
+        let (i0, i1) = (i0 as i64, i1 as i64);
+        let (j0, j1) = (floor(y0) as usize, floor(y1) as usize);
+        let nbx = g.nx.div_ceil(NEAR_BLOCK);
+        for bj in j0 / NEAR_BLOCK..=j1 / NEAR_BLOCK {
+            let mut i = i0;
+            while i <= i1 {
+                let w = crate::numeric::wrap_index(i, g.nx);
+                if self.near_blocks[bj * nbx + w / NEAR_BLOCK] {
+                    return true;
+                }
+                // On to the next block, or to the seam where the last block is short.
+                i += (NEAR_BLOCK - w % NEAR_BLOCK).min(g.nx - w) as i64;
+            }
+        }
+        false
+    }
+
+    /// A point's coordinates in nodes from node (0, 0)'s centre: x unwrapped, y clamped into
+    /// the rows. Each grows (or stays) as the position grows.
+    #[inline]
+    fn coords(&self, x_m: f64, y_m: f64) -> (f64, f64) {
+        let g = &self.grid;
+        let fx = (x_m - g.origin_m.0) / g.dx_m - 0.5;
+        // (A box one node high has nothing to interpolate between in y.)
+        let fy =
+            ((y_m - g.origin_m.1) / g.dx_m - 0.5).clamp(0.0, (g.ny as f64 - 1.0 - 1e-9).max(0.0));
+        (fx, fy)
     }
 
     /// The bilinear cell of a point: its corner columns and rows and the weights in it.
     #[inline]
     fn cell_of(&self, x_m: f64, y_m: f64) -> (usize, usize, usize, usize, f64, f64) {
         let g = &self.grid;
-        let fx = (x_m - g.origin_m.0) / g.dx_m - 0.5;
-        // (A box one node high has nothing to interpolate between in y.)
-        let fy =
-            ((y_m - g.origin_m.1) / g.dx_m - 0.5).clamp(0.0, (g.ny as f64 - 1.0 - 1e-9).max(0.0));
+        let (fx, fy) = self.coords(x_m, y_m);
         let (i0, j0) = (crate::numeric::floor(fx), crate::numeric::floor(fy));
         let (tx, ty) = (fx - i0, fy - j0);
         let i0 = crate::numeric::wrap_index(i0 as i64, g.nx);
@@ -641,6 +700,77 @@ mod wall_distance_tests {
         for range in [1.1 * um, 0.75 * um] {
             check_at_if_closer(&mut w, range);
         }
+    }
+
+    /// `any_near_in` says no only for boxes all of whose points `at_if_closer` skips: boxes
+    /// of many sizes, across the periodic seam and past the y edges, every point of a fine
+    /// sampling of each checked.
+    #[test]
+    fn any_near_in_is_false_only_where_every_point_is_skipped() {
+        let um = 1e-6;
+        // 41 columns, not a multiple of the block side: the last block is short. A small
+        // obstacle just past the seam is near only on its side of it.
+        let grid = Grid {
+            nx: 41,
+            ny: 40,
+            dx_m: 0.5 * um,
+            origin_m: (0.0, 0.0),
+        };
+        let g = Geometry::sample(
+            grid,
+            &[
+                Region::Union(Shape::Strip {
+                    y_min_m: 2.0 * um,
+                    y_max_m: 18.0 * um,
+                }),
+                Region::Difference(Shape::Ellipse {
+                    centre_m: (10.0 * um, 10.0 * um),
+                    semi_axes_m: (4.0 * um, 2.5 * um),
+                }),
+                Region::Difference(Shape::Ellipse {
+                    centre_m: (2.5 * um, 10.0 * um),
+                    semi_axes_m: (0.75 * um, 1.5 * um),
+                }),
+            ],
+        );
+        let mut w = WallDistance::new(&g, 8);
+        w.set_near(0.75 * um);
+        let (mut no, mut yes) = (0, 0);
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..3000 {
+            let (x, y) = ((-25.0 + 70.0 * next()) * um, (-1.0 + 22.0 * next()) * um);
+            let (wx, wy) = (4.0 * next() * next() * um, 4.0 * next() * next() * um);
+            let b = [x, y, x + wx, y + wy];
+            if w.any_near_in(b) {
+                yes += 1;
+                continue;
+            }
+            no += 1;
+            for a in 0..=12 {
+                for c in 0..=12 {
+                    let (px, py) = (x + wx * a as f64 / 12.0, y + wy * c as f64 / 12.0);
+                    assert!(
+                        w.at_if_closer(px, py).is_none(),
+                        "box {b:?} said far, but ({px:e}, {py:e}) is near"
+                    );
+                }
+            }
+        }
+        assert!(no > 300 && yes > 300, "far {no}, near {yes}");
+        // From the box's last column (a block of one) across the seam to the obstacle.
+        assert!(w.any_near_in([20.3 * um, 9.5 * um, 21.6 * um, 10.5 * um]));
+        assert!(w.at_if_closer(21.6 * um, 10.0 * um).is_some());
+        // Not finite, or around the whole box: always near (the caller looks node by node).
+        assert!(w.any_near_in([f64::NAN, 9.0 * um, 10.0 * um, 9.5 * um]));
+        assert!(w.any_near_in([-5.0 * um, 9.0 * um, 20.0 * um, 9.5 * um]));
+        assert!(w.any_near_in([1e300, 9.0 * um, 1e300, 9.5 * um]));
+        assert!(w.any_near_in([1e10, 9.0 * um, 1e10 + um, 9.5 * um]));
     }
 
     fn check_at_if_closer(w: &mut WallDistance, range: f64) {
