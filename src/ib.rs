@@ -986,6 +986,72 @@ mod tests {
         }
     }
 
+    /// Spreading cell by cell onto patches and adding the patches row by row gives the point
+    /// form's sums to the bit (one cell here, so the orders agree): points past both x ends
+    /// (a patch across the seam), past the y edges, and a set spanning more than the box (a
+    /// folded patch), for every kernel; and a second call zeroes what the first wrote.
+    #[test]
+    fn patches_equal_the_point_spread_bit_for_bit() {
+        let g = grid();
+        let l = box_len(&g);
+        let (x_lo, y_lo) = g.origin_m;
+        let h = g.ny as f64 * g.dx_m;
+        let mut rng = Rng(4242);
+        let around = |rng: &mut Rng, x: f64, y: f64, n: usize| -> Vec<[f64; 2]> {
+            (0..n)
+                .map(|_| {
+                    [
+                        x + rng.range(-3.0, 3.0) * g.dx_m,
+                        y + rng.range(-3.0, 3.0) * g.dx_m,
+                    ]
+                })
+                .collect()
+        };
+        let sets = [
+            around(&mut rng, x_lo + 0.4 * l, y_lo + 0.5 * h, 40),
+            around(&mut rng, x_lo + 0.2 * g.dx_m, y_lo + 0.5 * h, 40), // across the seam
+            around(&mut rng, x_lo + l, y_lo + 0.3 * g.dx_m, 40),       // seam and y edge
+            (0..60)
+                .map(|_| {
+                    [
+                        rng.range(x_lo - l, x_lo + 2.0 * l),
+                        rng.range(y_lo, y_lo + h),
+                    ]
+                })
+                .collect(), // folded: wider than the box
+        ];
+        for k in Kernel::all() {
+            for pts in &sets {
+                let forces: Vec<[f64; 2]> = pts
+                    .iter()
+                    .map(|_| [rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)])
+                    .collect();
+                let n = g.nodes();
+                let (mut ax, mut ay) = (vec![0.0; n], vec![0.0; n]);
+                spread(k, &g, pts, &forces, &mut ax, &mut ay);
+                let mut st = Vec::new();
+                stencils(k, &g, pts, &mut st);
+                let mut patch = Patch::default();
+                patch.spread(&g, &st, &forces, 1.0);
+                // Start from a field the previous call left dirty everywhere.
+                let (mut bx, mut by) = (vec![7.0; n], vec![7.0; n]);
+                let mut dirty = vec![true; g.ny];
+                add_patches(&g, &[&patch], |p| *p, &mut bx, &mut by, &mut dirty);
+                for i in 0..n {
+                    assert_eq!(
+                        (ax[i].to_bits(), ay[i].to_bits()),
+                        (bx[i].to_bits(), by[i].to_bits()),
+                        "{} node {i}",
+                        k.name()
+                    );
+                }
+                // An empty call clears the rows the last one wrote, and flags none.
+                add_patches(&g, &[] as &[&Patch], |p| *p, &mut bx, &mut by, &mut dirty);
+                assert!(bx.iter().chain(&by).all(|&v| v == 0.0) && !dirty.contains(&true));
+            }
+        }
+    }
+
     #[test]
     fn block_stencils_and_fast_interpolation_equal_the_point_forms_bit_for_bit() {
         let g = grid();
