@@ -316,20 +316,49 @@ pub fn interpolate(
     }
 }
 
-/// One point's kernel support on a grid: the x weights with their (wrapped) columns and the
-/// y weights with their first row. Computed once per point and step, then used by both
-/// spreading ([`Patch::spread`]) and interpolation ([`interpolate_stencils`]).
+/// One point's kernel support on a grid: the weights of columns `col .. col + len` (unwrapped,
+/// as the point's x is) and of rows `row .. row + len`; `wx[len..]` and `wy[len..]` are zero.
+/// Computed once per point and step, then used by both spreading ([`Patch::spread`]) and
+/// interpolation ([`interpolate_stencils`]). Kept to 80 bytes: a step writes one per membrane
+/// node before the lattice update and reads it back after, by when the lattice has pushed it
+/// out of the caches, so its size is memory traffic.
 #[derive(Clone, Copy, Debug)]
 pub struct Stencil {
-    pub wx: Weights1D,
-    pub cols: [usize; 4],
-    pub wy: Weights1D,
+    pub wx: [f64; 4],
+    pub wy: [f64; 4],
+    /// First column, unwrapped.
+    pub col: i64,
+    /// First row, clamped into `[-4, ny]`: which rows fall inside the box is unchanged (the
+    /// support is at most 4 rows), and a far-flung node's row fits.
+    pub row: i32,
+    /// Nodes per axis (the kernel's support).
+    pub len: u8,
 }
+
+const _: () = assert!(std::mem::size_of::<Stencil>() == 80);
 
 impl Stencil {
     pub fn new(kernel: Kernel, grid: &Grid, p: [f64; 2]) -> Stencil {
-        let (wx, cols, wy) = point_weights(kernel, grid, p);
-        Stencil { wx, cols, wy }
+        let (wx, _, wy) = point_weights(kernel, grid, p);
+        Stencil::from_weights(grid, &wx, &wy)
+    }
+
+    #[inline(always)]
+    fn from_weights(grid: &Grid, wx: &Weights1D, wy: &Weights1D) -> Stencil {
+        debug_assert_eq!(wx.len, wy.len);
+        Stencil {
+            wx: wx.w,
+            wy: wy.w,
+            col: wx.first,
+            row: wy.first.clamp(-4, grid.ny as i64) as i32,
+            len: wx.len as u8,
+        }
+    }
+
+    /// The support's columns, wrapped into `[0, nx)` (the rest zero).
+    #[inline(always)]
+    pub fn cols(&self, nx: usize) -> [usize; 4] {
+        wrapped_cols(self.col, self.len as usize, nx)
     }
 }
 
@@ -352,7 +381,6 @@ fn cosine_stencils(grid: &Grid, points: &[[f64; 2]], out: &mut Vec<Stencil>) {
     let dx = grid.dx_m;
     let x0 = grid.origin_m.0 + 0.5 * dx;
     let y0 = grid.origin_m.1 + 0.5 * dx;
-    let nx = grid.nx;
     for block in points.chunks(B) {
         let n = block.len();
         // r, floor(r), then (sin, cos) of the fraction, per axis.
@@ -379,9 +407,7 @@ fn cosine_stencils(grid: &Grid, points: &[[f64; 2]], out: &mut Vec<Stencil>) {
         }
         for k in 0..n {
             let w1 = |a: usize| cosine_weights(fl[a][k] as i64 - 1, sn[a][k], cs[a][k]);
-            let (wx, wy) = (w1(0), w1(1));
-            let cols = wrapped_cols(wx.first, 4, nx);
-            out.push(Stencil { wx, cols, wy });
+            out.push(Stencil::from_weights(grid, &w1(0), &w1(1)));
         }
     }
 }
@@ -400,39 +426,36 @@ pub fn interpolate_stencils(
     assert_eq!(uy.len(), nx * ny, "uy must have nx * ny entries");
     for (st, o) in stencils.iter().zip(out.iter_mut()) {
         let (mut sx, mut sy) = (0.0, 0.0);
+        let len = st.len as usize;
+        let i0 = numeric::wrap_index(st.col, nx);
         // A full 4 x 4 support inside the rows and not wrapping in x (nearly every node):
         // fixed-length loops over contiguous runs, the same sums in the same order.
-        if st.wx.len == 4
-            && st.wy.len == 4
-            && st.wy.first >= 0
-            && st.wy.first + 4 <= ny as i64
-            && st.cols[0] + 3 == st.cols[3]
-            && st.cols[3] < nx
-        {
-            let (i0, j0) = (st.cols[0], st.wy.first as usize);
+        if len == 4 && st.row >= 0 && st.row as usize + 4 <= ny && i0 + 4 <= nx {
+            let j0 = st.row as usize;
             for n in 0..4 {
                 let at = (j0 + n) * nx + i0;
                 let (row, rowy) = (&ux[at..at + 4], &uy[at..at + 4]);
                 let (mut rx, mut ry) = (0.0, 0.0);
                 for m in 0..4 {
-                    rx += row[m] * st.wx.w[m];
-                    ry += rowy[m] * st.wx.w[m];
+                    rx += row[m] * st.wx[m];
+                    ry += rowy[m] * st.wx[m];
                 }
-                sx += rx * st.wy.w[n];
-                sy += ry * st.wy.w[n];
+                sx += rx * st.wy[n];
+                sy += ry * st.wy[n];
             }
             *o = [sx, sy];
             continue;
         }
-        for (n, &wyn) in st.wy.w[..st.wy.len].iter().enumerate() {
-            let j = st.wy.first + n as i64;
+        let cols = st.cols(nx);
+        for (n, &wyn) in st.wy[..len].iter().enumerate() {
+            let j = st.row as i64 + n as i64;
             if j < 0 || j >= ny as i64 {
                 continue;
             }
             let row = &ux[j as usize * nx..(j as usize + 1) * nx];
             let rowy = &uy[j as usize * nx..(j as usize + 1) * nx];
             let (mut rx, mut ry) = (0.0, 0.0);
-            for (&wxm, &i) in st.wx.w[..st.wx.len].iter().zip(&st.cols) {
+            for (&wxm, &i) in st.wx[..len].iter().zip(&cols) {
                 rx += row[i] * wxm;
                 ry += rowy[i] * wxm;
             }
@@ -473,10 +496,11 @@ impl Patch {
         let ny = grid.ny as i64;
         let (mut i_lo, mut i_hi, mut j_lo, mut j_hi) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
         for st in stencils {
-            i_lo = i_lo.min(st.wx.first);
-            i_hi = i_hi.max(st.wx.first + st.wx.len as i64);
-            j_lo = j_lo.min(st.wy.first.max(0));
-            j_hi = j_hi.max((st.wy.first + st.wy.len as i64).min(ny));
+            let (len, row) = (st.len as i64, st.row as i64);
+            i_lo = i_lo.min(st.col);
+            i_hi = i_hi.max(st.col + len);
+            j_lo = j_lo.min(row.max(0));
+            j_hi = j_hi.max((row + len).min(ny));
         }
         if stencils.is_empty() || j_hi <= j_lo {
             self.width = 0;
@@ -499,31 +523,33 @@ impl Patch {
         let inv_area = scale / (grid.dx_m * grid.dx_m);
         for (st, f) in stencils.iter().zip(forces) {
             let (gx, gy) = (f[0] * inv_area, f[1] * inv_area);
-            let col0 = (st.wx.first - self.i0) as usize;
-            for (n, &wyn) in st.wy.w[..st.wy.len].iter().enumerate() {
-                let j = st.wy.first + n as i64;
+            let len = st.len as usize;
+            let col0 = (st.col - self.i0) as usize;
+            let cols = if folded { st.cols(grid.nx) } else { [0; 4] };
+            for (n, &wyn) in st.wy[..len].iter().enumerate() {
+                let j = st.row as i64 + n as i64;
                 if j < 0 || j >= ny {
                     continue;
                 }
                 let row = (j as usize - self.j0) * self.width;
                 let (ax, ay) = (gx * wyn, gy * wyn);
                 if folded {
-                    for (&wxm, &i) in st.wx.w[..st.wx.len].iter().zip(&st.cols) {
+                    for (&wxm, &i) in st.wx[..len].iter().zip(&cols) {
                         add_pair(&mut self.f[row + i], ax, ay, wxm);
                     }
                     continue;
                 }
                 let at = row + col0;
-                if st.wx.len == 4 {
+                if len == 4 {
                     // Fixed length, so the four updates unroll without bounds checks.
                     let pf = &mut self.f[at..at + 4];
-                    for (e, &w) in pf.iter_mut().zip(&st.wx.w) {
+                    for (e, &w) in pf.iter_mut().zip(&st.wx) {
                         add_pair(e, ax, ay, w);
                     }
                     continue;
                 }
-                let pf = &mut self.f[at..at + st.wx.len];
-                for (e, &w) in pf.iter_mut().zip(&st.wx.w) {
+                let pf = &mut self.f[at..at + len];
+                for (e, &w) in pf.iter_mut().zip(&st.wx) {
                     add_pair(e, ax, ay, w);
                 }
             }
@@ -1076,25 +1102,19 @@ mod tests {
             let mut st = Vec::new();
             stencils(k, &g, &pts, &mut st);
             for (s, p) in st.iter().zip(&pts) {
-                let r = Stencil::new(k, &g, *p);
+                // Against the point form's weights, columns and rows.
+                let (wx, cols, wy) = point_weights(k, &g, *p);
                 assert_eq!(
-                    (s.wx.first, s.wx.len, s.cols),
-                    (r.wx.first, r.wx.len, r.cols)
+                    (s.col, s.len as usize, s.cols(g.nx)),
+                    (wx.first, wx.len, cols),
+                    "{} {p:?}",
+                    k.name()
                 );
-                assert_eq!((s.wy.first, s.wy.len), (r.wy.first, r.wy.len));
+                assert_eq!(s.len as usize, wy.len);
+                assert_eq!(s.row as i64, wy.first.clamp(-4, g.ny as i64));
                 for m in 0..4 {
-                    assert_eq!(
-                        s.wx.w[m].to_bits(),
-                        r.wx.w[m].to_bits(),
-                        "{} x {p:?}",
-                        k.name()
-                    );
-                    assert_eq!(
-                        s.wy.w[m].to_bits(),
-                        r.wy.w[m].to_bits(),
-                        "{} y {p:?}",
-                        k.name()
-                    );
+                    assert_eq!(s.wx[m].to_bits(), wx.w[m].to_bits(), "{} x {p:?}", k.name());
+                    assert_eq!(s.wy[m].to_bits(), wy.w[m].to_bits(), "{} y {p:?}", k.name());
                 }
             }
             let (mut a, mut b) = (vec![[0.0; 2]; pts.len()], vec![[0.0; 2]; pts.len()]);
