@@ -673,28 +673,34 @@ mod wall_distance_tests {
         }
     }
 
-    #[test]
-    fn at_if_closer_skips_only_points_beyond_the_range() {
+    /// `nx` columns and 40 rows of 0.5 um: a channel from y = 2 to 18 um round an elliptic
+    /// island at (10, 10) um, less the `more` shapes.
+    fn island_channel(nx: usize, more: &[Shape]) -> Geometry {
         let um = 1e-6;
         let grid = Grid {
-            nx: 40,
+            nx,
             ny: 40,
             dx_m: 0.5 * um,
             origin_m: (0.0, 0.0),
         };
-        let g = Geometry::sample(
-            grid,
-            &[
-                Region::Union(Shape::Strip {
-                    y_min_m: 2.0 * um,
-                    y_max_m: 18.0 * um,
-                }),
-                Region::Difference(Shape::Ellipse {
-                    centre_m: (10.0 * um, 10.0 * um),
-                    semi_axes_m: (4.0 * um, 2.5 * um),
-                }),
-            ],
-        );
+        let mut regions = vec![
+            Region::Union(Shape::Strip {
+                y_min_m: 2.0 * um,
+                y_max_m: 18.0 * um,
+            }),
+            Region::Difference(Shape::Ellipse {
+                centre_m: (10.0 * um, 10.0 * um),
+                semi_axes_m: (4.0 * um, 2.5 * um),
+            }),
+        ];
+        regions.extend(more.iter().map(|s| Region::Difference(s.clone())));
+        Geometry::sample(grid, &regions)
+    }
+
+    #[test]
+    fn at_if_closer_skips_only_points_beyond_the_range() {
+        let um = 1e-6;
+        let g = island_channel(40, &[]);
         let mut w = WallDistance::new(&g, 8);
         // 0.75 um is a node distance ((sqrt(4) - 1/2) dx): corners exactly at the range.
         for range in [1.1 * um, 0.75 * um] {
@@ -710,28 +716,12 @@ mod wall_distance_tests {
         let um = 1e-6;
         // 41 columns, not a multiple of the block side: the last block is short. A small
         // obstacle just past the seam is near only on its side of it.
-        let grid = Grid {
-            nx: 41,
-            ny: 40,
-            dx_m: 0.5 * um,
-            origin_m: (0.0, 0.0),
-        };
-        let g = Geometry::sample(
-            grid,
-            &[
-                Region::Union(Shape::Strip {
-                    y_min_m: 2.0 * um,
-                    y_max_m: 18.0 * um,
-                }),
-                Region::Difference(Shape::Ellipse {
-                    centre_m: (10.0 * um, 10.0 * um),
-                    semi_axes_m: (4.0 * um, 2.5 * um),
-                }),
-                Region::Difference(Shape::Ellipse {
-                    centre_m: (2.5 * um, 10.0 * um),
-                    semi_axes_m: (0.75 * um, 1.5 * um),
-                }),
-            ],
+        let g = island_channel(
+            41,
+            &[Shape::Ellipse {
+                centre_m: (2.5 * um, 10.0 * um),
+                semi_axes_m: (0.75 * um, 1.5 * um),
+            }],
         );
         let mut w = WallDistance::new(&g, 8);
         w.set_near(0.75 * um);
