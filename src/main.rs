@@ -901,108 +901,20 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
         );
         return ExitCode::SUCCESS;
     }
-    let t0 = std::time::Instant::now();
-    let mut codes: Vec<Option<i32>> = vec![None; points.len()];
-    let earlier: Vec<sweep::Earlier> = points.iter().map(|p| sweep::earlier(p, dir)).collect();
-    let todo: Vec<usize> = (0..points.len())
-        .filter(|&i| a.force || earlier[i] != sweep::Earlier::Reusable)
-        .collect();
-    if !a.force {
-        let count = |e| earlier.iter().filter(|&&x| x == e).count();
-        let reused = points.len() - todo.len();
-        if reused > 0 {
-            eprintln!(
-                "sweep       {reused} of {} points already finished in {} (completed or \
-                 diverged, by this build); running the other {}",
-                points.len(),
-                dir.display(),
-                todo.len()
-            );
+    let plan = sweep::RunPlan {
+        exe: &exe,
+        jobs: a.jobs,
+        threads,
+        force: a.force,
+    };
+    let ran = match sweep::run_points(&points, dir, &plan) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
         }
-        for (e, why) in [
-            (
-                sweep::Earlier::OtherCase,
-                "completed, but from another case (the spec, its base case or an override \
-                 changed since)",
-            ),
-            (
-                sweep::Earlier::OtherBuild,
-                "completed, but by a build from other source or by one too old to record its \
-                 source (`rbcflow --version` names this one's; `--collect` gathers the old \
-                 results as they are)",
-            ),
-        ] {
-            let n = count(e);
-            if n > 0 {
-                eprintln!("sweep       rerunning {n} point(s) {why}");
-            }
-        }
-    }
-    let mut running: Vec<(usize, std::process::Child, std::time::Instant)> = Vec::new();
-    let mut next = 0;
-    let mut done = 0;
-    while done < todo.len() {
-        while running.len() < a.jobs && next < todo.len() {
-            let p = &points[todo[next]];
-            let log = match std::fs::File::create(p.log_file(dir)) {
-                Ok(f) => f,
-                Err(e) => {
-                    eprintln!("error: cannot create {}: {e}", p.log_file(dir).display());
-                    return ExitCode::from(1);
-                }
-            };
-            // An earlier run's summary goes first: if this run dies before it writes its
-            // own, the table must not show the old one as this point's result.
-            let old = p.summary_file(dir);
-            if let Err(e) = std::fs::remove_file(&old)
-                && e.kind() != std::io::ErrorKind::NotFound
-            {
-                eprintln!("error: cannot remove {}: {e}", old.display());
-                return ExitCode::from(1);
-            }
-            // --force: a half-written directory from an interrupted sweep is redone.
-            let child = std::process::Command::new(&exe)
-                .arg("run")
-                .arg(p.case_file(dir))
-                .arg("--out")
-                .arg(p.out_dir(dir))
-                .args(["--quiet", "--force", "--threads", &threads.to_string()])
-                .stdout(std::process::Stdio::null())
-                .stderr(log)
-                .spawn();
-            match child {
-                Ok(ch) => running.push((todo[next], ch, std::time::Instant::now())),
-                Err(e) => {
-                    eprintln!("error: cannot start {}: {e}", exe.display());
-                    return ExitCode::from(1);
-                }
-            }
-            next += 1;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
-        let mut k = 0;
-        while k < running.len() {
-            match running[k].1.try_wait() {
-                Ok(Some(status)) => {
-                    let (i, _, started) = running.swap_remove(k);
-                    codes[i] = Some(status.code().unwrap_or(-1));
-                    done += 1;
-                    eprintln!(
-                        "[{done}/{}] {:<32} exit {:>3}  {:.1} s",
-                        todo.len(),
-                        points[i].name,
-                        codes[i].unwrap(),
-                        started.elapsed().as_secs_f64()
-                    );
-                }
-                Ok(None) => k += 1,
-                Err(e) => {
-                    eprintln!("error: waiting for a point: {e}");
-                    return ExitCode::from(1);
-                }
-            }
-        }
-    }
+    };
+    let codes = ran.codes;
     let rows = match sweep::collect(&points, dir, &codes) {
         Ok(r) => r,
         Err(e) => {
@@ -1021,31 +933,13 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
     }
     eprintln!(
         "sweep       {} points, {} at a time, {} thread(s) each: {:.1} s wall",
-        todo.len(),
-        a.jobs,
-        threads,
-        t0.elapsed().as_secs_f64()
+        ran.ran, a.jobs, threads, ran.wall_s
     );
-    sweep_exit(&rows, &codes)
-}
-
-/// A sweep's exit code, from every point in the table, whether this invocation ran it or
-/// reused it: 0 when all completed, [`EXIT_DIVERGED`] when the others diverged, 1 when any
-/// point failed otherwise (no result, interrupted, or a run that exited with an error).
-fn sweep_exit(rows: &[rbcflow::sweep::SweepRow], codes: &[Option<i32>]) -> ExitCode {
-    let failed = codes
-        .iter()
-        .flatten()
-        .any(|&c| c != 0 && c != EXIT_DIVERGED as i32)
-        || rows
-            .iter()
-            .any(|r| r.status != "completed" && r.status != "diverged");
-    if failed {
-        ExitCode::from(1)
-    } else if rows.iter().any(|r| r.status == "diverged") {
-        ExitCode::from(EXIT_DIVERGED)
-    } else {
-        ExitCode::SUCCESS
+    // The exit code covers every point in the table, run now or reused.
+    match sweep::outcome(&rows, &codes, EXIT_DIVERGED as i32) {
+        sweep::Outcome::Completed => ExitCode::SUCCESS,
+        sweep::Outcome::Diverged => ExitCode::from(EXIT_DIVERGED),
+        sweep::Outcome::Failed => ExitCode::from(1),
     }
 }
 

@@ -24,10 +24,13 @@
 //! - `DIR/ensemble.csv`: per ensemble, the spread of the partition counts;
 //! - `DIR/sweep.slurm`, `DIR/cases.txt`: a job array for a batch scheduler (`--emit`).
 //!
-//! A point whose `summary.json` says `completed` is skipped when the sweep runs again, so an
-//! interrupted sweep resumes where it stopped, provided that run was of the point's case as it
-//! is now and by a build from the same source (see [`earlier`]); otherwise the point runs again. A point that fails is recorded (status, exit
-//! code, reason) and does not stop the others.
+//! [`run_points`] runs the points, each as its own `rbcflow run` process. A point whose
+//! `summary.json` says `completed` or `diverged` (a divergence is a result of the case and the
+//! code) is skipped when the sweep runs again, so an interrupted sweep resumes where it
+//! stopped, provided that run was of the point's case as it is now and by a build from the
+//! same source (see [`earlier`]); otherwise the point runs again. A point that fails is
+//! recorded (status, exit code, reason) and does not stop the others; [`outcome`] sums up the
+//! table.
 
 use crate::case::{Case, InputError, Overrides, Scene};
 use crate::ib::Kernel;
@@ -339,6 +342,162 @@ pub fn earlier(p: &Point, dir: &Path) -> Earlier {
     } else {
         Earlier::Reusable
     }
+}
+
+/// How [`run_points`] runs a sweep.
+pub struct RunPlan<'a> {
+    /// The rbcflow executable that runs each point (`rbcflow run`).
+    pub exe: &'a Path,
+    /// Points run at once.
+    pub jobs: usize,
+    /// Threads per point.
+    pub threads: usize,
+    /// Run every point, reusable or not.
+    pub force: bool,
+}
+
+/// What [`run_points`] did.
+pub struct Ran {
+    /// Each point's exit code, or `None` where its earlier run was reused.
+    pub codes: Vec<Option<i32>>,
+    /// How many points ran.
+    pub ran: usize,
+    /// Wall time of the whole (s).
+    pub wall_s: f64,
+}
+
+/// Run the points of a sweep that need it ([`earlier`]; all of them with `force`), each as
+/// its own `rbcflow run` process into `DIR/<point>/`, `jobs` at a time, its standard error in
+/// `DIR/logs/<point>.log`. Says on standard error which points it reuses and why the others
+/// run, and reports each point as it ends. An earlier run's summary is deleted before its
+/// point runs again, so a rerun that dies cannot leave the old result in the table. A point
+/// that fails does not stop the others; an I/O error of the sweep itself does (`Err`), with
+/// the points already started left to finish.
+pub fn run_points(points: &[Point], dir: &Path, plan: &RunPlan) -> Result<Ran, String> {
+    let t0 = std::time::Instant::now();
+    let mut codes: Vec<Option<i32>> = vec![None; points.len()];
+    let earlier: Vec<Earlier> = points.iter().map(|p| earlier(p, dir)).collect();
+    let todo: Vec<usize> = (0..points.len())
+        .filter(|&i| plan.force || earlier[i] != Earlier::Reusable)
+        .collect();
+    if !plan.force {
+        let count = |e| earlier.iter().filter(|&&x| x == e).count();
+        let reused = points.len() - todo.len();
+        if reused > 0 {
+            eprintln!(
+                "sweep       {reused} of {} points already finished in {} (completed or \
+                 diverged, by this build); running the other {}",
+                points.len(),
+                dir.display(),
+                todo.len()
+            );
+        }
+        for (e, why) in [
+            (
+                Earlier::OtherCase,
+                "finished, but from another case (the spec, its base case or an override \
+                 changed since)",
+            ),
+            (
+                Earlier::OtherBuild,
+                "finished, but by a build from other source or by one too old to record its \
+                 source (`rbcflow --version` names this one's; `--collect` gathers the old \
+                 results as they are)",
+            ),
+        ] {
+            let n = count(e);
+            if n > 0 {
+                eprintln!("sweep       rerunning {n} point(s) {why}");
+            }
+        }
+    }
+    let mut running: Vec<(usize, std::process::Child, std::time::Instant)> = Vec::new();
+    let mut next = 0;
+    let mut done = 0;
+    while done < todo.len() {
+        while running.len() < plan.jobs && next < todo.len() {
+            let p = &points[todo[next]];
+            let log = match std::fs::File::create(p.log_file(dir)) {
+                Ok(f) => f,
+                Err(e) => return Err(format!("cannot create {}: {e}", p.log_file(dir).display())),
+            };
+            // An earlier run's summary goes first: if this run dies before it writes its
+            // own, the table must not show the old one as this point's result.
+            let old = p.summary_file(dir);
+            if let Err(e) = std::fs::remove_file(&old)
+                && e.kind() != std::io::ErrorKind::NotFound
+            {
+                return Err(format!("cannot remove {}: {e}", old.display()));
+            }
+            // --force: a half-written directory from an interrupted sweep is redone.
+            let child = std::process::Command::new(plan.exe)
+                .arg("run")
+                .arg(p.case_file(dir))
+                .arg("--out")
+                .arg(p.out_dir(dir))
+                .args(["--quiet", "--force", "--threads", &plan.threads.to_string()])
+                .stdout(std::process::Stdio::null())
+                .stderr(log)
+                .spawn();
+            match child {
+                Ok(ch) => running.push((todo[next], ch, std::time::Instant::now())),
+                Err(e) => return Err(format!("cannot start {}: {e}", plan.exe.display())),
+            }
+            next += 1;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        let mut k = 0;
+        while k < running.len() {
+            match running[k].1.try_wait() {
+                Ok(Some(status)) => {
+                    let (i, _, started) = running.swap_remove(k);
+                    codes[i] = Some(status.code().unwrap_or(-1));
+                    done += 1;
+                    eprintln!(
+                        "[{done}/{}] {:<32} exit {:>3}  {:.1} s",
+                        todo.len(),
+                        points[i].name,
+                        codes[i].unwrap(),
+                        started.elapsed().as_secs_f64()
+                    );
+                }
+                Ok(None) => k += 1,
+                Err(e) => return Err(format!("waiting for a point: {e}")),
+            }
+        }
+    }
+    Ok(Ran {
+        codes,
+        ran: todo.len(),
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// A sweep's outcome over every point in its table, whether this invocation ran it or reused
+/// it: [`Outcome::Failed`] when any point has no result, was interrupted or stale, or exited
+/// with a code other than 0 and `diverged_code`; else [`Outcome::Diverged`] when any
+/// diverged; else [`Outcome::Completed`].
+pub fn outcome(rows: &[SweepRow], codes: &[Option<i32>], diverged_code: i32) -> Outcome {
+    let failed = codes
+        .iter()
+        .flatten()
+        .any(|&c| c != 0 && c != diverged_code)
+        || rows.iter().any(|r| !FINISHED.contains(&r.status.as_str()));
+    if failed {
+        Outcome::Failed
+    } else if rows.iter().any(|r| r.status == "diverged") {
+        Outcome::Diverged
+    } else {
+        Outcome::Completed
+    }
+}
+
+/// See [`outcome`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    Completed,
+    Diverged,
+    Failed,
 }
 
 /// A point's summary.json, if there is a readable one.
@@ -700,6 +859,32 @@ mod tests {
 
     /// A diverged run's summary has zero fluxes; its row has no flow ratio, and index.csv
     /// holds no NaN.
+    /// The outcome reads every row, reused or run: a reused divergence still counts, and any
+    /// row without a result, or any run that exited with another error, fails the sweep.
+    #[test]
+    fn the_outcome_covers_every_row() {
+        let row = |status: &str| SweepRow {
+            status: status.into(),
+            ..Default::default()
+        };
+        let rows = |st: &[&str]| st.iter().map(|s| row(s)).collect::<Vec<_>>();
+        let none = [None, None];
+        let all = rows(&["completed", "completed"]);
+        assert_eq!(outcome(&all, &none, 3), Outcome::Completed);
+        let div = rows(&["completed", "diverged"]);
+        assert_eq!(outcome(&div, &none, 3), Outcome::Diverged);
+        assert_eq!(outcome(&div, &[None, Some(3)], 3), Outcome::Diverged);
+        for bad in ["missing", "interrupted", "stale"] {
+            assert_eq!(
+                outcome(&rows(&["diverged", bad]), &none, 3),
+                Outcome::Failed,
+                "{bad}"
+            );
+        }
+        // A completed summary from a run that then exited with an error code.
+        assert_eq!(outcome(&all, &[Some(0), Some(1)], 3), Outcome::Failed);
+    }
+
     #[test]
     fn a_diverged_summary_gives_no_flow_ratio_and_no_nan() {
         let dir = std::env::temp_dir().join(format!("rbcflow_nan_{}", std::process::id()));

@@ -417,7 +417,7 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
     assert!(edited.status.success(), "{}", stderr(&edited));
     assert!(
         stderr(&edited).contains("1 of 2 points already finished")
-            && stderr(&edited).contains("rerunning 1 point(s) completed, but from another case"),
+            && stderr(&edited).contains("rerunning 1 point(s) finished, but from another case"),
         "{}",
         stderr(&edited)
     );
@@ -436,7 +436,7 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
     assert!(
         stderr(&rebuilt).contains("1 of 2 points already finished")
             && stderr(&rebuilt)
-                .contains("rerunning 1 point(s) completed, but by a build from other"),
+                .contains("rerunning 1 point(s) finished, but by a build from other"),
         "{}",
         stderr(&rebuilt)
     );
