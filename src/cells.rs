@@ -952,14 +952,15 @@ impl Contact<'_> {
         // (Skipping a whole cell by the distance at its centre cannot work here: the distance
         // field saturates a few spacings beyond the range, short of any cell's radius plus
         // the range.)
-        let near_walls = wall.any_near_in(me);
-        for (k, p) in pos.iter().enumerate().filter(|_| near_walls) {
-            let Some((d, n)) = wall.at_if_closer(p[0], p[1]) else {
-                continue; // at least rc from the walls: no force
-            };
-            if let Some(push) = wall_push(contact, d, n) {
-                out[k][0] += push[0];
-                out[k][1] += push[1];
+        if wall.any_near_in(me) {
+            for (k, p) in pos.iter().enumerate() {
+                let Some((d, n)) = wall.at_if_closer(p[0], p[1]) else {
+                    continue; // at least rc from the walls: no force
+                };
+                if let Some(push) = wall_push(contact, d, n) {
+                    out[k][0] += push[0];
+                    out[k][1] += push[1];
+                }
             }
         }
         for (oj, &ob) in boxes.iter().enumerate() {

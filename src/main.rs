@@ -70,7 +70,8 @@ struct SweepArgs {
     /// cartesian product of the values listed). See `src/sweep.rs`.
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
-    /// Run the points into DIR (completed points are skipped, so a sweep can be resumed).
+    /// Run the points into DIR (finished points, completed or diverged, are skipped, so a
+    /// sweep can be resumed).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Write DIR/cases/*.ron and a SLURM job-array script DIR/sweep.slurm; run nothing.
@@ -82,7 +83,7 @@ struct SweepArgs {
     /// Points run at the same time.
     #[arg(long, default_value_t = 1)]
     jobs: usize,
-    /// Run completed points again too.
+    /// Run finished points (completed or diverged) again too.
     #[arg(long)]
     force: bool,
     /// Run N members of each point, member k with its cells shifted by the seeded

@@ -499,7 +499,8 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     let start = Instant::now();
     let mut status = Status::Completed;
     let reason: String;
-    let mut divergence: Option<(Divergence, u64, f64)> = None;
+    // The divergence, its step and time, and whether one of the case's own checks found it.
+    let mut divergence: Option<(Divergence, u64, f64, bool)> = None;
     let interrupted = || {
         opts.interrupt
             .as_ref()
@@ -566,7 +567,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             if let Some(d) = sim.check() {
                 status = Status::Diverged;
                 reason = d.reason.clone();
-                divergence = Some((d, at, t));
+                divergence = Some((d, at, t, true));
                 break;
             }
             let m = sim.last_moments();
@@ -602,13 +603,15 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         }
         if checkpoint_every.is_some_and(|k| at.is_multiple_of(k)) || interrupted() {
             // A diverged state never reaches here (the check above breaks first), but the
-            // state between monitor checks has not been checked: check it before saving.
+            // state between monitor checks has not been checked: check it before saving. A
+            // divergence found here is found at a step that only this run's checkpoints or
+            // its interruption chose: a run without them finds it later, or not at all.
             if !(is_monitor || is_profile || is_vtk || is_snapshot)
                 && let Some(d) = sim.check()
             {
                 status = Status::Diverged;
                 reason = d.reason.clone();
-                divergence = Some((d, at, sim.time_s()));
+                divergence = Some((d, at, sim.time_s(), false));
                 break;
             }
             write_checkpoint(sim.checkpoint(loop_state!()))?;
@@ -729,9 +732,10 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         flux_m2_s: fluxes,
         mass_drift_rel: finite_or_none(sim.mass_drift_rel()),
         steady_residual_per_s: residual.filter(|r| r.is_finite()),
-        divergence: divergence.map(|(d, step, time_s)| DivergenceSummary {
+        divergence: divergence.map(|(d, step, time_s, scheduled)| DivergenceSummary {
             step,
             time_s,
+            scheduled,
             x_m: d.at_m.map(|p| p.0),
             y_m: d.at_m.map(|p| p.1),
         }),

@@ -310,10 +310,13 @@ pub fn write_cases(points: &[Point], dir: &Path) -> std::io::Result<()> {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Earlier {
     /// Finished, from this point's case, by a build from the same source: reused. Finished
-    /// means completed, or stopped as diverged: a divergence is a result of the case and the
-    /// code (runs do not depend on the thread count), so running it again repeats it.
+    /// means completed, or stopped as diverged at one of the case's own checks: such a
+    /// divergence is a result of the case and the code (runs do not depend on the thread
+    /// count), so running it again repeats it.
     Reusable,
-    /// No run, or one that did not finish (interrupted, half-written, unreadable).
+    /// No run, or one that did not finish (interrupted, half-written, unreadable), or one
+    /// that a check made only for a checkpoint or an interruption found diverged
+    /// (`divergence.scheduled` false in its summary).
     NotFinished,
     /// Finished, but from another case: the spec, the base case or an override changed.
     OtherCase,
@@ -322,15 +325,29 @@ pub enum Earlier {
     OtherBuild,
 }
 
-/// The statuses of a run that [`earlier`] can reuse.
+/// The statuses of a finished run: its point needs no rerun, and its row counts towards the
+/// sweep's [`outcome`].
 const FINISHED: [&str; 2] = ["completed", "diverged"];
+
+/// Whether a summary is of a finished run that a sweep may reuse: completed, or diverged at
+/// one of the case's own checks (`divergence.scheduled`). A divergence found by the extra
+/// check before a checkpoint or on an interruption (a Ctrl-C on a sweep reaches every
+/// point's process) is found at a step that a run without them does not check, so it is run
+/// again; so is one from a build too old to say.
+fn finished(v: &serde_json::Value) -> bool {
+    match v["status"].as_str() {
+        Some("completed") => true,
+        Some("diverged") => v["divergence"]["scheduled"] == true,
+        _ => false,
+    }
+}
 
 /// Classify a point's earlier run in `dir` by its summary.json. A finished run is reused only
 /// when it ran this point's case ([`Case::digest`]) with a build from the same source
 /// ([`crate::SOURCE_DIGEST`]), so resuming a sweep never mixes results of different cases or
 /// code into one table.
 pub fn earlier(p: &Point, dir: &Path) -> Earlier {
-    let Some(v) = summary(p, dir).filter(|v| FINISHED.iter().any(|s| v["status"] == *s)) else {
+    let Some(v) = summary(p, dir).filter(finished) else {
         return Earlier::NotFinished;
     };
     if v.get("case_digest").is_none() {
@@ -857,8 +874,25 @@ mod tests {
         assert_eq!(c.cells.as_ref().unwrap().files[0].k_b, 3e-11);
     }
 
-    /// A diverged run's summary has zero fluxes; its row has no flow ratio, and index.csv
-    /// holds no NaN.
+    /// Only a divergence that one of the case's own checks found is reused: not one found on
+    /// an interruption or before a checkpoint, nor one whose summary predates the flag.
+    #[test]
+    fn only_scheduled_divergences_are_finished() {
+        let v = |t: &str| serde_json::from_str::<serde_json::Value>(t).unwrap();
+        assert!(finished(&v(r#"{"status": "completed"}"#)));
+        assert!(finished(&v(
+            r#"{"status": "diverged", "divergence": {"step": 9, "scheduled": true}}"#
+        )));
+        assert!(!finished(&v(
+            r#"{"status": "diverged", "divergence": {"step": 9, "scheduled": false}}"#
+        )));
+        assert!(!finished(&v(
+            r#"{"status": "diverged", "divergence": {"step": 9}}"#
+        )));
+        assert!(!finished(&v(r#"{"status": "interrupted"}"#)));
+        assert!(!finished(&v(r#"{}"#)));
+    }
+
     /// The outcome reads every row, reused or run: a reused divergence still counts, and any
     /// row without a result, or any run that exited with another error, fails the sweep.
     #[test]
@@ -885,6 +919,8 @@ mod tests {
         assert_eq!(outcome(&all, &[Some(0), Some(1)], 3), Outcome::Failed);
     }
 
+    /// A diverged run's summary has zero fluxes; its row has no flow ratio, and index.csv
+    /// holds no NaN.
     #[test]
     fn a_diverged_summary_gives_no_flow_ratio_and_no_nan() {
         let dir = std::env::temp_dir().join(format!("rbcflow_nan_{}", std::process::id()));

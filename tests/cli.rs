@@ -312,12 +312,36 @@ fn a_blow_up_stops_cleanly() {
     assert_eq!(s["status"], "diverged");
     assert!(s["reason"].as_str().unwrap().contains("Mach"));
     assert!(s["divergence"]["step"].as_u64().unwrap() > 0);
+    assert_eq!(
+        s["divergence"]["scheduled"], true,
+        "found by a monitor check"
+    );
     for entry in std::fs::read_dir(out.join("vtk")).unwrap() {
         let text = std::fs::read_to_string(entry.unwrap().path()).unwrap();
         assert!(!text.contains("NaN"));
     }
     let csv = std::fs::read_to_string(out.join("profiles.csv")).unwrap_or_default();
     assert!(!csv.to_lowercase().contains("nan"));
+
+    // A checkpoint every step checks every step: the divergence is found sooner, at a step
+    // the case's own checks do not visit, and the summary says so.
+    let out2 = dir.join("out_checkpointed");
+    let o = rbcflow(&[
+        "run",
+        p.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+        "--quiet",
+        "--dx",
+        "1e-6",
+        "--checkpoint-every",
+        "1e-7",
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let s2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out2.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s2["divergence"]["scheduled"], false);
+    assert!(s2["divergence"]["step"].as_u64().unwrap() < s["divergence"]["step"].as_u64().unwrap());
 }
 
 #[test]
@@ -512,6 +536,28 @@ fn a_restarted_sweep_keeps_its_diverged_points() {
         "{csv}"
     );
     assert!(csv.lines().any(|l| l.starts_with("ok,completed,")), "{csv}");
+
+    // A divergence found only by a check for a checkpoint or an interruption is run again.
+    assert!(before.contains("\"scheduled\": true"), "{before}");
+    std::fs::write(
+        &summary,
+        before.replace("\"scheduled\": true", "\"scheduled\": false"),
+    )
+    .unwrap();
+    let unscheduled = rbcflow(&args);
+    assert_eq!(
+        unscheduled.status.code(),
+        Some(3),
+        "{}",
+        stderr(&unscheduled)
+    );
+    assert!(
+        stderr(&unscheduled).contains("1 of 2 points already finished"),
+        "{}",
+        stderr(&unscheduled)
+    );
+    let before = std::fs::read_to_string(&summary).unwrap();
+    assert!(before.contains("\"scheduled\": true"), "rerun: {before}");
 
     let mut forced = args.clone();
     forced.push("--force");

@@ -96,6 +96,11 @@ pub struct CellsSummary {
 pub struct DivergenceSummary {
     pub step: u64,
     pub time_s: f64,
+    /// Whether one of the case's own checks found it (at a monitor, profile, VTK or snapshot
+    /// step), where every run of the case by this build finds it; false when it was found by
+    /// the extra check made before a checkpoint or on an interruption, at a step a run
+    /// without them does not check.
+    pub scheduled: bool,
     pub x_m: Option<f64>,
     pub y_m: Option<f64>,
 }
