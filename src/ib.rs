@@ -1037,6 +1037,13 @@ mod tests {
             around(&mut rng, x_lo + 0.4 * l, y_lo + 0.5 * h, 40),
             around(&mut rng, x_lo + 0.2 * g.dx_m, y_lo + 0.5 * h, 40), // across the seam
             around(&mut rng, x_lo + l, y_lo + 0.3 * g.dx_m, 40),       // seam and y edge
+            around(&mut rng, x_lo + 0.7 * l, y_lo + h - 0.3 * g.dx_m, 40), // the top edge
+            // Far-flung: a node a billion box lengths on, and one far above the box.
+            vec![
+                [x_lo + 0.5 * l, y_lo + 0.5 * h],
+                [x_lo + 1e9 * l, y_lo + 0.5 * h],
+                [x_lo + 0.5 * l, y_lo + 1e6 * h],
+            ],
             (0..60)
                 .map(|_| {
                     [
