@@ -25,10 +25,11 @@
 //! - `DIR/sweep.slurm`, `DIR/cases.txt`: a job array for a batch scheduler (`--emit`).
 //!
 //! [`run_points`] runs the points, each as its own `rbcflow run` process. A point whose
-//! `summary.json` says `completed` or `diverged` (a divergence is a result of the case and the
-//! code) is skipped when the sweep runs again, so an interrupted sweep resumes where it
-//! stopped, provided that run was of the point's case as it is now and by a build from the
-//! same source (see [`earlier`]); otherwise the point runs again. A point that fails is
+//! `summary.json` says `completed`, or `diverged` at one of the case's own checks (such a
+//! divergence is a result of the case and the code), is skipped when the sweep runs again, so
+//! an interrupted sweep resumes where it stopped, provided that run was of the point's case as
+//! it is now and by a build from the same source (see [`earlier`]); otherwise the point runs
+//! again. A point that fails is
 //! recorded (status, exit code, reason) and does not stop the others; [`outcome`] sums up the
 //! table.
 
