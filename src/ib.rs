@@ -234,14 +234,22 @@ pub fn weights_1d(kernel: Kernel, pos_m: f64, node0_m: f64, dx_m: f64) -> Weight
     weights_lattice(kernel, (pos_m - node0_m) / dx_m)
 }
 
-/// The x and y weights of `p` on `grid`, the x node indices wrapped into `[0, nx)`.
+/// The x and y weights of `p` on `grid`.
 #[inline]
-fn point_weights(kernel: Kernel, grid: &Grid, p: [f64; 2]) -> (Weights1D, [usize; 4], Weights1D) {
+fn axis_weights(kernel: Kernel, grid: &Grid, p: [f64; 2]) -> (Weights1D, Weights1D) {
     let dx = grid.dx_m;
     let x0 = grid.origin_m.0 + 0.5 * dx;
     let y0 = grid.origin_m.1 + 0.5 * dx;
-    let wx = weights_1d(kernel, p[0], x0, dx);
-    let wy = weights_1d(kernel, p[1], y0, dx);
+    (
+        weights_1d(kernel, p[0], x0, dx),
+        weights_1d(kernel, p[1], y0, dx),
+    )
+}
+
+/// The x and y weights of `p` on `grid`, the x node indices wrapped into `[0, nx)`.
+#[inline]
+fn point_weights(kernel: Kernel, grid: &Grid, p: [f64; 2]) -> (Weights1D, [usize; 4], Weights1D) {
+    let (wx, wy) = axis_weights(kernel, grid, p);
     let cols = wrapped_cols(wx.first, wx.len, grid.nx);
     (wx, cols, wy)
 }
@@ -339,7 +347,7 @@ const _: () = assert!(std::mem::size_of::<Stencil>() == 80);
 
 impl Stencil {
     pub fn new(kernel: Kernel, grid: &Grid, p: [f64; 2]) -> Stencil {
-        let (wx, _, wy) = point_weights(kernel, grid, p);
+        let (wx, wy) = axis_weights(kernel, grid, p);
         Stencil::from_weights(grid, &wx, &wy)
     }
 

@@ -22,6 +22,14 @@ fn poiseuille_text() -> String {
     std::fs::read_to_string(common::case_path("poiseuille.ron")).unwrap()
 }
 
+/// The Poiseuille case with a drive far too strong for the lattice: the Mach check stops it.
+fn blow_up_text() -> String {
+    poiseuille_text().replace(
+        "pressure_gradient_pa_m: 1.2e6",
+        "pressure_gradient_pa_m: 1.0e10",
+    )
+}
+
 #[test]
 fn run_writes_summary_profiles_and_vtk() {
     let out = tmp("run");
@@ -285,15 +293,10 @@ fn info_quotes_the_nearest_measured_accuracy() {
 fn a_blow_up_stops_cleanly() {
     let dir = tmp("diverge");
     let out = dir.join("out");
-    let text = poiseuille_text()
-        .replace(
-            "pressure_gradient_pa_m: 1.2e6",
-            "pressure_gradient_pa_m: 1.0e10",
-        )
-        .replace(
-            "stop: SteadyState(",
-            "output: (vtk_every_s: 1.0e-6),\n    stop: SteadyState(",
-        );
+    let text = blow_up_text().replace(
+        "stop: SteadyState(",
+        "output: (vtk_every_s: 1.0e-6),\n    stop: SteadyState(",
+    );
     let p = write_case(&dir, "boom.ron", &text);
     let o = rbcflow(&[
         "run",
@@ -326,20 +329,9 @@ fn a_blow_up_stops_cleanly() {
     // A checkpoint every step checks every step: the divergence is found sooner, at a step
     // the case's own checks do not visit, and the summary says so.
     let out2 = dir.join("out_checkpointed");
-    let o = rbcflow(&[
-        "run",
-        p.to_str().unwrap(),
-        "--out",
-        out2.to_str().unwrap(),
-        "--quiet",
-        "--dx",
-        "1e-6",
-        "--checkpoint-every",
-        "1e-7",
-    ]);
+    let o = common::run_case(&p, &out2, &["--dx", "1e-6", "--checkpoint-every", "1e-7"]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-    let s2: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out2.join("summary.json")).unwrap()).unwrap();
+    let s2 = common::summary(&out2);
     assert_eq!(s2["divergence"]["scheduled"], false);
     assert!(s2["divergence"]["step"].as_u64().unwrap() < s["divergence"]["step"].as_u64().unwrap());
 }
@@ -501,16 +493,8 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
 fn a_restarted_sweep_keeps_its_diverged_points() {
     let out = tmp("sweep_diverged");
     let inputs = out.with_extension("in");
-    let text = poiseuille_text();
-    let ok = write_case(&inputs, "ok.ron", &text);
-    let boom = write_case(
-        &inputs,
-        "boom.ron",
-        &text.replace(
-            "pressure_gradient_pa_m: 1.2e6",
-            "pressure_gradient_pa_m: 1.0e10",
-        ),
-    );
+    let ok = write_case(&inputs, "ok.ron", &poiseuille_text());
+    let boom = write_case(&inputs, "boom.ron", &blow_up_text());
     let args = short_sweep(&[&ok, &boom], &out);
     let first = rbcflow(&args);
     assert_eq!(first.status.code(), Some(3), "{}", stderr(&first));
@@ -566,10 +550,9 @@ fn a_restarted_sweep_keeps_its_diverged_points() {
     // The rerun diverges at the same step, in another wall time.
     let after = std::fs::read_to_string(&summary).unwrap();
     assert_ne!(after, before, "--force reran it");
-    let step = |s: &str| {
-        let v: serde_json::Value = serde_json::from_str(s).unwrap();
-        v["divergence"]["step"].as_u64().unwrap()
-    };
+    let before: serde_json::Value = serde_json::from_str(&before).unwrap();
+    let after = common::summary(&out.join("boom"));
+    let step = |v: &serde_json::Value| v["divergence"]["step"].as_u64().unwrap();
     assert_eq!(step(&after), step(&before));
 }
 
