@@ -55,6 +55,7 @@
 //! once per point and per axis, and allocate nothing.
 
 use crate::geometry::Grid;
+use crate::lattice::simd::{Simd, dispatch};
 use crate::numeric;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -370,8 +371,21 @@ impl Stencil {
     }
 }
 
-/// Overwrite `out` with the kernel stencils of `points`.
+/// Overwrite `out` with the kernel stencils of `points`, compiled for the widest instruction
+/// set this CPU runs ([`Simd::active`]; every level gives the same bits).
 pub fn stencils(kernel: Kernel, grid: &Grid, points: &[[f64; 2]], out: &mut Vec<Stencil>) {
+    stencils_simd(Simd::active(), kernel, grid, points, out)
+}
+
+dispatch!(
+    /// [`stencils`] compiled for the instruction set `simd`.
+    pub(crate) fn stencils_simd<>(
+        kernel: Kernel, grid: &Grid, points: &[[f64; 2]], out: &mut Vec<Stencil>
+    ) => stencils_body
+);
+
+#[inline(always)]
+fn stencils_body(kernel: Kernel, grid: &Grid, points: &[[f64; 2]], out: &mut Vec<Stencil>) {
     out.clear();
     if kernel == Kernel::Cosine {
         cosine_stencils(grid, points, out);
@@ -384,6 +398,7 @@ pub fn stencils(kernel: Kernel, grid: &Grid, points: &[[f64; 2]], out: &mut Vec<
 /// blocks: the lattice coordinates, their floors and the sin_cos polynomials of a block run as
 /// unit-stride loops over arrays (which the compiler vectorises), and only the assembly of each
 /// stencil is per point.
+#[inline(always)]
 fn cosine_stencils(grid: &Grid, points: &[[f64; 2]], out: &mut Vec<Stencil>) {
     const B: usize = 64;
     let dx = grid.dx_m;
@@ -420,8 +435,27 @@ fn cosine_stencils(grid: &Grid, points: &[[f64; 2]], out: &mut Vec<Stencil>) {
     }
 }
 
-/// [`interpolate`] from precomputed stencils.
+/// [`interpolate`] from precomputed stencils, compiled for the widest instruction set this CPU
+/// runs ([`Simd::active`]; every level gives the same bits).
 pub fn interpolate_stencils(
+    grid: &Grid,
+    ux: &[f64],
+    uy: &[f64],
+    stencils: &[Stencil],
+    out: &mut [[f64; 2]],
+) {
+    interpolate_stencils_simd(Simd::active(), grid, ux, uy, stencils, out)
+}
+
+dispatch!(
+    /// [`interpolate_stencils`] compiled for the instruction set `simd`.
+    pub(crate) fn interpolate_stencils_simd<>(
+        grid: &Grid, ux: &[f64], uy: &[f64], stencils: &[Stencil], out: &mut [[f64; 2]]
+    ) => interpolate_stencils_body
+);
+
+#[inline(always)]
+fn interpolate_stencils_body(
     grid: &Grid,
     ux: &[f64],
     uy: &[f64],
@@ -498,68 +532,82 @@ impl Patch {
     }
 
     /// Replace the patch with the spread of point forces `forces` (N/m, times `scale`) at the
-    /// points whose stencils are `stencils`: the same sums as [`spread`], per cell.
+    /// points whose stencils are `stencils`: the same sums as [`spread`], per cell, compiled for
+    /// the widest instruction set this CPU runs ([`Simd::active`]; every level gives the same
+    /// bits).
     pub fn spread(&mut self, grid: &Grid, stencils: &[Stencil], forces: &[[f64; 2]], scale: f64) {
-        assert_eq!(stencils.len(), forces.len(), "one force per point");
-        let ny = grid.ny as i64;
-        let (mut i_lo, mut i_hi, mut j_lo, mut j_hi) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
-        for st in stencils {
-            let (len, row) = (st.len as i64, st.row as i64);
-            i_lo = i_lo.min(st.col);
-            i_hi = i_hi.max(st.col + len);
-            j_lo = j_lo.min(row.max(0));
-            j_hi = j_hi.max((row + len).min(ny));
-        }
-        if stencils.is_empty() || j_hi <= j_lo {
-            self.width = 0;
-            self.height = 0;
-            return;
-        }
-        // Supports spanning more columns than the box (a cell wider than the box, or one
-        // whose nodes have flown apart since the last stability check) are folded onto the
-        // box's nx columns: the patch never holds more than nx * ny entries, however far
-        // apart the nodes are.
-        let nx = grid.nx as i64;
-        let folded = i_hi - i_lo > nx;
-        self.i0 = if folded { 0 } else { i_lo };
-        self.j0 = j_lo as usize;
-        self.width = if folded { nx } else { i_hi - i_lo } as usize;
-        self.height = (j_hi - j_lo) as usize;
-        let len = self.width * self.height;
-        self.f.clear();
-        self.f.resize(len, [0.0; 2]);
-        let inv_area = scale / (grid.dx_m * grid.dx_m);
-        for (st, f) in stencils.iter().zip(forces) {
-            let (gx, gy) = (f[0] * inv_area, f[1] * inv_area);
-            let len = st.len as usize;
-            let col0 = (st.col - self.i0) as usize;
-            let cols = if folded { st.cols(grid.nx) } else { [0; 4] };
-            for (n, &wyn) in st.wy[..len].iter().enumerate() {
-                let j = st.row as i64 + n as i64;
-                if j < 0 || j >= ny {
-                    continue;
+        spread_patch_simd(Simd::active(), self, grid, stencils, forces, scale)
+    }
+}
+
+dispatch!(
+    /// [`Patch::spread`] compiled for the instruction set `simd`.
+    pub(crate) fn spread_patch_simd<>(
+        patch: &mut Patch, grid: &Grid, stencils: &[Stencil], forces: &[[f64; 2]], scale: f64
+    ) => spread_patch
+);
+
+#[inline(always)]
+fn spread_patch(p: &mut Patch, grid: &Grid, stencils: &[Stencil], forces: &[[f64; 2]], scale: f64) {
+    assert_eq!(stencils.len(), forces.len(), "one force per point");
+    let ny = grid.ny as i64;
+    let (mut i_lo, mut i_hi, mut j_lo, mut j_hi) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
+    for st in stencils {
+        let (len, row) = (st.len as i64, st.row as i64);
+        i_lo = i_lo.min(st.col);
+        i_hi = i_hi.max(st.col + len);
+        j_lo = j_lo.min(row.max(0));
+        j_hi = j_hi.max((row + len).min(ny));
+    }
+    if stencils.is_empty() || j_hi <= j_lo {
+        p.width = 0;
+        p.height = 0;
+        return;
+    }
+    // Supports spanning more columns than the box (a cell wider than the box, or one
+    // whose nodes have flown apart since the last stability check) are folded onto the
+    // box's nx columns: the patch never holds more than nx * ny entries, however far
+    // apart the nodes are.
+    let nx = grid.nx as i64;
+    let folded = i_hi - i_lo > nx;
+    p.i0 = if folded { 0 } else { i_lo };
+    p.j0 = j_lo as usize;
+    p.width = if folded { nx } else { i_hi - i_lo } as usize;
+    p.height = (j_hi - j_lo) as usize;
+    let len = p.width * p.height;
+    p.f.clear();
+    p.f.resize(len, [0.0; 2]);
+    let inv_area = scale / (grid.dx_m * grid.dx_m);
+    for (st, f) in stencils.iter().zip(forces) {
+        let (gx, gy) = (f[0] * inv_area, f[1] * inv_area);
+        let len = st.len as usize;
+        let col0 = (st.col - p.i0) as usize;
+        let cols = if folded { st.cols(grid.nx) } else { [0; 4] };
+        for (n, &wyn) in st.wy[..len].iter().enumerate() {
+            let j = st.row as i64 + n as i64;
+            if j < 0 || j >= ny {
+                continue;
+            }
+            let row = (j as usize - p.j0) * p.width;
+            let (ax, ay) = (gx * wyn, gy * wyn);
+            if folded {
+                for (&wxm, &i) in st.wx[..len].iter().zip(&cols) {
+                    add_pair(&mut p.f[row + i], ax, ay, wxm);
                 }
-                let row = (j as usize - self.j0) * self.width;
-                let (ax, ay) = (gx * wyn, gy * wyn);
-                if folded {
-                    for (&wxm, &i) in st.wx[..len].iter().zip(&cols) {
-                        add_pair(&mut self.f[row + i], ax, ay, wxm);
-                    }
-                    continue;
-                }
-                let at = row + col0;
-                if len == 4 {
-                    // Fixed length, so the four updates unroll without bounds checks.
-                    let pf = &mut self.f[at..at + 4];
-                    for (e, &w) in pf.iter_mut().zip(&st.wx) {
-                        add_pair(e, ax, ay, w);
-                    }
-                    continue;
-                }
-                let pf = &mut self.f[at..at + len];
+                continue;
+            }
+            let at = row + col0;
+            if len == 4 {
+                // Fixed length, so the four updates unroll without bounds checks.
+                let pf = &mut p.f[at..at + 4];
                 for (e, &w) in pf.iter_mut().zip(&st.wx) {
                     add_pair(e, ax, ay, w);
                 }
+                continue;
+            }
+            let pf = &mut p.f[at..at + len];
+            for (e, &w) in pf.iter_mut().zip(&st.wx) {
+                add_pair(e, ax, ay, w);
             }
         }
     }
@@ -1089,6 +1137,58 @@ mod tests {
                 // An empty call clears the rows the last one wrote, and flags none.
                 add_patches(&g, &[] as &[&Patch], |p| *p, &mut bx, &mut by, &mut dirty);
                 assert!(bx.iter().chain(&by).all(|&v| v == 0.0) && !dirty.contains(&true));
+            }
+        }
+    }
+
+    /// Every instruction-set level this CPU runs computes the generic build's stencils,
+    /// patches and interpolated velocities, bit for bit, for every kernel.
+    #[test]
+    fn every_instruction_set_gives_the_same_bits() {
+        let g = grid();
+        let l = box_len(&g);
+        let (x_lo, y_lo) = g.origin_m;
+        let h = g.ny as f64 * g.dx_m;
+        let mut rng = Rng(4242);
+        // More than one block of 64, across the seam and the y edges.
+        let pts: Vec<[f64; 2]> = (0..150)
+            .map(|_| {
+                [
+                    rng.range(x_lo - 0.2 * l, x_lo + 0.9 * l),
+                    rng.range(y_lo - 2.0 * g.dx_m, y_lo + h + 2.0 * g.dx_m),
+                ]
+            })
+            .collect();
+        let forces: Vec<[f64; 2]> = pts
+            .iter()
+            .map(|_| [rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)])
+            .collect();
+        let ux: Vec<f64> = (0..g.nodes()).map(|_| rng.range(-1.0, 1.0)).collect();
+        let uy: Vec<f64> = (0..g.nodes()).map(|_| rng.range(-1.0, 1.0)).collect();
+        let run = |simd: Simd, k: Kernel| {
+            let mut st = Vec::new();
+            stencils_simd(simd, k, &g, &pts, &mut st);
+            let mut patch = Patch::default();
+            spread_patch_simd(simd, &mut patch, &g, &st, &forces, 0.7);
+            let mut vel = vec![[0.0; 2]; pts.len()];
+            interpolate_stencils_simd(simd, &g, &ux, &uy, &st, &mut vel);
+            let bits = |v: &[[f64; 2]]| -> Vec<u64> {
+                v.iter()
+                    .flat_map(|e| [e[0].to_bits(), e[1].to_bits()])
+                    .collect()
+            };
+            let weights: Vec<u64> = st
+                .iter()
+                .flat_map(|s| s.wx.iter().chain(&s.wy).map(|w| w.to_bits()))
+                .collect();
+            let shape = (patch.i0, patch.j0, patch.width, patch.height);
+            (weights, shape, bits(&patch.f), bits(&vel))
+        };
+        let levels = [Simd::Avx2, Simd::Avx512];
+        for k in Kernel::all() {
+            let generic = run(Simd::Generic, k);
+            for &simd in levels.iter().filter(|&&s| s <= Simd::detected()) {
+                assert!(run(simd, k) == generic, "{} {}", k.name(), simd.name());
             }
         }
     }

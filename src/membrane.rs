@@ -112,6 +112,7 @@
 //! kept and the numbering is shifted cyclically so that node 0 is the node nearest the +x axis
 //! (a rim tip).
 
+use crate::lattice::simd::{Simd, dispatch};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -192,6 +193,7 @@ pub fn circle(nodes: usize, r0_m: f64) -> Vec<[f64; 2]> {
 
 /// Signed shoelace area (m^2), positive for a counter-clockwise ring. Coordinates are taken
 /// relative to node 0, so cells far from the origin lose no precision.
+#[inline]
 pub fn area(pos: &[[f64; 2]]) -> f64 {
     let n = pos.len();
     if n < 3 {
@@ -326,7 +328,27 @@ impl ForceScratch {
 /// that adds each node's three contributions. The gather adds them in the order the scatter
 /// loop did (node i receives from node i-1, then its own, then from node i+1; node 0 and node
 /// n-1 as the wrap made them), so the forces are the same to the last bit.
+///
+/// Compiled for the widest instruction set this CPU runs ([`Simd::active`]; every level gives
+/// the same bits).
 pub fn forces_with(
+    p: &MembraneParams,
+    pos: &[[f64; 2]],
+    out: &mut [[f64; 2]],
+    scratch: &mut ForceScratch,
+) -> Energy {
+    forces_with_simd(Simd::active(), p, pos, out, scratch)
+}
+
+dispatch!(
+    /// [`forces_with`] compiled for the instruction set `simd`.
+    pub(crate) fn forces_with_simd<>(
+        p: &MembraneParams, pos: &[[f64; 2]], out: &mut [[f64; 2]], scratch: &mut ForceScratch
+    ) -> Energy => forces_with_body
+);
+
+#[inline(always)]
+fn forces_with_body(
     p: &MembraneParams,
     pos: &[[f64; 2]],
     out: &mut [[f64; 2]],
@@ -1094,25 +1116,31 @@ mod tests {
                     q[0] += 70e-6;
                 }
                 let p = MembraneParams::paper(3e-13, 0.7, r0, n);
-                let (mut a, mut b) = (vec![[0.0; 2]; n], vec![[0.0; 2]; n]);
+                let mut a = vec![[0.0; 2]; n];
                 let ea = forces_scatter(&p, &pos, &mut a);
-                // Reused scratch of another size, as cells of different rings would leave it.
-                let eb = forces_with(&p, &pos, &mut b, &mut scratch);
-                for i in 0..n {
-                    for c in 0..2 {
-                        assert_eq!(
-                            a[i][c].to_bits(),
-                            b[i][c].to_bits(),
-                            "n {n} amp {amp} node {i}"
-                        );
+                // Every instruction-set level this CPU runs, with scratch reused from rings of
+                // other sizes, as cells of different rings would leave it.
+                let levels = [Simd::Generic, Simd::Avx2, Simd::Avx512];
+                for &simd in levels.iter().filter(|&&s| s <= Simd::detected()) {
+                    let mut b = vec![[0.0; 2]; n];
+                    let eb = forces_with_simd(simd, &p, &pos, &mut b, &mut scratch);
+                    for i in 0..n {
+                        for c in 0..2 {
+                            assert_eq!(
+                                a[i][c].to_bits(),
+                                b[i][c].to_bits(),
+                                "n {n} amp {amp} node {i} {}",
+                                simd.name()
+                            );
+                        }
                     }
-                }
-                for (x, y) in [
-                    (ea.stretch, eb.stretch),
-                    (ea.bend, eb.bend),
-                    (ea.area, eb.area),
-                ] {
-                    assert_eq!(x.to_bits(), y.to_bits(), "energy, n {n}");
+                    for (x, y) in [
+                        (ea.stretch, eb.stretch),
+                        (ea.bend, eb.bend),
+                        (ea.area, eb.area),
+                    ] {
+                        assert_eq!(x.to_bits(), y.to_bits(), "energy, n {n}");
+                    }
                 }
             }
         }

@@ -7,16 +7,19 @@
 /// Below this magnitude an f64 can have a fractional part; at and above it, it is an integer.
 const INTEGRAL_FROM: f64 = 4_503_599_627_370_496.0; // 2^52
 
-/// `x.floor()`, bit for bit.
+/// `x.floor()`, bit for bit, without branches, so that loops over it vectorise.
+///
+/// For `|x| < 2^52`, adding and then subtracting `2^52` (with the sign of `x`) rounds `x` to
+/// the nearest integer exactly (both results lie where the spacing of f64s is 1 or finer), and
+/// that integer is `floor(x)` or one more. NaN, infinities and integral magnitudes pass through.
 #[inline(always)]
 pub fn floor(x: f64) -> f64 {
-    if x.is_nan() || x.abs() >= INTEGRAL_FROM {
-        return x; // integral already, infinite or NaN
-    }
-    let t = x as i64 as f64; // truncation toward zero, exact here
+    let big = INTEGRAL_FROM.copysign(x);
+    let t = (x + big) - big;
     let f = if t > x { t - 1.0 } else { t };
-    // floor(-0.0) is -0.0, and floor(-0.3) is -1.0; keep the sign of a zero result.
-    if f == 0.0 { f.copysign(x) } else { f }
+    // floor(-0.0) is -0.0, and a zero result otherwise comes from [0, 1): keep x's sign.
+    let f = if f == 0.0 { f.copysign(x) } else { f };
+    if x.abs() < INTEGRAL_FROM { f } else { x }
 }
 
 /// `x.round()` (half away from zero), bit for bit.
@@ -149,6 +152,14 @@ mod tests {
             -7.0,
             4503599627370495.5,
             -4503599627370495.5,
+            4503599627370495.0,
+            -4503599627370495.0,
+            2251799813685248.5,
+            -2251799813685248.5,
+            0.9999999999999999,
+            -0.9999999999999999,
+            1.0,
+            -1.0,
             4503599627370496.0,
             9.1e18,
             -9.3e18,

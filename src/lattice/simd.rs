@@ -1,4 +1,6 @@
-//! Which instruction set the stream-collide kernels are compiled for, chosen once per process.
+//! Which instruction set the stream-collide kernels, and the immersed-boundary kernels
+//! (membrane forces, stencils, spreading, interpolation), are compiled for, chosen once per
+//! process.
 //!
 //! The kernels are plain Rust that LLVM auto-vectorises; each is compiled three times (no
 //! target features, AVX2 + FMA, AVX-512) and the widest the CPU has runs. All three compute
@@ -86,20 +88,20 @@ fn parse(v: &str) -> Option<Simd> {
 /// one for AVX-512, so that `$inner` (which must be `#[inline(always)]`) is vectorised for
 /// each.
 macro_rules! dispatch {
-    ($(#[$m:meta])* $vis:vis fn $name:ident<$($g:ident: $b:path),*>($($a:ident: $t:ty),*) => $inner:path) => {
+    ($(#[$m:meta])* $vis:vis fn $name:ident<$($g:ident: $b:path),*>($($a:ident: $t:ty),*) $(-> $r:ty)? => $inner:path) => {
         $(#[$m])*
         #[inline]
-        $vis fn $name<$($g: $b),*>(simd: $crate::lattice::simd::Simd, $($a: $t),*) {
+        $vis fn $name<$($g: $b),*>(simd: $crate::lattice::simd::Simd, $($a: $t),*) $(-> $r)? {
             #[cfg(target_arch = "x86_64")]
             {
                 // Whatever the caller passes, never above what this CPU runs.
                 let simd = simd.min($crate::lattice::simd::Simd::detected());
                 #[target_feature(enable = "avx2,fma")]
-                unsafe fn avx2<$($g: $b),*>($($a: $t),*) {
+                unsafe fn avx2<$($g: $b),*>($($a: $t),*) $(-> $r)? {
                     $inner($($a),*)
                 }
                 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
-                unsafe fn avx512<$($g: $b),*>($($a: $t),*) {
+                unsafe fn avx512<$($g: $b),*>($($a: $t),*) $(-> $r)? {
                     $inner($($a),*)
                 }
                 match simd {
