@@ -292,6 +292,9 @@ pub struct CellSystem {
     boxes: Vec<[f64; 4]>,
     all_pos: Vec<[f64; 2]>,
     starts: Vec<usize>,
+    /// Whether `boxes` and `all_pos` match the cells' positions: the move writes them, in
+    /// parallel, so that the next spread needs no serial copy.
+    snapshot_fresh: bool,
     /// Whether the phases of the step are timed, and the seconds spent adding the patches.
     timing: bool,
     add_s: f64,
@@ -599,6 +602,7 @@ impl CellSystem {
             x0_m: g.origin_m.0,
             station,
             stencils_fresh: false,
+            snapshot_fresh: false,
             boxes: vec![],
             all_pos: vec![],
             starts: vec![],
@@ -626,9 +630,19 @@ impl CellSystem {
         self.cells.iter().map(|c| c.params.area_eq_m2).sum()
     }
 
-    /// Copy every cell's nodes and bounding box for [`Contact`] (nothing if contact is off).
+    /// Forget what was derived from the positions (the stencils, the contact snapshot): to be
+    /// called before the cells' positions are changed other than by
+    /// [`CellSystem::interpolate_and_move`].
+    pub fn positions_changed(&mut self) {
+        self.stencils_fresh = false;
+        self.snapshot_fresh = false;
+    }
+
+    /// Copy every cell's nodes and bounding box for [`Contact`] (nothing if contact is off,
+    /// or if the last move already did).
     fn snapshot_for_contact(&mut self) {
-        if !self.contact.enabled {
+        let fresh = std::mem::replace(&mut self.snapshot_fresh, false);
+        if !self.contact.enabled || fresh {
             return;
         }
         self.boxes.clear();
@@ -753,7 +767,38 @@ impl CellSystem {
         let fresh = self.stencils_fresh;
         self.stencils_fresh = false;
         let on = self.timing;
-        for_each_cell(&mut self.cells, parallel, |_, c| {
+        // Each cell also copies its new nodes and box for the next step's contact, while they
+        // are in its core's cache: the snapshot costs no serial pass.
+        let snapshot = self.contact.enabled.then(|| {
+            let counts = self.cells.iter().map(|c| c.pos.len());
+            if self.starts.len() != self.cells.len() + 1
+                || self
+                    .starts
+                    .windows(2)
+                    .zip(counts)
+                    .any(|(w, n)| w[1] - w[0] != n)
+            {
+                self.starts.clear();
+                self.starts.push(0);
+                for c in &self.cells {
+                    self.starts
+                        .push(self.starts.last().copied().unwrap_or(0) + c.pos.len());
+                }
+            }
+            let total = *self.starts.last().unwrap_or(&0);
+            self.all_pos.resize(total, [0.0; 2]);
+            self.boxes.resize(self.cells.len(), [0.0; 4]);
+            let mut rest = &mut self.all_pos[..];
+            let mut slots = Vec::with_capacity(self.cells.len());
+            for (w, b) in self.starts.windows(2).zip(self.boxes.iter_mut()) {
+                let (here, tail) = std::mem::take(&mut rest).split_at_mut(w[1] - w[0]);
+                slots.push((here, b));
+                rest = tail;
+            }
+            slots
+        });
+        self.snapshot_fresh = snapshot.is_some();
+        for_each_cell_with(&mut self.cells, snapshot, parallel, |_, c, slot| {
             let t0 = on.then(std::time::Instant::now);
             if !fresh {
                 ib::stencils(kernel, grid, &c.pos, &mut c.stencils);
@@ -764,6 +809,10 @@ impl CellSystem {
                 v[1] *= vel_scale;
                 p[0] += dt_s * v[0];
                 p[1] += dt_s * v[1];
+            }
+            if let Some((nodes, b)) = slot {
+                nodes.copy_from_slice(&c.pos);
+                *b = bbox(&c.pos);
             }
             let before = c.centroid_m;
             let cen = c.centroid();
@@ -915,6 +964,36 @@ fn for_each_cell(cells: &mut [Cell], parallel: bool, f: impl Fn(usize, &mut Cell
         cells.par_iter_mut().enumerate().for_each(|(k, c)| f(k, c));
     } else {
         cells.iter_mut().enumerate().for_each(|(k, c)| f(k, c));
+    }
+}
+
+/// `f(index, cell, Some(item))` for every cell and the item of `items` with its index, or
+/// `f(index, cell, None)` for every cell if there are no items; in parallel or not.
+fn for_each_cell_with<X: Send>(
+    cells: &mut [Cell],
+    items: Option<Vec<X>>,
+    parallel: bool,
+    f: impl Fn(usize, &mut Cell, Option<X>) + Sync + Send,
+) {
+    use rayon::prelude::*;
+    match items {
+        None => for_each_cell(cells, parallel, |k, c| f(k, c, None)),
+        Some(items) => {
+            assert_eq!(items.len(), cells.len(), "one item per cell");
+            if parallel {
+                cells
+                    .par_iter_mut()
+                    .zip(items)
+                    .enumerate()
+                    .for_each(|(k, (c, x))| f(k, c, Some(x)));
+            } else {
+                cells
+                    .iter_mut()
+                    .zip(items)
+                    .enumerate()
+                    .for_each(|(k, (c, x))| f(k, c, Some(x)));
+            }
+        }
     }
 }
 

@@ -110,8 +110,13 @@ impl<T: Storage> Simulation<T> {
         self.ib.as_ref().map(|s| &s.cells)
     }
 
+    /// The cells, to change. What the cell system derived from their positions is dropped
+    /// (see [`CellSystem::positions_changed`]), whatever the caller then changes.
     pub fn cells_mut(&mut self) -> Option<&mut CellSystem> {
-        self.ib.as_mut().map(|s| &mut s.cells)
+        self.ib.as_mut().map(|s| {
+            s.cells.positions_changed();
+            &mut s.cells
+        })
     }
 
     pub fn scene(&self) -> &Scene {
