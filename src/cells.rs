@@ -168,10 +168,10 @@ pub struct Cell {
     centroid_m: [f64; 2],
     /// Kernel stencils of `pos`, computed when spreading and reused to interpolate.
     stencils: Vec<ib::Stencil>,
-    /// This cell's spread force density (scratch, reused every step).
-    patch: ib::Patch,
+    /// The rows and columns `stencils` cover.
+    extent: ib::Extent,
     /// This cell's seconds in each per-cell phase while phase timing is on
-    /// ([`CellSystem::time_phases`]; `add_patches` stays zero here).
+    /// ([`CellSystem::time_phases`]; `spread` stays zero here).
     phases: IbPhases,
 }
 
@@ -295,19 +295,18 @@ pub struct CellSystem {
     /// Whether `boxes` and `all_pos` match the cells' positions: the move writes them, in
     /// parallel, so that the next spread needs no serial copy.
     snapshot_fresh: bool,
-    /// Whether the phases of the step are timed, and the seconds spent adding the patches.
+    /// Whether the phases of the step are timed, and the seconds spent spreading.
     timing: bool,
-    add_s: f64,
+    spread_s: f64,
 }
 
 /// Time in the cells' part of the step by phase (s), summed since [`CellSystem::time_phases`]
 /// switched it on: where the immersed-boundary share goes. The per-cell phases are timed cell
 /// by cell and summed over the cells, so on several threads they add up the threads' times;
-/// `add_patches`, which runs over rows, is elapsed time. The two kinds do not add up to a
-/// total, and the serial copy of the positions for contact and the loop's own bookkeeping
-/// are in neither. The clock is read ten times per cell and step (a few ns per membrane
-/// node), so `rbcflow bench` measures this on a repetition of its own, not on the timed
-/// ones.
+/// `spread`, which runs over bands of rows, is elapsed time. The two kinds do not add up to a
+/// total, and the loop's own bookkeeping is in neither. The clock is read eight times per cell
+/// and step (a few ns per membrane node), so `rbcflow bench` measures this on a repetition of
+/// its own, not on the timed ones.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct IbPhases {
     /// Stretch, bending and area forces (eqs. 9-12).
@@ -316,10 +315,8 @@ pub struct IbPhases {
     pub contact: f64,
     /// The kernel's weights and support of every node.
     pub stencils: f64,
-    /// Spreading each cell's forces onto its patch.
+    /// Spreading every cell's forces onto the lattice's force field.
     pub spread: f64,
-    /// Adding the patches onto the lattice's force field.
-    pub add_patches: f64,
     /// Interpolating the velocities, moving the nodes, recording passages (and recomputing
     /// the stencils, on a step whose positions changed since the spreading).
     pub interpolate_move: f64,
@@ -333,7 +330,6 @@ impl IbPhases {
             contact: f(self.contact, o.contact),
             stencils: f(self.stencils, o.stencils),
             spread: f(self.spread, o.spread),
-            add_patches: f(self.add_patches, o.add_patches),
             interpolate_move: f(self.interpolate_move, o.interpolate_move),
         }
     }
@@ -573,7 +569,7 @@ impl CellSystem {
                     crossings: 0,
                     centroid_m: c0,
                     stencils: Vec::new(),
-                    patch: ib::Patch::default(),
+                    extent: ib::Extent::default(),
                     phases: IbPhases::default(),
                 });
             }
@@ -607,7 +603,7 @@ impl CellSystem {
             all_pos: vec![],
             starts: vec![],
             timing: false,
-            add_s: 0.0,
+            spread_s: 0.0,
         };
         for c in &mut sys.cells {
             c.crossings = sys_crossings(c.centroid()[0], station.x_m, l);
@@ -662,8 +658,8 @@ impl CellSystem {
     ///
     /// A cell's forces depend only on positions: its own, and for contact the other cells',
     /// read from a copy taken before the pass. Each cell sums what it receives in a fixed
-    /// order and spreads onto its own patch, and the patches are summed onto the lattice row
-    /// by row in cell order, so running cells in parallel changes nothing in the result.
+    /// order, and [`ib::spread_sets`] sums the cells' spreads at each node in cell order, so
+    /// running cells or rows in parallel changes nothing in the result.
     /// `dirty` flags the rows the previous call wrote: only those and the rows the cells cover
     /// are touched. The fields must be zero wherever `dirty` is false.
     pub fn forces_and_spread(
@@ -695,7 +691,6 @@ impl CellSystem {
                 membrane: t_membrane,
                 contact: t_contact,
                 stencils: t_stencils,
-                spread: t_spread,
                 ..
             } = &mut c.phases;
             SCRATCH.with(|s| {
@@ -714,23 +709,29 @@ impl CellSystem {
                 }
             });
             timed(on, t_stencils, || {
-                ib::stencils(kernel, grid, &c.pos, &mut c.stencils)
-            });
-            timed(on, t_spread, || {
-                c.patch.spread(grid, &c.stencils, &c.force, scale)
+                ib::stencils(kernel, grid, &c.pos, &mut c.stencils);
+                c.extent = ib::Extent::of(grid, &c.stencils);
             });
         });
         self.stencils_fresh = true;
-        let cells = &self.cells;
-        timed(on, &mut self.add_s, || {
-            ib::add_patches(grid, cells, |c| &c.patch, fx, fy, dirty)
+        let sets: Vec<ib::ForceSet> = self
+            .cells
+            .iter()
+            .map(|c| ib::ForceSet {
+                stencils: &c.stencils,
+                forces: &c.force,
+                extent: c.extent,
+            })
+            .collect();
+        timed(on, &mut self.spread_s, || {
+            ib::spread_sets(grid, &sets, scale, fx, fy, dirty)
         });
     }
 
     /// Start timing the phases of the step (`on`), from zero, or stop.
     pub fn time_phases(&mut self, on: bool) {
         self.timing = on;
-        self.add_s = 0.0;
+        self.spread_s = 0.0;
         for c in &mut self.cells {
             c.phases = IbPhases::default();
         }
@@ -738,10 +739,10 @@ impl CellSystem {
 
     /// The phases' seconds since [`CellSystem::time_phases`] switched timing on. The per-cell
     /// phases are summed over the cells (on several threads, the threads' times added up);
-    /// adding the patches, which runs over rows, is its elapsed time.
+    /// spreading, which runs over rows, is its elapsed time.
     pub fn phases(&self) -> IbPhases {
         let p = IbPhases {
-            add_patches: self.add_s,
+            spread: self.spread_s,
             ..Default::default()
         };
         self.cells.iter().fold(p, |p, c| p.plus(&c.phases))
