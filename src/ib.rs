@@ -564,8 +564,15 @@ pub struct ForceSet<'a> {
     pub extent: Extent,
 }
 
-/// Rows per task of [`spread_sets`]: the unit of parallel work, not of the result.
-const BAND_ROWS: usize = 8;
+/// Rows per task of [`spread_sets`] on `threads` threads: the unit of parallel work, not of
+/// the result. A band goes over every node of each cell it meets, so bands are no more than
+/// the threads need: one on one thread, and at least about four per thread otherwise.
+fn band_rows(ny: usize, threads: usize) -> usize {
+    if threads <= 1 {
+        return ny.max(1);
+    }
+    ny.div_ceil(4 * threads).max(8)
+}
 
 /// Set `fx`, `fy` (row-major, `nx * ny`) to the force density (N/m^3, times `scale`) of the
 /// point forces of `sets`, the same sums as [`spread`], in a fixed order: at each node, each
@@ -608,9 +615,10 @@ pub(crate) fn spread_sets_with(
         assert_eq!(s.stencils.len(), s.forces.len(), "one force per point");
     }
     let inv_area = scale / (grid.dx_m * grid.dx_m);
-    fx.par_chunks_mut(nx * BAND_ROWS)
-        .zip(fy.par_chunks_mut(nx * BAND_ROWS))
-        .zip(dirty.par_chunks_mut(BAND_ROWS))
+    let rows = band_rows(ny, rayon::current_num_threads());
+    fx.par_chunks_mut(nx * rows)
+        .zip(fy.par_chunks_mut(nx * rows))
+        .zip(dirty.par_chunks_mut(rows))
         .enumerate()
         .for_each(|(b, ((bx, by), bd))| {
             thread_local! {
@@ -619,7 +627,7 @@ pub(crate) fn spread_sets_with(
             SCRATCH.with(|s| {
                 let scratch = &mut *s.borrow_mut();
                 let band = Band {
-                    r0: b * BAND_ROWS,
+                    r0: b * rows,
                     fx: bx,
                     fy: by,
                     dirty: bd,
@@ -1153,6 +1161,19 @@ mod tests {
     /// flags are the rows the sets cover.
     #[test]
     fn band_spreading_equals_the_point_spread_bit_for_bit() {
+        // One band of 16 rows on one thread, two of 8 on two or three.
+        assert_eq!([1, 2, 3].map(|t| band_rows(16, t)), [16, 8, 8]);
+        assert_eq!([1, 2].map(|t| band_rows(160, t)), [160, 20]);
+        for threads in [1, 2, 3] {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a thread pool")
+                .install(check_band_spreading);
+        }
+    }
+
+    fn check_band_spreading() {
         let g = grid();
         let l = box_len(&g);
         let (x_lo, y_lo) = g.origin_m;
