@@ -29,7 +29,7 @@ pub struct BenchRecord {
     pub fluid_mlups: f64,
     /// Share of step time in membrane and IB work (0 for cell-free scenes).
     pub ib_fraction: f64,
-    /// The instruction set the lattice kernels ran (`crate::lattice::simd`).
+    /// The instruction set the lattice and IB kernels ran (`crate::lattice::simd`).
     pub simd: String,
     /// Scenes with cells: where the IB share goes, in ns per membrane node and step, from one
     /// more repetition with the phases timed ([`crate::cells::IbPhases`]: the per-cell

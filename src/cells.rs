@@ -275,6 +275,9 @@ pub struct BranchStation {
 /// All cells of a run, with what they need to interact.
 #[derive(Clone, Debug)]
 pub struct CellSystem {
+    /// The cells. Whoever moves their nodes other than through
+    /// [`CellSystem::interpolate_and_move`] calls [`CellSystem::positions_changed`] first
+    /// ([`crate::sim::Simulation::cells_mut`] does), or contact reads the nodes of before.
     pub cells: Vec<Cell>,
     pub kernel: Kernel,
     /// The contact model and the wall distances. Private: the distances' near-wall flags are
@@ -317,8 +320,9 @@ pub struct IbPhases {
     pub stencils: f64,
     /// Spreading every cell's forces onto the lattice's force field.
     pub spread: f64,
-    /// Interpolating the velocities, moving the nodes, recording passages (and recomputing
-    /// the stencils, on a step whose positions changed since the spreading).
+    /// Interpolating the velocities, moving the nodes, copying them for the next step's
+    /// contact, recording passages (and recomputing the stencils, on a step whose positions
+    /// changed since the spreading).
     pub interpolate_move: f64,
 }
 
@@ -638,18 +642,30 @@ impl CellSystem {
     /// or if the last move already did).
     fn snapshot_for_contact(&mut self) {
         let fresh = std::mem::replace(&mut self.snapshot_fresh, false);
-        if !self.contact.enabled || fresh {
+        if !self.contact.enabled {
             return;
         }
-        self.boxes.clear();
-        self.boxes.extend(self.cells.iter().map(|c| bbox(&c.pos)));
-        self.all_pos.clear();
-        self.starts.clear();
-        for c in &self.cells {
-            self.starts.push(self.all_pos.len());
-            self.all_pos.extend_from_slice(&c.pos);
+        if fresh {
+            // Left by the move; positions changed since then without `positions_changed` would
+            // make contact read stale nodes.
+            debug_assert!(self.cells.iter().enumerate().all(|(k, c)| {
+                let copy = &self.all_pos[self.starts[k]..self.starts[k + 1]];
+                copy.iter().zip(&c.pos).all(|(a, b)| {
+                    a[0].to_bits() == b[0].to_bits() && a[1].to_bits() == b[1].to_bits()
+                }) && copy.len() == c.pos.len()
+            }));
+            return;
         }
-        self.starts.push(self.all_pos.len());
+        let slots = snapshot_slots(
+            &self.cells,
+            &mut self.starts,
+            &mut self.all_pos,
+            &mut self.boxes,
+        );
+        for (c, (nodes, b)) in self.cells.iter().zip(slots) {
+            nodes.copy_from_slice(&c.pos);
+            *b = bbox(&c.pos);
+        }
     }
 
     /// Steps 1 and 2 of a time step, in one pass over the cells: the membrane forces (eqs.
@@ -751,7 +767,8 @@ impl CellSystem {
     /// Interpolate node velocities from `ux`, `uy` (lattice units, times `vel_scale` gives
     /// m/s), move every node by explicit Euler over `dt_s` (eq. 8), and record the branch
     /// passages and transits of the step that ends at time `t_s`, their times interpolated
-    /// linearly within it.
+    /// linearly within it. With contact on, each cell also writes its new nodes and box into
+    /// the snapshot the next [`CellSystem::forces_and_spread`] reads, which then makes no copy.
     pub fn interpolate_and_move(
         &mut self,
         grid: &crate::geometry::Grid,
@@ -771,32 +788,12 @@ impl CellSystem {
         // Each cell also copies its new nodes and box for the next step's contact, while they
         // are in its core's cache: the snapshot costs no serial pass.
         let snapshot = self.contact.enabled.then(|| {
-            let counts = self.cells.iter().map(|c| c.pos.len());
-            if self.starts.len() != self.cells.len() + 1
-                || self
-                    .starts
-                    .windows(2)
-                    .zip(counts)
-                    .any(|(w, n)| w[1] - w[0] != n)
-            {
-                self.starts.clear();
-                self.starts.push(0);
-                for c in &self.cells {
-                    self.starts
-                        .push(self.starts.last().copied().unwrap_or(0) + c.pos.len());
-                }
-            }
-            let total = *self.starts.last().unwrap_or(&0);
-            self.all_pos.resize(total, [0.0; 2]);
-            self.boxes.resize(self.cells.len(), [0.0; 4]);
-            let mut rest = &mut self.all_pos[..];
-            let mut slots = Vec::with_capacity(self.cells.len());
-            for (w, b) in self.starts.windows(2).zip(self.boxes.iter_mut()) {
-                let (here, tail) = std::mem::take(&mut rest).split_at_mut(w[1] - w[0]);
-                slots.push((here, b));
-                rest = tail;
-            }
-            slots
+            snapshot_slots(
+                &self.cells,
+                &mut self.starts,
+                &mut self.all_pos,
+                &mut self.boxes,
+            )
         });
         self.snapshot_fresh = snapshot.is_some();
         for_each_cell_with(&mut self.cells, snapshot, parallel, |_, c, slot| {
@@ -957,6 +954,37 @@ type Scratch = (membrane::ForceScratch, Vec<[f64; 2]>, Vec<[f64; 2]>);
 /// Below this many membrane nodes, per-cell work runs serially: a rayon dispatch costs more
 /// than it saves. The result is the same either way.
 const PARALLEL_NODES: usize = 2048;
+
+/// Every cell's slice of the contact snapshot's nodes (`all_pos`, laid out by `starts`, which
+/// are rebuilt if the cells' node counts no longer match them) and its bounding box, in cell
+/// order, for the caller to fill.
+fn snapshot_slots<'a>(
+    cells: &[Cell],
+    starts: &mut Vec<usize>,
+    all_pos: &'a mut Vec<[f64; 2]>,
+    boxes: &'a mut Vec<[f64; 4]>,
+) -> Vec<(&'a mut [[f64; 2]], &'a mut [f64; 4])> {
+    let counts = cells.iter().map(|c| c.pos.len());
+    if starts.len() != cells.len() + 1
+        || starts.windows(2).zip(counts).any(|(w, n)| w[1] - w[0] != n)
+    {
+        starts.clear();
+        starts.push(0);
+        for c in cells {
+            starts.push(starts.last().copied().unwrap_or(0) + c.pos.len());
+        }
+    }
+    all_pos.resize(*starts.last().unwrap_or(&0), [0.0; 2]);
+    boxes.resize(cells.len(), [0.0; 4]);
+    let mut rest = &mut all_pos[..];
+    let mut slots = Vec::with_capacity(cells.len());
+    for (w, b) in starts.windows(2).zip(boxes.iter_mut()) {
+        let (here, tail) = std::mem::take(&mut rest).split_at_mut(w[1] - w[0]);
+        slots.push((here, b));
+        rest = tail;
+    }
+    slots
+}
 
 /// `f(index, cell)` for every cell, in parallel or not.
 fn for_each_cell(cells: &mut [Cell], parallel: bool, f: impl Fn(usize, &mut Cell) + Sync + Send) {
@@ -1141,6 +1169,44 @@ mod tests {
             }
         }
         out
+    }
+
+    /// The snapshot contact reads is every cell's current nodes and box: after a move (which
+    /// writes it), and after the nodes are changed by hand and `positions_changed` is called
+    /// (which makes the next spread copy them), with rings of two node counts.
+    #[test]
+    fn the_contact_snapshot_follows_the_nodes() {
+        let mut case = Case::parse(include_str!("../cases/paper/asym_hct16.ron"), "hct")
+            .expect("the shipped case parses");
+        case.lattice.dx_m = 0.5e-6;
+        case.cells.as_mut().expect("the case has cells").files[1].nodes = 50;
+        let scene = Scene::new(case, "test").expect("the case is valid");
+        let g = scene.geometry.grid;
+        let mut sim = crate::sim::Simulation::<f64>::new(scene);
+        let sys = sim.cells_mut().expect("the case has cells");
+        let n = g.nx * g.ny;
+        let (mut fx, mut fy, mut dirty) = (vec![0.0; n], vec![0.0; n], vec![false; g.ny]);
+        let (ux, uy) = (vec![1e-3; n], vec![-2e-4; n]);
+        let matches = |sys: &CellSystem| {
+            sys.cells.iter().enumerate().all(|(k, c)| {
+                sys.all_pos[sys.starts[k]..sys.starts[k + 1]] == c.pos[..]
+                    && sys.boxes[k] == bbox(&c.pos)
+            })
+        };
+        sys.forces_and_spread(&g, 1.0, &mut fx, &mut fy, &mut dirty);
+        assert!(matches(sys) && !sys.snapshot_fresh);
+        sys.interpolate_and_move(&g, &ux, &uy, 1.0, 1e-6, 0.0);
+        assert!(
+            sys.snapshot_fresh && matches(sys),
+            "the move leaves the snapshot"
+        );
+        for p in &mut sys.cells[3].pos {
+            p[0] += 0.1e-6;
+        }
+        sys.positions_changed();
+        assert!(!sys.snapshot_fresh && !sys.stencils_fresh);
+        sys.forces_and_spread(&g, 1.0, &mut fx, &mut fy, &mut dirty);
+        assert!(matches(sys), "the spread copies the nodes changed by hand");
     }
 
     /// The searches that pass over cells and pairs out of range skip nothing that counts: on

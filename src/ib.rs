@@ -1164,17 +1164,41 @@ mod tests {
         // One band of 16 rows on one thread, two of 8 on two or three.
         assert_eq!([1, 2, 3].map(|t| band_rows(16, t)), [16, 8, 8]);
         assert_eq!([1, 2].map(|t| band_rows(160, t)), [160, 20]);
-        for threads in [1, 2, 3] {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("a thread pool")
-                .install(check_band_spreading);
+        // ny = 18 on two or three threads: bands of 8, 8 and 2 rows.
+        let short_last = Grid { ny: 18, ..grid() };
+        for g in [grid(), short_last] {
+            for threads in [1, 2, 3] {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .expect("a thread pool")
+                    .install(|| check_band_spreading(&g));
+            }
         }
     }
 
-    fn check_band_spreading() {
-        let g = grid();
+    fn force_set<'a>(g: &Grid, st: &'a [Stencil], forces: &'a [[f64; 2]]) -> ForceSet<'a> {
+        ForceSet {
+            stencils: st,
+            forces,
+            extent: Extent::of(g, st),
+        }
+    }
+
+    /// `a` and `b`, two (x, y) fields, hold the same bits.
+    fn assert_same_bits(a: (&[f64], &[f64]), b: (&[f64], &[f64]), what: &str) {
+        assert!(a.0.len() == b.0.len() && a.1.len() == b.1.len() && a.0.len() == a.1.len());
+        for i in 0..a.0.len() {
+            assert_eq!(
+                (a.0[i].to_bits(), a.1[i].to_bits()),
+                (b.0[i].to_bits(), b.1[i].to_bits()),
+                "{what}: node {i}"
+            );
+        }
+    }
+
+    fn check_band_spreading(g: &Grid) {
+        let g = *g;
         let l = box_len(&g);
         let (x_lo, y_lo) = g.origin_m;
         let h = g.ny as f64 * g.dx_m;
@@ -1225,23 +1249,12 @@ mod tests {
                 spread(k, &g, pts, &forces, &mut ax, &mut ay);
                 let mut st = Vec::new();
                 stencils(k, &g, pts, &mut st);
-                let one = [ForceSet {
-                    stencils: &st,
-                    forces: &forces,
-                    extent: Extent::of(&g, &st),
-                }];
+                let one = [force_set(&g, &st, &forces)];
                 // Start from a field the previous call left dirty everywhere.
                 let (mut bx, mut by) = (vec![7.0; n], vec![7.0; n]);
                 let mut dirty = vec![true; g.ny];
                 spread_sets(&g, &one, 1.0, &mut bx, &mut by, &mut dirty);
-                for i in 0..n {
-                    assert_eq!(
-                        (ax[i].to_bits(), ay[i].to_bits()),
-                        (bx[i].to_bits(), by[i].to_bits()),
-                        "{} node {i}",
-                        k.name()
-                    );
-                }
+                assert_same_bits((&ax, &ay), (&bx, &by), k.name());
                 // An empty call clears the rows the last one wrote, and flags none.
                 spread_sets(&g, &[], 1.0, &mut bx, &mut by, &mut dirty);
                 assert!(bx.iter().chain(&by).all(|&v| v == 0.0) && !dirty.contains(&true));
@@ -1256,23 +1269,12 @@ mod tests {
             let all: Vec<ForceSet> = all_st
                 .iter()
                 .zip(&all_f)
-                .map(|(st, f)| ForceSet {
-                    stencils: st,
-                    forces: f,
-                    extent: Extent::of(&g, st),
-                })
+                .map(|(st, f)| force_set(&g, st, f))
                 .collect();
             let (mut bx, mut by) = (vec![0.0; n], vec![0.0; n]);
             let mut dirty = vec![false; g.ny];
             spread_sets(&g, &all, 1.0, &mut bx, &mut by, &mut dirty);
-            for i in 0..n {
-                assert_eq!(
-                    (rx[i].to_bits(), ry[i].to_bits()),
-                    (bx[i].to_bits(), by[i].to_bits()),
-                    "{} all sets, node {i}",
-                    k.name()
-                );
-            }
+            assert_same_bits((&rx, &ry), (&bx, &by), &format!("{}, all sets", k.name()));
             for (j, &d) in dirty.iter().enumerate() {
                 let row = j * g.nx..(j + 1) * g.nx;
                 let any = all.iter().any(|s| s.extent.rows().contains(&j));
@@ -1293,29 +1295,34 @@ mod tests {
         let (x_lo, y_lo) = g.origin_m;
         let h = g.ny as f64 * g.dx_m;
         let mut rng = Rng(4242);
-        // More than one block of 64, across the seam and the y edges.
-        let pts: Vec<[f64; 2]> = (0..150)
-            .map(|_| {
-                [
-                    rng.range(x_lo - 0.2 * l, x_lo + 0.9 * l),
-                    rng.range(y_lo - 2.0 * g.dx_m, y_lo + h + 2.0 * g.dx_m),
-                ]
-            })
-            .collect();
-        let forces: Vec<[f64; 2]> = pts
-            .iter()
+        // More than one block of 64 each: one set across the seam and the y edges, wider than
+        // the box (folded when spread), and one inside the box (not folded).
+        let mut points = |x0: f64, x1: f64, y0: f64, y1: f64| -> Vec<[f64; 2]> {
+            (0..150)
+                .map(|_| [rng.range(x0, x1), rng.range(y0, y1)])
+                .collect()
+        };
+        let folded = points(
+            x_lo - 0.2 * l,
+            x_lo + 0.9 * l,
+            y_lo - 2.0 * g.dx_m,
+            y_lo + h + 2.0 * g.dx_m,
+        );
+        let inside = points(
+            x_lo + 0.1 * l,
+            x_lo + 0.6 * l,
+            y_lo + 2.0 * g.dx_m,
+            y_lo + h - 3.0 * g.dx_m,
+        );
+        let forces: Vec<[f64; 2]> = (0..150)
             .map(|_| [rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)])
             .collect();
         let ux: Vec<f64> = (0..g.nodes()).map(|_| rng.range(-1.0, 1.0)).collect();
         let uy: Vec<f64> = (0..g.nodes()).map(|_| rng.range(-1.0, 1.0)).collect();
-        let run = |simd: Simd, k: Kernel| {
+        let run = |simd: Simd, k: Kernel, pts: &[[f64; 2]]| {
             let mut st = Vec::new();
-            stencils_simd(simd, k, &g, &pts, &mut st);
-            let set = [ForceSet {
-                stencils: &st,
-                forces: &forces,
-                extent: Extent::of(&g, &st),
-            }];
+            stencils_simd(simd, k, &g, pts, &mut st);
+            let set = [force_set(&g, &st, &forces)];
             let n = g.nodes();
             let (mut fx, mut fy, mut dirty) = (vec![0.0; n], vec![0.0; n], vec![false; g.ny]);
             spread_sets_with(simd, &g, &set, 0.7, &mut fx, &mut fy, &mut dirty);
@@ -1330,14 +1337,18 @@ mod tests {
                 .iter()
                 .flat_map(|s| s.wx.iter().chain(&s.wy).map(|w| w.to_bits()))
                 .collect();
+            let support: Vec<(i64, i32, u8)> = st.iter().map(|s| (s.col, s.row, s.len)).collect();
             let field: Vec<u64> = fx.iter().chain(&fy).map(|v| v.to_bits()).collect();
-            (weights, field, bits(&vel))
+            (set[0].extent, weights, support, field, bits(&vel))
         };
         let levels = [Simd::Avx2, Simd::Avx512];
         for k in Kernel::all() {
-            let generic = run(Simd::Generic, k);
-            for &simd in levels.iter().filter(|&&s| s <= Simd::detected()) {
-                assert!(run(simd, k) == generic, "{} {}", k.name(), simd.name());
+            for (pts, wide) in [(&folded, true), (&inside, false)] {
+                let generic = run(Simd::Generic, k, pts);
+                assert_eq!(generic.0.folded, wide);
+                for &simd in levels.iter().filter(|&&s| s <= Simd::detected()) {
+                    assert!(run(simd, k, pts) == generic, "{} {}", k.name(), simd.name());
+                }
             }
         }
     }

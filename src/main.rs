@@ -217,7 +217,7 @@ fn cmd_bench(a: BenchArgs) -> ExitCode {
     let mut records = Vec::new();
     if !a.json {
         println!(
-            "lattice kernels: {} (cap with RBCFLOW_SIMD=generic|avx2|avx512)",
+            "lattice and IB kernels: {} (cap with RBCFLOW_SIMD=generic|avx2|avx512)",
             rbcflow::lattice::simd::Simd::active().name()
         );
         println!(

@@ -110,6 +110,15 @@ impl<T: Storage> Simulation<T> {
         self.ib.as_ref().map(|s| &s.cells)
     }
 
+    /// Update the cells' shape observables ([`CellSystem::observe_shapes`]), which read the
+    /// positions and change none: unlike [`Simulation::cells_mut`], this keeps what the cell
+    /// system derived from them.
+    pub fn observe_shapes(&mut self) {
+        if let Some(ib) = self.ib.as_mut() {
+            ib.cells.observe_shapes();
+        }
+    }
+
     /// The cells, to change. What the cell system derived from their positions is dropped
     /// (see [`CellSystem::positions_changed`]), whatever the caller then changes.
     pub fn cells_mut(&mut self) -> Option<&mut CellSystem> {
@@ -578,9 +587,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             let m = sim.last_moments();
             if is_monitor {
                 residual = monitor.update(m, t).or(residual);
-                if let Some(cells) = sim.cells_mut() {
-                    cells.observe_shapes();
-                }
+                sim.observe_shapes();
                 if let (Some(cells), Some(sec)) = (sim.cells(), &cfl_section) {
                     cfl.sample(t, cells, sec);
                 }

@@ -358,19 +358,28 @@ fn passage_and_transit_times_are_interpolated_within_their_step() {
 
 /// Each move leaves the next step's contact snapshot (every cell's nodes and box) behind, so
 /// that the spread makes no serial copy. It must equal the copy it replaces: a run that drops
-/// it before every step (`cells_mut` does) ends in the same bits.
+/// it before every step (`cells_mut` does) ends in the same bits. The cells are moved by hand
+/// after the first step, through `cells_mut`, which must drop the snapshot that step left:
+/// a run that also calls `positions_changed` itself ends in the same bits. The two files of
+/// cells have rings of different node counts.
 #[test]
 fn the_contact_snapshot_left_by_the_move_equals_a_fresh_copy() {
     let case = || {
         let mut c = common::case("paper/asym_hct80.ron");
         c.output = Default::default();
+        c.cells.as_mut().unwrap().files[1].nodes = 60;
         c
     };
-    // Placement keeps the cells out of each other's contact range (0.5 um); every second
-    // cell moves 0.3 um towards the one before it.
-    let sim = |c: Case| {
+    // Placement keeps the cells out of each other's contact range (0.5 um); after one step,
+    // every second cell moves 0.3 um towards the one before it.
+    let sim = |c: Case, explicit: bool| {
         let mut s = Simulation::<f64>::new(Scene::new(c, "snapshot").unwrap());
-        let cells = &mut s.cells_mut().unwrap().cells;
+        s.advance(1);
+        let sys = s.cells_mut().unwrap();
+        if explicit {
+            sys.positions_changed();
+        }
+        let cells = &mut sys.cells;
         let before = cells[0].pos.clone();
         for c in cells.iter_mut().skip(1).step_by(2) {
             for p in &mut c.pos {
@@ -385,16 +394,19 @@ fn the_contact_snapshot_left_by_the_move_equals_a_fresh_copy() {
         assert!(gap < 0.4e-6, "cells 0 and 1 are {gap:e} m apart");
         s
     };
-    let (mut kept, mut fresh) = (sim(case()), sim(case()));
+    let (mut kept, mut fresh) = (sim(case(), false), sim(case(), false));
+    let mut explicit = sim(case(), true);
     let mut no_contact = case();
     no_contact.cells.as_mut().unwrap().contact.enabled = false;
-    let mut control = sim(no_contact);
+    let mut control = sim(no_contact, false);
     for _ in 0..40 {
         kept.advance(1);
         fresh.cells_mut();
         fresh.advance(1);
+        explicit.advance(1);
         control.advance(1);
     }
     assert_eq!(kept.state_digest(), fresh.state_digest());
+    assert_eq!(kept.state_digest(), explicit.state_digest());
     assert_ne!(kept.state_digest(), control.state_digest());
 }

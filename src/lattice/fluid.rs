@@ -532,8 +532,9 @@ impl<T: Storage> Fluid<T> {
         self.put_canonical(&pops);
     }
 
-    /// Run the kernels compiled for `simd`, or the best level below it that the CPU has.
-    /// Every level computes the same bits; this is for tests and timing.
+    /// Run the lattice kernels compiled for `simd`, or the best level below it that the CPU
+    /// has. Every level computes the same bits; this is for tests and timing. The IB kernels
+    /// keep [`Simd::active`] (their `*_simd` forms take a level, for tests).
     pub fn set_simd(&mut self, simd: Simd) {
         self.simd = simd.min(Simd::detected());
     }
