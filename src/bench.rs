@@ -33,8 +33,8 @@ pub struct BenchRecord {
     pub simd: String,
     /// Scenes with cells: where the IB share goes, in ns per membrane node and step, from one
     /// more repetition with the phases timed ([`crate::cells::IbPhases`]: the per-cell
-    /// phases add up the threads' times, spreading is elapsed time, so on several threads
-    /// they do not sum to the IB share).
+    /// phases add up the threads' times, adding the patches is elapsed time, so on several
+    /// threads they do not sum to the IB share).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ib_phases_ns_per_node: Option<IbPhases>,
 }

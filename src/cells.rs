@@ -168,10 +168,10 @@ pub struct Cell {
     centroid_m: [f64; 2],
     /// Kernel stencils of `pos`, computed when spreading and reused to interpolate.
     stencils: Vec<ib::Stencil>,
-    /// The rows and columns `stencils` cover.
-    extent: ib::Extent,
+    /// This cell's spread force density (scratch, reused every step).
+    patch: ib::Patch,
     /// This cell's seconds in each per-cell phase while phase timing is on
-    /// ([`CellSystem::time_phases`]; `spread` stays zero here).
+    /// ([`CellSystem::time_phases`]; `add_patches` stays zero here).
     phases: IbPhases,
 }
 
@@ -298,16 +298,16 @@ pub struct CellSystem {
     /// Whether `boxes` and `all_pos` match the cells' positions: the move writes them, in
     /// parallel, so that the next spread needs no serial copy.
     snapshot_fresh: bool,
-    /// Whether the phases of the step are timed, and the seconds spent spreading.
+    /// Whether the phases of the step are timed, and the seconds spent adding the patches.
     timing: bool,
-    spread_s: f64,
+    add_s: f64,
 }
 
 /// Time in the cells' part of the step by phase (s), summed since [`CellSystem::time_phases`]
 /// switched it on: where the immersed-boundary share goes. The per-cell phases are timed cell
 /// by cell and summed over the cells, so on several threads they add up the threads' times;
-/// `spread`, which runs over bands of rows, is elapsed time. The two kinds do not add up to a
-/// total, and the loop's own bookkeeping is in neither. The clock is read eight times per cell
+/// `add_patches`, which runs over rows, is elapsed time. The two kinds do not add up to a
+/// total, and the loop's own bookkeeping is in neither. The clock is read ten times per cell
 /// and step (a few ns per membrane node), so `rbcflow bench` measures this on a repetition of
 /// its own, not on the timed ones.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -318,8 +318,10 @@ pub struct IbPhases {
     pub contact: f64,
     /// The kernel's weights and support of every node.
     pub stencils: f64,
-    /// Spreading every cell's forces onto the lattice's force field.
+    /// Spreading each cell's forces onto its patch.
     pub spread: f64,
+    /// Adding the patches onto the lattice's force field.
+    pub add_patches: f64,
     /// Interpolating the velocities, moving the nodes, copying them for the next step's
     /// contact, recording passages (and recomputing the stencils, on a step whose positions
     /// changed since the spreading).
@@ -334,6 +336,7 @@ impl IbPhases {
             contact: f(self.contact, o.contact),
             stencils: f(self.stencils, o.stencils),
             spread: f(self.spread, o.spread),
+            add_patches: f(self.add_patches, o.add_patches),
             interpolate_move: f(self.interpolate_move, o.interpolate_move),
         }
     }
@@ -573,7 +576,7 @@ impl CellSystem {
                     crossings: 0,
                     centroid_m: c0,
                     stencils: Vec::new(),
-                    extent: ib::Extent::default(),
+                    patch: ib::Patch::default(),
                     phases: IbPhases::default(),
                 });
             }
@@ -607,7 +610,7 @@ impl CellSystem {
             all_pos: vec![],
             starts: vec![],
             timing: false,
-            spread_s: 0.0,
+            add_s: 0.0,
         };
         for c in &mut sys.cells {
             c.crossings = sys_crossings(c.centroid()[0], station.x_m, l);
@@ -674,8 +677,8 @@ impl CellSystem {
     ///
     /// A cell's forces depend only on positions: its own, and for contact the other cells',
     /// read from a copy taken before the pass. Each cell sums what it receives in a fixed
-    /// order, and [`ib::spread_sets`] sums the cells' spreads at each node in cell order, so
-    /// running cells or rows in parallel changes nothing in the result.
+    /// order and spreads onto its own patch, and the patches are summed onto the lattice row
+    /// by row in cell order, so running cells in parallel changes nothing in the result.
     /// `dirty` flags the rows the previous call wrote: only those and the rows the cells cover
     /// are touched. The fields must be zero wherever `dirty` is false.
     pub fn forces_and_spread(
@@ -707,6 +710,7 @@ impl CellSystem {
                 membrane: t_membrane,
                 contact: t_contact,
                 stencils: t_stencils,
+                spread: t_spread,
                 ..
             } = &mut c.phases;
             SCRATCH.with(|s| {
@@ -725,29 +729,23 @@ impl CellSystem {
                 }
             });
             timed(on, t_stencils, || {
-                ib::stencils(kernel, grid, &c.pos, &mut c.stencils);
-                c.extent = ib::Extent::of(grid, &c.stencils);
+                ib::stencils(kernel, grid, &c.pos, &mut c.stencils)
+            });
+            timed(on, t_spread, || {
+                c.patch.spread(grid, &c.stencils, &c.force, scale)
             });
         });
         self.stencils_fresh = true;
-        let sets: Vec<ib::ForceSet> = self
-            .cells
-            .iter()
-            .map(|c| ib::ForceSet {
-                stencils: &c.stencils,
-                forces: &c.force,
-                extent: c.extent,
-            })
-            .collect();
-        timed(on, &mut self.spread_s, || {
-            ib::spread_sets(grid, &sets, scale, fx, fy, dirty)
+        let cells = &self.cells;
+        timed(on, &mut self.add_s, || {
+            ib::add_patches(grid, cells, |c| &c.patch, fx, fy, dirty)
         });
     }
 
     /// Start timing the phases of the step (`on`), from zero, or stop.
     pub fn time_phases(&mut self, on: bool) {
         self.timing = on;
-        self.spread_s = 0.0;
+        self.add_s = 0.0;
         for c in &mut self.cells {
             c.phases = IbPhases::default();
         }
@@ -755,10 +753,10 @@ impl CellSystem {
 
     /// The phases' seconds since [`CellSystem::time_phases`] switched timing on. The per-cell
     /// phases are summed over the cells (on several threads, the threads' times added up);
-    /// spreading, which runs over rows, is its elapsed time.
+    /// adding the patches, which runs over rows, is its elapsed time.
     pub fn phases(&self) -> IbPhases {
         let p = IbPhases {
-            spread: self.spread_s,
+            add_patches: self.add_s,
             ..Default::default()
         };
         self.cells.iter().fold(p, |p, c| p.plus(&c.phases))

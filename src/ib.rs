@@ -327,7 +327,7 @@ pub fn interpolate(
 
 /// One point's kernel support on a grid: the weights of columns `col .. col + len` (unwrapped,
 /// as the point's x is) and of rows `row .. row + len`; `wx[len..]` and `wy[len..]` are zero.
-/// Computed once per point and step, then used by both spreading ([`spread_sets`]) and
+/// Computed once per point and step, then used by both spreading ([`Patch::spread`]) and
 /// interpolation ([`interpolate_stencils`]). Kept to 80 bytes: a step writes one per membrane
 /// node before the lattice update and reads it back after, by when the lattice has pushed it
 /// out of the caches, so its size is memory traffic.
@@ -508,100 +508,121 @@ fn interpolate_stencils_body(
     }
 }
 
-/// Where one set of points' kernel supports fall: the smallest rectangle of rows (clipped to
-/// the grid) and unwrapped columns that holds them. Supports spanning more columns than the
-/// box (a cell wider than the box, or one whose nodes have flown apart since the last stability
-/// check) are `folded` onto the box's `nx` columns, so an extent never holds more than
-/// `nx * ny` nodes, however far apart the points are.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Extent {
-    /// First (unwrapped) column; 0 when folded.
+/// The force density one cell spreads, on the smallest rectangle of rows and (unwrapped)
+/// columns that holds its nodes' supports. Built per cell, independently (so cells can be
+/// spread in parallel), then summed onto the lattice in a fixed cell order by
+/// [`add_patches`], which makes the result independent of the number of threads.
+#[derive(Clone, Debug, Default)]
+pub struct Patch {
+    /// First (unwrapped) column and first row; rows are clipped to the grid.
     pub i0: i64,
     pub j0: usize,
     pub width: usize,
     pub height: usize,
-    pub folded: bool,
+    /// Force density `[x, y]`, row-major over the patch, `(j - j0) * width + (i - i0)`. The
+    /// two components sit side by side: a node's update is one two-wide add, and nodes
+    /// that update the same entry one after the other meet at the same address.
+    pub f: Vec<[f64; 2]>,
 }
 
-impl Extent {
-    /// The extent of `stencils` on `grid` (empty: no rows, if no support reaches the box).
-    pub fn of(grid: &Grid, stencils: &[Stencil]) -> Extent {
-        let ny = grid.ny as i64;
-        let (mut i_lo, mut i_hi, mut j_lo, mut j_hi) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
-        for st in stencils {
-            let (len, row) = (st.len as i64, st.row as i64);
-            i_lo = i_lo.min(st.col);
-            i_hi = i_hi.max(st.col + len);
-            j_lo = j_lo.min(row.max(0));
-            j_hi = j_hi.max((row + len).min(ny));
-        }
-        if stencils.is_empty() || j_hi <= j_lo {
-            return Extent::default();
-        }
-        let nx = grid.nx as i64;
-        let folded = i_hi - i_lo > nx;
-        Extent {
-            i0: if folded { 0 } else { i_lo },
-            j0: j_lo as usize,
-            width: if folded { nx } else { i_hi - i_lo } as usize,
-            height: (j_hi - j_lo) as usize,
-            folded,
-        }
-    }
-
+impl Patch {
     /// Rows `j0 .. j0 + height` as a range.
     pub fn rows(&self) -> std::ops::Range<usize> {
         self.j0..self.j0 + self.height
     }
-}
 
-/// One set of point forces to spread (a cell's): the points' stencils, their forces (N/m) and
-/// the stencils' [`Extent`].
-#[derive(Clone, Copy, Debug)]
-pub struct ForceSet<'a> {
-    pub stencils: &'a [Stencil],
-    pub forces: &'a [[f64; 2]],
-    pub extent: Extent,
-}
-
-/// Rows per task of [`spread_sets`] on `threads` threads: the unit of parallel work, not of
-/// the result. A band goes over every node of each cell it meets, so bands are no more than
-/// the threads need: one on one thread, and at least about four per thread otherwise.
-fn band_rows(ny: usize, threads: usize) -> usize {
-    if threads <= 1 {
-        return ny.max(1);
+    /// Replace the patch with the spread of point forces `forces` (N/m, times `scale`) at the
+    /// points whose stencils are `stencils`: the same sums as [`spread`], per cell, compiled for
+    /// the widest instruction set this CPU runs ([`Simd::active`]; every level gives the same
+    /// bits).
+    pub fn spread(&mut self, grid: &Grid, stencils: &[Stencil], forces: &[[f64; 2]], scale: f64) {
+        spread_patch_simd(Simd::active(), self, grid, stencils, forces, scale)
     }
-    ny.div_ceil(4 * threads).max(8)
 }
 
-/// Set `fx`, `fy` (row-major, `nx * ny`) to the force density (N/m^3, times `scale`) of the
-/// point forces of `sets`, the same sums as [`spread`], in a fixed order: at each node, each
-/// set's contributions are summed in point order, from zero, and those sums are added over the
-/// sets in the order given. So the result does not depend on the number of threads (nor on how
-/// the rows are cut into tasks).
-///
-/// Bands of rows run in parallel. A band sums one set at a time on a small scratch rectangle
-/// (the set's extent within the band, which stays in L1) and adds it onto its rows, so no
-/// per-set field is kept in memory between the passes. `dirty` (one flag per row) says which
-/// rows hold anything from the previous call: only those, and the rows the sets cover, are
-/// touched, so the cost follows the sets, not the lattice.
-pub fn spread_sets(
-    grid: &Grid,
-    sets: &[ForceSet<'_>],
-    scale: f64,
-    fx: &mut [f64],
-    fy: &mut [f64],
-    dirty: &mut [bool],
-) {
-    spread_sets_with(Simd::active(), grid, sets, scale, fx, fy, dirty)
+dispatch!(
+    /// [`Patch::spread`] compiled for the instruction set `simd`.
+    pub(crate) fn spread_patch_simd<>(
+        patch: &mut Patch, grid: &Grid, stencils: &[Stencil], forces: &[[f64; 2]], scale: f64
+    ) => spread_patch
+);
+
+#[inline(always)]
+fn spread_patch(p: &mut Patch, grid: &Grid, stencils: &[Stencil], forces: &[[f64; 2]], scale: f64) {
+    assert_eq!(stencils.len(), forces.len(), "one force per point");
+    let ny = grid.ny as i64;
+    let (mut i_lo, mut i_hi, mut j_lo, mut j_hi) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
+    for st in stencils {
+        let (len, row) = (st.len as i64, st.row as i64);
+        i_lo = i_lo.min(st.col);
+        i_hi = i_hi.max(st.col + len);
+        j_lo = j_lo.min(row.max(0));
+        j_hi = j_hi.max((row + len).min(ny));
+    }
+    if stencils.is_empty() || j_hi <= j_lo {
+        p.width = 0;
+        p.height = 0;
+        return;
+    }
+    // Supports spanning more columns than the box (a cell wider than the box, or one
+    // whose nodes have flown apart since the last stability check) are folded onto the
+    // box's nx columns: the patch never holds more than nx * ny entries, however far
+    // apart the nodes are.
+    let nx = grid.nx as i64;
+    let folded = i_hi - i_lo > nx;
+    p.i0 = if folded { 0 } else { i_lo };
+    p.j0 = j_lo as usize;
+    p.width = if folded { nx } else { i_hi - i_lo } as usize;
+    p.height = (j_hi - j_lo) as usize;
+    let len = p.width * p.height;
+    p.f.clear();
+    p.f.resize(len, [0.0; 2]);
+    let inv_area = scale / (grid.dx_m * grid.dx_m);
+    for (st, f) in stencils.iter().zip(forces) {
+        let (gx, gy) = (f[0] * inv_area, f[1] * inv_area);
+        let len = st.len as usize;
+        let col0 = (st.col - p.i0) as usize;
+        let cols = if folded { st.cols(grid.nx) } else { [0; 4] };
+        for (n, &wyn) in st.wy[..len].iter().enumerate() {
+            let j = st.row as i64 + n as i64;
+            if j < 0 || j >= ny {
+                continue;
+            }
+            let row = (j as usize - p.j0) * p.width;
+            let (ax, ay) = (gx * wyn, gy * wyn);
+            if folded {
+                for (&wxm, &i) in st.wx[..len].iter().zip(&cols) {
+                    add_pair(&mut p.f[row + i], ax, ay, wxm);
+                }
+                continue;
+            }
+            let at = row + col0;
+            if len == 4 {
+                // Fixed length, so the four updates unroll without bounds checks.
+                let pf = &mut p.f[at..at + 4];
+                for (e, &w) in pf.iter_mut().zip(&st.wx) {
+                    add_pair(e, ax, ay, w);
+                }
+                continue;
+            }
+            let pf = &mut p.f[at..at + len];
+            for (e, &w) in pf.iter_mut().zip(&st.wx) {
+                add_pair(e, ax, ay, w);
+            }
+        }
+    }
 }
 
-/// [`spread_sets`] with its bands compiled for the instruction set `simd`.
-pub(crate) fn spread_sets_with(
-    simd: Simd,
+/// Set `fx`, `fy` (row-major, `nx * ny`) to the sum of the patches `patch(o)` of `owners` (for
+/// example the cells that hold them), added in the order given.
+/// Rows run in parallel; each row is written by one task and sums the patches in order, so the
+/// result does not depend on the number of threads. `dirty` (one flag per row) says which
+/// rows hold anything from the previous call: only those, and the rows the patches cover, are
+/// touched, so the cost follows the cells, not the lattice.
+pub fn add_patches<T: Sync>(
     grid: &Grid,
-    sets: &[ForceSet<'_>],
-    scale: f64,
+    owners: &[T],
+    patch: impl Fn(&T) -> &Patch + Sync,
     fx: &mut [f64],
     fy: &mut [f64],
     dirty: &mut [bool],
@@ -611,136 +632,30 @@ pub(crate) fn spread_sets_with(
     assert_eq!(fx.len(), nx * ny, "fx must have nx * ny entries");
     assert_eq!(fy.len(), nx * ny, "fy must have nx * ny entries");
     assert_eq!(dirty.len(), ny, "one dirty flag per row");
-    for s in sets {
-        assert_eq!(s.stencils.len(), s.forces.len(), "one force per point");
-    }
-    let inv_area = scale / (grid.dx_m * grid.dx_m);
-    let rows = band_rows(ny, rayon::current_num_threads());
-    fx.par_chunks_mut(nx * rows)
-        .zip(fy.par_chunks_mut(nx * rows))
-        .zip(dirty.par_chunks_mut(rows))
+    fx.par_chunks_mut(nx)
+        .zip(fy.par_chunks_mut(nx))
+        .zip(dirty.par_iter_mut())
         .enumerate()
-        .for_each(|(b, ((bx, by), bd))| {
-            thread_local! {
-                static SCRATCH: std::cell::RefCell<Vec<[f64; 2]>> = Default::default();
+        .with_min_len(8)
+        .for_each(|(j, ((rx, ry), d))| {
+            if *d {
+                rx.fill(0.0);
+                ry.fill(0.0);
             }
-            SCRATCH.with(|s| {
-                let scratch = &mut *s.borrow_mut();
-                let band = Band {
-                    r0: b * rows,
-                    fx: bx,
-                    fy: by,
-                    dirty: bd,
-                };
-                spread_band_simd(simd, grid, sets, inv_area, band, scratch)
-            })
+            *d = false;
+            for p in owners.iter().map(&patch).filter(|p| p.rows().contains(&j)) {
+                *d = true;
+                let at = (j - p.j0) * p.width;
+                let src = &p.f[at..at + p.width];
+                // The patch's row runs from column i0 (wrapped) to the box's end, then on
+                // from column 0: two contiguous runs, one add per entry either way.
+                let i = p.i0.rem_euclid(nx as i64) as usize;
+                let first = (nx - i).min(p.width);
+                let rest = p.width - first;
+                add_to(&mut rx[i..i + first], &mut ry[i..i + first], &src[..first]);
+                add_to(&mut rx[..rest], &mut ry[..rest], &src[first..]);
+            }
         });
-}
-
-/// One task's rows of [`spread_sets`]: rows `r0 .. r0 + dirty.len()`, their force fields and
-/// dirty flags.
-struct Band<'a> {
-    r0: usize,
-    fx: &'a mut [f64],
-    fy: &'a mut [f64],
-    dirty: &'a mut [bool],
-}
-
-dispatch!(
-    /// [`spread_band`] compiled for the instruction set `simd`.
-    fn spread_band_simd<>(
-        grid: &Grid, sets: &[ForceSet<'_>], inv_area: f64, band: Band<'_>,
-        scratch: &mut Vec<[f64; 2]>
-    ) => spread_band
-);
-
-/// [`spread_sets`] for one band of rows; `inv_area` is the scale over dx^2.
-#[inline(always)]
-fn spread_band(
-    grid: &Grid,
-    sets: &[ForceSet<'_>],
-    inv_area: f64,
-    band: Band<'_>,
-    scratch: &mut Vec<[f64; 2]>,
-) {
-    let Band {
-        r0,
-        fx: bx,
-        fy: by,
-        dirty: bd,
-    } = band;
-    let nx = grid.nx;
-    let r1 = r0 + bd.len();
-    for (k, d) in bd.iter_mut().enumerate() {
-        if *d {
-            bx[k * nx..(k + 1) * nx].fill(0.0);
-            by[k * nx..(k + 1) * nx].fill(0.0);
-        }
-        *d = false;
-    }
-    for set in sets {
-        let e = &set.extent;
-        let (a0, a1) = (e.j0.max(r0), (e.j0 + e.height).min(r1));
-        if a0 >= a1 {
-            continue;
-        }
-        let w = e.width;
-        scratch.clear();
-        scratch.resize((a1 - a0) * w, [0.0; 2]);
-        let (lo, hi) = (a0 as i64, a1 as i64);
-        for (st, f) in set.stencils.iter().zip(set.forces) {
-            let (len, row) = (st.len as usize, st.row as i64);
-            if row + len as i64 <= lo || row >= hi {
-                continue;
-            }
-            let (gx, gy) = (f[0] * inv_area, f[1] * inv_area);
-            let cols = if e.folded { st.cols(nx) } else { [0; 4] };
-            let col0 = if e.folded {
-                0
-            } else {
-                (st.col - e.i0) as usize
-            };
-            for (n, &wyn) in st.wy[..len].iter().enumerate() {
-                let j = row + n as i64;
-                if j < lo || j >= hi {
-                    continue;
-                }
-                let at = (j - lo) as usize * w;
-                let (ax, ay) = (gx * wyn, gy * wyn);
-                if e.folded {
-                    for (&wxm, &i) in st.wx[..len].iter().zip(&cols) {
-                        add_pair(&mut scratch[at + i], ax, ay, wxm);
-                    }
-                    continue;
-                }
-                let at = at + col0;
-                if len == 4 {
-                    // Fixed length, so the four updates unroll without bounds checks.
-                    let pf = &mut scratch[at..at + 4];
-                    for (p, &wxm) in pf.iter_mut().zip(&st.wx) {
-                        add_pair(p, ax, ay, wxm);
-                    }
-                    continue;
-                }
-                let pf = &mut scratch[at..at + len];
-                for (p, &wxm) in pf.iter_mut().zip(&st.wx) {
-                    add_pair(p, ax, ay, wxm);
-                }
-            }
-        }
-        // The set's rows onto the band's: from column i0 (wrapped) to the box's end, then on
-        // from column 0, two contiguous runs.
-        let i = e.i0.rem_euclid(nx as i64) as usize;
-        let first = (nx - i).min(w);
-        let rest = w - first;
-        for (k, src) in scratch.chunks_exact(w).enumerate() {
-            let r = a0 - r0 + k;
-            bd[r] = true;
-            let (rx, ry) = (&mut bx[r * nx..(r + 1) * nx], &mut by[r * nx..(r + 1) * nx]);
-            add_to(&mut rx[i..i + first], &mut ry[i..i + first], &src[..first]);
-            add_to(&mut rx[..rest], &mut ry[..rest], &src[first..]);
-        }
-    }
 }
 
 /// `dx[k] += src[k][0]` and `dy[k] += src[k][1]`.
@@ -1153,36 +1068,30 @@ mod tests {
         }
     }
 
-    /// Spreading sets band by band gives the point form's sums to the bit: for one set alone
-    /// (so the orders agree), and for all the sets at once against the point forms of each
-    /// set added in set order. Points past both x ends (across the seam), past the y edges,
-    /// across the boundary of two bands, far flung, and a set spanning more than the box
-    /// (folded), for every kernel; a second call zeroes what the first wrote, and the dirty
-    /// flags are the rows the sets cover.
+    /// Spreading cell by cell onto patches and adding the patches row by row gives the point
+    /// form's sums to the bit: for one set alone (so the orders agree), and for all the sets at
+    /// once against the point forms of each set added in set order. Points past both x ends
+    /// (a patch across the seam), past the y edges, far flung, and a set spanning more than
+    /// the box (a folded patch), for every kernel, on grids of 16 and 18 rows, in pools of 1, 2
+    /// and 3 threads; a second call zeroes what the first wrote, and the dirty flags are the
+    /// rows the patches cover.
     #[test]
-    fn band_spreading_equals_the_point_spread_bit_for_bit() {
-        // One band of 16 rows on one thread, two of 8 on two or three.
-        assert_eq!([1, 2, 3].map(|t| band_rows(16, t)), [16, 8, 8]);
-        assert_eq!([1, 2].map(|t| band_rows(160, t)), [160, 20]);
-        // ny = 18 on two or three threads: bands of 8, 8 and 2 rows.
-        let short_last = Grid { ny: 18, ..grid() };
-        for g in [grid(), short_last] {
+    fn patches_equal_the_point_spread_bit_for_bit() {
+        for g in [grid(), Grid { ny: 18, ..grid() }] {
             for threads in [1, 2, 3] {
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(threads)
                     .build()
                     .expect("a thread pool")
-                    .install(|| check_band_spreading(&g));
+                    .install(|| check_patches(&g));
             }
         }
     }
 
-    fn force_set<'a>(g: &Grid, st: &'a [Stencil], forces: &'a [[f64; 2]]) -> ForceSet<'a> {
-        ForceSet {
-            stencils: st,
-            forces,
-            extent: Extent::of(g, st),
-        }
+    fn patch_of(g: &Grid, st: &[Stencil], forces: &[[f64; 2]]) -> Patch {
+        let mut p = Patch::default();
+        p.spread(g, st, forces, 1.0);
+        p
     }
 
     /// `a` and `b`, two (x, y) fields, hold the same bits.
@@ -1197,7 +1106,7 @@ mod tests {
         }
     }
 
-    fn check_band_spreading(g: &Grid) {
+    fn check_patches(g: &Grid) {
         let g = *g;
         let l = box_len(&g);
         let (x_lo, y_lo) = g.origin_m;
@@ -1235,7 +1144,7 @@ mod tests {
         ];
         for k in Kernel::all() {
             // Point-form spreads of each set alone, summed over the sets in order: the order of
-            // sums `spread_sets` promises.
+            // sums `add_patches` promises.
             let n = g.nodes();
             let (mut rx, mut ry) = (vec![0.0; n], vec![0.0; n]);
             let mut all_st = Vec::new();
@@ -1249,14 +1158,14 @@ mod tests {
                 spread(k, &g, pts, &forces, &mut ax, &mut ay);
                 let mut st = Vec::new();
                 stencils(k, &g, pts, &mut st);
-                let one = [force_set(&g, &st, &forces)];
+                let patch = patch_of(&g, &st, &forces);
                 // Start from a field the previous call left dirty everywhere.
                 let (mut bx, mut by) = (vec![7.0; n], vec![7.0; n]);
                 let mut dirty = vec![true; g.ny];
-                spread_sets(&g, &one, 1.0, &mut bx, &mut by, &mut dirty);
+                add_patches(&g, &[&patch], |p| *p, &mut bx, &mut by, &mut dirty);
                 assert_same_bits((&ax, &ay), (&bx, &by), k.name());
                 // An empty call clears the rows the last one wrote, and flags none.
-                spread_sets(&g, &[], 1.0, &mut bx, &mut by, &mut dirty);
+                add_patches(&g, &[] as &[&Patch], |p| *p, &mut bx, &mut by, &mut dirty);
                 assert!(bx.iter().chain(&by).all(|&v| v == 0.0) && !dirty.contains(&true));
                 for i in 0..n {
                     rx[i] += ax[i];
@@ -1266,18 +1175,18 @@ mod tests {
                 all_f.push(forces);
             }
             // All the sets at once, overlapping one another.
-            let all: Vec<ForceSet> = all_st
+            let all: Vec<Patch> = all_st
                 .iter()
                 .zip(&all_f)
-                .map(|(st, f)| force_set(&g, st, f))
+                .map(|(st, f)| patch_of(&g, st, f))
                 .collect();
             let (mut bx, mut by) = (vec![0.0; n], vec![0.0; n]);
             let mut dirty = vec![false; g.ny];
-            spread_sets(&g, &all, 1.0, &mut bx, &mut by, &mut dirty);
+            add_patches(&g, &all, |p| p, &mut bx, &mut by, &mut dirty);
             assert_same_bits((&rx, &ry), (&bx, &by), &format!("{}, all sets", k.name()));
             for (j, &d) in dirty.iter().enumerate() {
                 let row = j * g.nx..(j + 1) * g.nx;
-                let any = all.iter().any(|s| s.extent.rows().contains(&j));
+                let any = all.iter().any(|p| p.rows().contains(&j));
                 assert_eq!(d, any, "row {j}");
                 if !any {
                     assert!(bx[row.clone()].iter().chain(&by[row]).all(|&v| v == 0.0));
@@ -1287,7 +1196,7 @@ mod tests {
     }
 
     /// Every instruction-set level this CPU runs computes the generic build's stencils,
-    /// spread field and interpolated velocities, bit for bit, for every kernel.
+    /// patches and interpolated velocities, bit for bit, for every kernel.
     #[test]
     fn every_instruction_set_gives_the_same_bits() {
         let g = grid();
@@ -1322,10 +1231,8 @@ mod tests {
         let run = |simd: Simd, k: Kernel, pts: &[[f64; 2]]| {
             let mut st = Vec::new();
             stencils_simd(simd, k, &g, pts, &mut st);
-            let set = [force_set(&g, &st, &forces)];
-            let n = g.nodes();
-            let (mut fx, mut fy, mut dirty) = (vec![0.0; n], vec![0.0; n], vec![false; g.ny]);
-            spread_sets_with(simd, &g, &set, 0.7, &mut fx, &mut fy, &mut dirty);
+            let mut patch = Patch::default();
+            spread_patch_simd(simd, &mut patch, &g, &st, &forces, 0.7);
             let mut vel = vec![[0.0; 2]; pts.len()];
             interpolate_stencils_simd(simd, &g, &ux, &uy, &st, &mut vel);
             let bits = |v: &[[f64; 2]]| -> Vec<u64> {
@@ -1338,14 +1245,14 @@ mod tests {
                 .flat_map(|s| s.wx.iter().chain(&s.wy).map(|w| w.to_bits()))
                 .collect();
             let support: Vec<(i64, i32, u8)> = st.iter().map(|s| (s.col, s.row, s.len)).collect();
-            let field: Vec<u64> = fx.iter().chain(&fy).map(|v| v.to_bits()).collect();
-            (set[0].extent, weights, support, field, bits(&vel))
+            let shape = (patch.i0, patch.j0, patch.width, patch.height);
+            (shape, weights, support, bits(&patch.f), bits(&vel))
         };
         let levels = [Simd::Avx2, Simd::Avx512];
         for k in Kernel::all() {
             for (pts, wide) in [(&folded, true), (&inside, false)] {
                 let generic = run(Simd::Generic, k, pts);
-                assert_eq!(generic.0.folded, wide);
+                assert_eq!(generic.0.2 == g.nx, wide, "folded patches span the box");
                 for &simd in levels.iter().filter(|&&s| s <= Simd::detected()) {
                     assert!(run(simd, k, pts) == generic, "{} {}", k.name(), simd.name());
                 }

@@ -251,8 +251,14 @@ fn cmd_bench(a: BenchArgs) -> ExitCode {
             if let Some(p) = &r.ib_phases_ns_per_node {
                 println!(
                     "{:<18} ns per membrane node and step: membrane {:.1}, contact {:.1}, \
-                     stencils {:.1}, spread {:.1}, interpolate and move {:.1}",
-                    "", p.membrane, p.contact, p.stencils, p.spread, p.interpolate_move
+                     stencils {:.1}, spread {:.1}, add patches {:.1}, interpolate and move {:.1}",
+                    "",
+                    p.membrane,
+                    p.contact,
+                    p.stencils,
+                    p.spread,
+                    p.add_patches,
+                    p.interpolate_move
                 );
             }
         }

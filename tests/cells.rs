@@ -196,6 +196,7 @@ fn timing_the_ib_phases_changes_no_result() {
         ("contact", phases.contact),
         ("stencils", phases.stencils),
         ("spread", phases.spread),
+        ("add_patches", phases.add_patches),
         ("interpolate_move", phases.interpolate_move),
     ] {
         assert!(t > 0.0 && t.is_finite(), "phase {name}: {t} s");

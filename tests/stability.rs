@@ -348,8 +348,8 @@ fn run_with_deadline(case: &Path, out: &Path, extra: &[&str], limit: Duration) -
 
 /// A membrane far too stiff for the explicit membrane step (k_b = 1e-8 J/m at dx = 0.5 um,
 /// dt = 3.5e-8 s) explodes within the first monitor interval. It must stop cleanly at the
-/// first check, quickly (the exploding nodes once made a cell's force patch span millions of
-/// columns; spreading now folds such an extent onto the box: 7 minutes and 10 GB for 288 steps) and with one recorded passage rather than one
+/// first check, quickly (the exploding nodes once made the force patch span millions of
+/// columns: 7 minutes and 10 GB for 288 steps) and with one recorded passage rather than one
 /// per box length the runaway centroid jumped.
 #[test]
 fn a_membrane_too_stiff_for_the_step_stops_cleanly_and_quickly() {
