@@ -497,23 +497,16 @@ def main():
                  f"{r['ib_fraction']:.3f} | {roof} |")
     phased = [r for r in ours if r.get("ib_phases_ns_per_node")]
     if phased:
-        # Builds before 1eaab77 spread onto per-cell patches and added them in a pass of its
-        # own (`add_patches`); later ones spread band by band onto the lattice (`spread`,
-        # elapsed time).
-        patches = all("add_patches" in r["ib_phases_ns_per_node"] for r in phased)
         names = [("membrane", "membrane forces"), ("contact", "contact (walls, cells)"),
-                 ("stencils", "kernel stencils")]
-        names += ([("spread", "spreading onto patches"),
-                   ("add_patches", "adding patches to the lattice")] if patches
-                  else [("spread", "spreading onto the lattice")])
-        names += [("interpolate_move", "interpolating and moving")]
-        rows_phase = "adding the patches" if patches else "spreading"
+                 ("stencils", "kernel stencils"), ("spread", "spreading onto patches"),
+                 ("add_patches", "adding patches to the lattice"),
+                 ("interpolate_move", "interpolating and moving")]
         threads = sorted({r["threads"] for r in phased})
         L += ["", "Where the IB share goes: `ib_phases_ns_per_node` of the scenes above (the same "
               "median rounds; each scene with cells runs one more repetition with the phases "
               "timed, after its timed ones). Nanoseconds per membrane node and step. The "
               "per-cell phases add up the threads' times "
-              f"({' or '.join(map(str, threads))} threads here), and {rows_phase}, "
+              f"({' or '.join(map(str, threads))} threads here), and adding the patches, "
               "which runs over rows, is elapsed time, so the column does not sum to the IB "
               "share:", "",
               "| phase | " + " | ".join(f"{r['name']} {r['precision']}" for r in phased) + " |",
