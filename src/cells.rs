@@ -794,7 +794,11 @@ impl CellSystem {
             )
         });
         self.snapshot_fresh = snapshot.is_some();
-        for_each_cell_with(&mut self.cells, snapshot, parallel, |_, c, slot| {
+        let slots: Vec<_> = match snapshot {
+            Some(v) => v.into_iter().map(Some).collect(),
+            None => self.cells.iter().map(|_| None).collect(),
+        };
+        for_each_cell_with(&mut self.cells, slots, parallel, |_, c, slot| {
             let t0 = on.then(std::time::Instant::now);
             if !fresh {
                 ib::stencils(kernel, grid, &c.pos, &mut c.stencils);
@@ -986,41 +990,32 @@ fn snapshot_slots<'a>(
 
 /// `f(index, cell)` for every cell, in parallel or not.
 fn for_each_cell(cells: &mut [Cell], parallel: bool, f: impl Fn(usize, &mut Cell) + Sync + Send) {
-    if parallel {
-        use rayon::prelude::*;
-        cells.par_iter_mut().enumerate().for_each(|(k, c)| f(k, c));
-    } else {
-        cells.iter_mut().enumerate().for_each(|(k, c)| f(k, c));
-    }
+    let units = vec![(); cells.len()];
+    for_each_cell_with(cells, units, parallel, |k, c, ()| f(k, c));
 }
 
-/// `f(index, cell, Some(item))` for every cell and the item of `items` with its index, or
-/// `f(index, cell, None)` for every cell if there are no items; in parallel or not.
+/// `f(index, cell, item)` for every cell and the item of `items` with its index, in parallel
+/// or not.
 fn for_each_cell_with<X: Send>(
     cells: &mut [Cell],
-    items: Option<Vec<X>>,
+    items: Vec<X>,
     parallel: bool,
-    f: impl Fn(usize, &mut Cell, Option<X>) + Sync + Send,
+    f: impl Fn(usize, &mut Cell, X) + Sync + Send,
 ) {
     use rayon::prelude::*;
-    match items {
-        None => for_each_cell(cells, parallel, |k, c| f(k, c, None)),
-        Some(items) => {
-            assert_eq!(items.len(), cells.len(), "one item per cell");
-            if parallel {
-                cells
-                    .par_iter_mut()
-                    .zip(items)
-                    .enumerate()
-                    .for_each(|(k, (c, x))| f(k, c, Some(x)));
-            } else {
-                cells
-                    .iter_mut()
-                    .zip(items)
-                    .enumerate()
-                    .for_each(|(k, (c, x))| f(k, c, Some(x)));
-            }
-        }
+    assert_eq!(items.len(), cells.len(), "one item per cell");
+    if parallel {
+        cells
+            .par_iter_mut()
+            .zip(items)
+            .enumerate()
+            .for_each(|(k, (c, x))| f(k, c, x));
+    } else {
+        cells
+            .iter_mut()
+            .zip(items)
+            .enumerate()
+            .for_each(|(k, (c, x))| f(k, c, x));
     }
 }
 
