@@ -159,9 +159,7 @@ impl<T: Storage> Simulation<T> {
     /// The time step (see the module docs for the order), `n` times.
     fn advance_with<C: Collision>(&mut self, coll: &C, n: u64) {
         let Some(ib) = self.ib.as_mut() else {
-            for _ in 0..n {
-                self.fluid.step(coll, &self.force);
-            }
+            self.fluid.advance(coll, &self.force, n);
             self.step += n;
             return;
         };

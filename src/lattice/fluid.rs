@@ -13,9 +13,11 @@
 //! bounce-back. Both compute the same
 //! numbers to the last bit; whatever the scheme,
 //! [`Fluid::populations`], [`Fluid::moments`] and [`Fluid::total_mass`] see the last
-//! collision's populations. Rows are independent, so they run in parallel with rayon; each row
-//! writes only its own nodes and every reduction sums per-row results in row order, so the
-//! results do not depend on the number of threads.
+//! collision's populations. Cell-free runs ([`Fluid::advance`]) fuse up to [`FUSED_STEPS`]
+//! in-place steps in one sweep over the rows (temporal blocking), so that each row comes in
+//! from memory once per fused group, with the same bits. Rows are independent, so they run
+//! in parallel with rayon; each row writes only its own nodes and every reduction sums
+//! per-row results in row order, so the results do not depend on the number of threads.
 
 use super::bouzidi;
 use super::collision::Collision;
@@ -484,6 +486,93 @@ dispatch!(
     ) => stream_row
 );
 
+/// How many in-place steps [`Fluid::advance`] fuses at most, unless `RBCFLOW_FUSED_STEPS`
+/// says otherwise.
+pub const FUSED_STEPS: usize = 4;
+
+/// The contiguous blocks of rows that [`Fluid::fused_steps_in_place`] tiles for `levels`
+/// steps: a few per thread, so that a block with more fluid than the others does not hold
+/// the pass up, and at least `max(8, 2 levels)` rows each (fewer blocks where the box has
+/// too few rows), so that the boundaries' rows, updated out of order, are few.
+fn row_blocks(ny: usize, threads: usize, levels: usize) -> Vec<std::ops::Range<usize>> {
+    let count = (4 * threads.max(1)).min(ny / (2 * levels).max(8)).max(1);
+    (0..count)
+        .map(|b| b * ny / count..(b + 1) * ny / count)
+        .collect()
+}
+
+/// The most steps [`Fluid::advance`] fuses: [`FUSED_STEPS`], or `RBCFLOW_FUSED_STEPS`.
+fn fused_steps() -> usize {
+    static STEPS: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *STEPS.get_or_init(|| {
+        std::env::var("RBCFLOW_FUSED_STEPS")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .filter(|&k| k >= 1)
+            .unwrap_or(FUSED_STEPS)
+    })
+}
+
+/// One in-place step's work on a row ([`InPlaceStep::row`]), shared by the row tasks of a
+/// pass: the storage, and the interpolated links' places in the layouts before (`now`)
+/// and after (`next`) the step.
+#[derive(Clone, Copy)]
+struct InPlaceStep<'a, T> {
+    nx: usize,
+    stride: usize,
+    simd: Simd,
+    odd: bool,
+    a: RowWriter<T>,
+    kept: RowWriter<T>,
+    now: &'a [(usize, usize, Option<usize>)],
+    next: &'a [(usize, usize, Option<usize>)],
+    delta: &'a [f64],
+    /// Per row, the range of its interpolated links.
+    links: &'a [std::ops::Range<usize>],
+}
+
+impl<T: Storage> InPlaceStep<'_, T> {
+    /// Update row j: its interpolated links' incoming populations, the kernel, then the
+    /// links' new `f*_q(x)` saved ([`Fluid::step_in_place`]).
+    #[inline]
+    fn row<C: Collision, F: BodyForce, V: VelocitySink>(
+        &self,
+        j: usize,
+        row: &RowPlan,
+        coll: &C,
+        force: &F,
+        vel: &V,
+    ) {
+        let mine = self.links.get(j).cloned().unwrap_or(0..0);
+        let (p, kept) = (self.a.ptr(), self.kept.ptr());
+        for k in mine.clone() {
+            let (own_p, _, behind) = self.now[k];
+            // SAFETY: these slots are node x's alone in this step (above), x is in row j,
+            // and link k is row j's; the indices lie in the Q * stride array.
+            unsafe {
+                let own_q = kept.add(k).read().to_f64();
+                let behind = behind.map(|b| p.add(b).read().to_f64());
+                let v =
+                    bouzidi::incoming(self.delta[k], p.add(own_p).read().to_f64(), own_q, behind);
+                p.add(own_p).write(T::from_f64(v));
+            }
+        }
+        let args = inplace::RowArgs {
+            j,
+            nx: self.nx,
+            stride: self.stride,
+            a: self.a,
+            odd: self.odd,
+        };
+        inplace::row_simd(self.simd, row, &args, coll, force, vel);
+        for k in mine {
+            // SAFETY: node x has stored its new f*_q there in this row's update, and no
+            // other node touches that slot for the rest of the step; entry k is row j's.
+            unsafe { kept.add(k).write(p.add(self.next[k].1).read()) };
+        }
+    }
+}
+
 impl<T: Storage> Fluid<T> {
     /// A fluid at rest with unit density on every fluid node, streamed in place.
     pub fn at_rest(plan: StreamPlan) -> Self {
@@ -805,54 +894,160 @@ impl<T: Storage> Fluid<T> {
         force: &F,
         vel: &V,
     ) {
+        let layout = self.prepare_in_place();
         let after = if odd { Layout::Pushed } else { Layout::Swapped };
-        let walls = !self.links.delta.is_empty();
-        if walls && !self.links.kept_fresh {
-            let at = &self.links.at[layout_slot(self.layout)];
+        let (plan, steps) = self.in_place_steps(1);
+        debug_assert!(steps[0].odd == odd && after != layout);
+        for_each_row(plan, |j, row| steps[0].row(j, row, coll, force, vel));
+        self.links.kept_fresh = !self.links.delta.is_empty();
+        self.layout = Some(after);
+    }
+
+    /// The layout an in-place step starts from, with the interpolated links' saved
+    /// `f*_q(x)` (`WallLinks::kept`) rebuilt from the storage where stale.
+    fn prepare_in_place(&mut self) -> Layout {
+        let layout = self.layout.expect("in-place storage");
+        if !self.links.delta.is_empty() && !self.links.kept_fresh {
+            let at = &self.links.at[layout_slot(Some(layout))];
             for (k, &(_, own_q, _)) in self.links.kept.iter_mut().zip(at) {
                 *k = self.src[own_q];
             }
         }
-        let (nx, stride, simd) = (self.plan.nx, self.stride, self.simd);
+        layout
+    }
+
+    /// The plan, and the row tasks of `count` in-place steps from the current layout: the
+    /// kinds alternate, and each step's links are found in the layouts before and after it.
+    fn in_place_steps(&mut self, count: usize) -> (&StreamPlan, Vec<InPlaceStep<'_, T>>) {
         let a = RowWriter(self.src.as_mut_ptr());
-        let links = &mut self.links;
-        let (now, next) = (
-            &links.at[layout_slot(self.layout)],
-            &links.at[layout_slot(Some(after))],
-        );
-        let (delta, rows) = (&links.delta, &links.rows);
-        let kept = RowWriter(links.kept.as_mut_ptr());
-        for_each_row(&self.plan, |j, row| {
-            let mine = if walls { rows[j].clone() } else { 0..0 };
-            let p = a.ptr();
-            for k in mine.clone() {
-                let (own_p, _, behind) = now[k];
-                // SAFETY: these slots are node x's alone in this step (above), x is in row j,
-                // and link k is row j's; the indices lie in the Q * stride array.
-                unsafe {
-                    let own_q = kept.ptr().add(k).read().to_f64();
-                    let behind = behind.map(|b| p.add(b).read().to_f64());
-                    let v =
-                        bouzidi::incoming(delta[k], p.add(own_p).read().to_f64(), own_q, behind);
-                    p.add(own_p).write(T::from_f64(v));
+        let kept = RowWriter(self.links.kept.as_mut_ptr());
+        let (nx, stride, simd) = (self.plan.nx, self.stride, self.simd);
+        let WallLinks {
+            delta, at, rows, ..
+        } = &self.links;
+        let mut from = self.layout.expect("in-place storage");
+        let steps = (0..count)
+            .map(|_| {
+                let odd = from == Layout::Swapped;
+                let to = if odd { Layout::Pushed } else { Layout::Swapped };
+                let step = InPlaceStep {
+                    nx,
+                    stride,
+                    simd,
+                    odd,
+                    a,
+                    kept,
+                    now: &at[layout_slot(Some(from))],
+                    next: &at[layout_slot(Some(to))],
+                    delta,
+                    links: rows,
+                };
+                from = to;
+                step
+            })
+            .collect();
+        (&self.plan, steps)
+    }
+
+    /// Advance `n` time steps under a force that does not change between them, handing no
+    /// velocities out (the cell-free step). In place, up to [`FUSED_STEPS`] steps at a time
+    /// run fused (temporal blocking, `Fluid::fused_steps_in_place`); the populations are
+    /// the same to the last bit as `n` calls of [`Fluid::step`]. `RBCFLOW_FUSED_STEPS=1`
+    /// turns the fusing off (for timing), and other values set the number of steps fused.
+    pub fn advance<C: Collision, F: BodyForce>(&mut self, coll: &C, force: &F, n: u64) {
+        let most = if self.layout.is_some() {
+            fused_steps()
+        } else {
+            1
+        };
+        let blocks = if most > 1 && n > 1 {
+            row_blocks(self.plan.ny, rayon::current_num_threads(), most)
+        } else {
+            Vec::new()
+        };
+        let mut left = n;
+        while left > 0 {
+            let k = left.min(most as u64);
+            if k > 1 {
+                self.fused_steps_in_place(coll, force, k as usize, &blocks);
+            } else {
+                self.step(coll, force);
+            }
+            left -= k;
+        }
+    }
+
+    /// `levels` AA-pattern steps in one sweep over the rows (temporal blocking): step m + 1
+    /// of row j runs as soon as step m has updated rows j - 1, j and j + 1, while they are
+    /// still in the cache, so each row comes in from memory once per `levels` steps.
+    ///
+    /// That order is enough: in either kind of step node x touches only slots of its own row
+    /// and the rows next to it (the odd step's slot q at `x + c_q`), and only its own slots,
+    /// and the nodes that own a slot of row j's in the step before or after lie in rows
+    /// j - 1 ..= j + 1. So step m + 1 of row j must follow step m of rows j - 1 ..= j + 1, and
+    /// nothing else is ordered. Interpolated walls keep their per-row work: each row's task
+    /// does it for its own links before and after its update ([`Fluid::step_in_place`]),
+    /// and their inputs (the half-way slot, `f*_p(x - c_p)` and the saved `f*_q(x)`) are the
+    /// step's own by then. Rows never wrap in y.
+    ///
+    /// In parallel, the rows are cut into contiguous blocks of at least `2 (levels - 1)` rows
+    /// and the steps tiled in two passes. The first pass sweeps each block from its bottom
+    /// row up, running step m on the rows at least m rows inside the block (a trapezoid
+    /// shrinking by one row at each end per step); the second fills, at each boundary
+    /// between blocks, the inverted trapezoid left over (step m on the m rows either side),
+    /// step by step. The box's own bottom and top are boundaries with nothing beyond.
+    /// Every node computes what a single step computes, so neither the blocks nor the thread
+    /// count change a bit.
+    fn fused_steps_in_place<C: Collision, F: BodyForce>(
+        &mut self,
+        coll: &C,
+        force: &F,
+        levels: usize,
+        blocks: &[std::ops::Range<usize>],
+    ) {
+        let ny = self.plan.ny;
+        debug_assert!(blocks.iter().all(|b| b.len() >= 2 * (levels - 1)));
+        debug_assert_eq!(blocks.iter().map(|b| b.len()).sum::<usize>(), ny);
+        let start = self.prepare_in_place();
+        let (plan, steps) = self.in_place_steps(levels);
+        let rows = &plan.rows;
+        let vel = &NoVelocity;
+        let update = |m: usize, j: usize| steps[m].row(j, &rows[j], coll, force, vel);
+        // Step m of a block's first pass covers its rows a + m ..= b - 1 - m, except at the
+        // box's bottom and top, where no inverted trapezoid is filled in.
+        let inner = |b: &std::ops::Range<usize>, m: usize| {
+            let lo = if b.start == 0 { 0 } else { b.start + m };
+            let hi = if b.end == ny { ny } else { b.end - m };
+            lo..hi
+        };
+        blocks.par_iter().with_max_len(1).for_each(|b| {
+            // Row sweep t: step m updates row t - m, one row behind step m - 1.
+            for t in b.start..b.end + levels {
+                for m in (0..levels).filter(|&m| t >= m) {
+                    if inner(b, m).contains(&(t - m)) {
+                        update(m, t - m);
+                    }
                 }
             }
-            let args = inplace::RowArgs {
-                j,
-                nx,
-                stride,
-                a,
-                odd,
-            };
-            inplace::row_simd(simd, row, &args, coll, force, vel);
-            for k in mine {
-                // SAFETY: node x has stored its new f*_q there in this row's update, and no
-                // other node touches that slot for the rest of the step; entry k is row j's.
-                unsafe { kept.ptr().add(k).write(p.add(next[k].1).read()) };
+        });
+        // The boundary at each block's start (none at the box's bottom): step m on rows
+        // start - m .. start + m.
+        blocks[1..].par_iter().with_max_len(1).for_each(|b| {
+            for m in 1..levels {
+                for j in b.start - m..b.start + m {
+                    update(m, j);
+                }
             }
         });
-        links.kept_fresh = walls;
-        self.layout = Some(after);
+        self.links.kept_fresh = !self.links.delta.is_empty();
+        self.layout = Some(if levels.is_multiple_of(2) {
+            start
+        } else {
+            match start {
+                Layout::Swapped => Layout::Pushed,
+                Layout::Pushed => Layout::Swapped,
+            }
+        });
     }
 
     /// Density deviation and force-corrected velocity of the current state.
@@ -931,8 +1126,30 @@ mod tests {
             seed = (seed * 9301.0 + 0.49297).fract();
             seed
         };
-        let mut fractions: Vec<Vec<[f64; 9]>> = plan
-            .rows
+        let mut fractions = random_fractions(&plan, &mut next);
+        // In the slit both links use f*_q(x), the other link's half-way slot (delta > 1/2).
+        let k = plan.rows[4].edge.iter().position(|e| e.i == 5).unwrap();
+        (fractions[4][k][2], fractions[4][k][4]) = (0.7, 0.85);
+        // Pull directions 2 (N) and 4 (S) both come from walls at the slit.
+        assert!(
+            plan.rows[4]
+                .edge
+                .iter()
+                .any(|e| e.i == 5 && e.walls & 0b10100 == 0b10100)
+        );
+        let f = random_fluid(
+            plan,
+            &solid,
+            streaming,
+            bouzidi.then(|| fractions.clone()),
+            next,
+        );
+        (f, fractions)
+    }
+
+    /// A fraction in (0.05, 0.95) for every walled link of `plan`, 1/2 elsewhere.
+    fn random_fractions(plan: &StreamPlan, mut next: impl FnMut() -> f64) -> Vec<Vec<[f64; 9]>> {
+        plan.rows
             .iter()
             .map(|r| {
                 r.edge
@@ -948,22 +1165,23 @@ mod tests {
                     })
                     .collect()
             })
-            .collect();
-        // In the slit both links use f*_q(x), the other link's half-way slot (delta > 1/2).
-        let k = plan.rows[4].edge.iter().position(|e| e.i == 5).unwrap();
-        (fractions[4][k][2], fractions[4][k][4]) = (0.7, 0.85);
-        // Pull directions 2 (N) and 4 (S) both come from walls at the slit.
-        assert!(
-            plan.rows[4]
-                .edge
-                .iter()
-                .any(|e| e.i == 5 && e.walls & 0b10100 == 0b10100)
-        );
+            .collect()
+    }
+
+    /// A fluid on `plan` (`solid` its mask) with a random state, and Bouzidi walls where
+    /// `fractions` are given.
+    fn random_fluid<T: Storage>(
+        plan: StreamPlan,
+        solid: &[bool],
+        streaming: Streaming,
+        fractions: Option<Vec<Vec<[f64; 9]>>>,
+        mut next: impl FnMut() -> f64,
+    ) -> Fluid<T> {
         let mut f = Fluid::<T>::with_streaming(plan, streaming);
-        if bouzidi {
-            f.set_link_fractions(fractions.clone());
+        if let Some(fractions) = fractions {
+            f.set_link_fractions(fractions);
         }
-        for k in (0..nx * ny).filter(|&k| !solid[k]) {
+        for k in (0..solid.len()).filter(|&k| !solid[k]) {
             let (a, b, c) = (next(), next(), next());
             f.set_node(
                 k,
@@ -974,7 +1192,7 @@ mod tests {
                 0.0,
             );
         }
-        (f, fractions)
+        f
     }
 
     fn advance<T: Storage>(f: &mut Fluid<T>, steps: usize) {
@@ -1073,6 +1291,141 @@ mod tests {
                     assert!(w[1] - w[0] >= 64, "n {n}, {bytes} B: {starts:?}");
                 }
             }
+        }
+    }
+
+    /// Fused in-place steps leave the populations of single steps to the last bit: two to
+    /// five steps at a time, from either layout, for step counts that leave a remainder, with
+    /// Bouzidi and half-way walls (pillars, one on the seam, and a slit one node wide), in
+    /// f64 and f32, in pools of one to three threads, and in blocks of the fewest rows
+    /// allowed and more.
+    #[test]
+    fn fused_steps_equal_single_steps_bit_for_bit() {
+        use super::row_blocks;
+        let (nx, ny) = (24, 40);
+        let solid: Vec<bool> = (0..nx * ny)
+            .map(|k| {
+                let (i, j) = ((k % nx) as f64, (k / nx) as f64);
+                let near = |x: f64, y: f64, r: f64| {
+                    let dx = (i - x).abs().min(nx as f64 - (i - x).abs());
+                    dx * dx + (j - y) * (j - y) <= r * r
+                };
+                j == 0.0
+                    || j == (ny - 1) as f64
+                    || near(6.0, 10.0, 3.0)
+                    || near(17.3, 22.6, 4.2)
+                    || near(0.5, 31.0, 2.5)
+                    || (i == 12.0 && (j == 4.0 || j == 6.0))
+            })
+            .collect();
+        type Blocks = [std::ops::Range<usize>];
+        let run = |precision32: bool,
+                   bouzidi: bool,
+                   (before, steps): (usize, usize),
+                   fused: Option<(usize, &Blocks)>|
+         -> Vec<u64> {
+            fn go<T: Storage>(
+                solid: &[bool],
+                (nx, ny): (usize, usize),
+                bouzidi: bool,
+                (before, steps): (usize, usize),
+                fused: Option<(usize, &Blocks)>,
+            ) -> Vec<u64> {
+                let plan = StreamPlan::new(solid, nx, ny);
+                let mut seed = 0.4321f64;
+                let mut next = move || {
+                    seed = (seed * 9301.0 + 0.49297).fract();
+                    seed
+                };
+                let fractions = random_fractions(&plan, &mut next);
+                let mut f = random_fluid::<T>(
+                    plan,
+                    solid,
+                    Streaming::InPlace,
+                    bouzidi.then_some(fractions),
+                    next,
+                );
+                let coll = Trt::new(0.8, 3.0 / 16.0);
+                let force = UniformForce { fx: 1e-5, fy: 0.0 };
+                advance(&mut f, before);
+                match fused {
+                    None => advance(&mut f, steps),
+                    Some((levels, blocks)) => {
+                        for _ in 0..steps / levels {
+                            f.fused_steps_in_place(&coll, &force, levels, blocks);
+                        }
+                        advance(&mut f, steps % levels);
+                    }
+                }
+                f.populations()
+                    .iter()
+                    .map(|x| x.to_f64().to_bits())
+                    .collect()
+            }
+            if precision32 {
+                go::<f32>(&solid, (nx, ny), bouzidi, (before, steps), fused)
+            } else {
+                go::<f64>(&solid, (nx, ny), bouzidi, (before, steps), fused)
+            }
+        };
+        let mut compared = 0;
+        for levels in 2..=5 {
+            // Blocks of the fewest rows the tiling allows, and longer ones.
+            let least = 2 * (levels - 1);
+            let mut tight = Vec::new();
+            for (k, len) in [least, least + 1, least, 9].into_iter().cycle().enumerate() {
+                let at = tight.last().map_or(0, |b: &std::ops::Range<usize>| b.end);
+                if at + len + least > ny || k > 8 {
+                    tight.push(at..ny);
+                    break;
+                }
+                tight.push(at..at + len);
+            }
+            assert!(tight.len() >= 4 && tight.iter().all(|b| b.len() >= least));
+            for bouzidi in [true, false] {
+                for start in [
+                    (0, levels),
+                    (1, levels),
+                    (0, 2 * levels + 1),
+                    (1, 3 * levels - 1),
+                ] {
+                    let what = format!("{levels} levels, Bouzidi {bouzidi}, {start:?}");
+                    for f32 in [false, true] {
+                        let want = run(f32, bouzidi, start, None);
+                        let got = run(f32, bouzidi, start, Some((levels, &tight)));
+                        assert!(want == got, "{what}, f32 {f32}, blocks {tight:?}");
+                        for threads in 1..=3 {
+                            let pool = rayon::ThreadPoolBuilder::new()
+                                .num_threads(threads)
+                                .build()
+                                .unwrap();
+                            let got = pool.install(|| {
+                                let blocks = row_blocks(ny, threads, levels);
+                                assert!(blocks.len() > 1);
+                                run(f32, bouzidi, start, Some((levels, &blocks)))
+                            });
+                            assert!(want == got, "{what}, f32 {f32}, {threads} threads");
+                            compared += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert_eq!(compared, 4 * 2 * 4 * 2 * 3);
+    }
+
+    /// [`Fluid::advance`] fuses up to `FUSED_STEPS` steps and steps the rest singly: the same
+    /// bits as single steps, for every count up to two fused groups and a remainder.
+    #[test]
+    fn advance_equals_single_steps() {
+        let coll = Trt::new(0.8, 3.0 / 16.0);
+        let force = UniformForce { fx: 1e-5, fy: 0.0 };
+        for n in 0..=(2 * super::FUSED_STEPS + 1) {
+            let (mut one, _) = slit::<f64>(Streaming::InPlace, true);
+            let (mut all, _) = slit::<f64>(Streaming::InPlace, true);
+            advance(&mut one, n);
+            all.advance(&coll, &force, n as u64);
+            assert!(one.populations() == all.populations(), "{n} steps");
         }
     }
 }

@@ -18,7 +18,9 @@
 //! writes `f*_q` to `A[q'][x]`, where the next even step reads it as the reflected population.
 //!
 //! Every slot is read and then written by exactly one node in either step (in the odd step,
-//! slot q at `x + c_q` belongs to node x), so rows run in parallel without races. Within a run
+//! slot q at `x + c_q` belongs to node x), so rows run in parallel without races, and a step
+//! can start on a row as soon as the step before has done that row and its two neighbours
+//! (how `Fluid::advance` fuses steps). Within a run
 //! of nodes that share a wall mask (a bulk run, or a wall run of a straight wall) and lie off
 //! the periodic seam, the slots are nine disjoint `&mut` slices the compiler can vectorise;
 //! only the seam nodes, which wrap in x, go node by node. Each
