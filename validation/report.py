@@ -268,15 +268,24 @@ def run_full(src, fresh, rounds):
 
 
 def full_record():
-    """A line saying that every step of `--full` ran from one build with the inputs as they
-    are now, or None."""
+    """A line saying that every study of `--full` (and its benchmarks, where they are the ones
+    saved) ran from one build with the inputs as they are now, or None."""
     p = load_json(PROGRESS)
-    if not p or not all(is_done(p, st) for st in steps()):
+    if not p or not all(is_done(p, st) for st in STUDIES):
         return None
-    last = max(v["finished"] for v in p["done"].values())
-    return (f"Every study and the benchmarks ran by `report.py --full` from one build (rbcflow "
-            f"source digest {p['source_digest']}, from `rbcflow --version`), started "
-            f"{p['started']}, last step finished {last}.")
+    meta = load("bench_meta.json") or {}
+    m = re.search(r"\(source ([0-9a-f]+)\)", meta.get("binary", ""))
+    bench_same = is_done(p, BENCH_STEP) and m is not None and m.group(1) == p["source_digest"]
+    done = [v["finished"] for k, v in p["done"].items()
+            if bench_same or k != " ".join(BENCH_STEP)]
+    what = "Every study and the benchmarks" if bench_same else "Every study"
+    line = (f"{what} ran by `report.py --full` from one build (rbcflow source digest "
+            f"{p['source_digest']}, from `rbcflow --version`), started {p['started']}, last "
+            f"step finished {max(done)}.")
+    if not bench_same:
+        line += (" The benchmarks were run again since, by `report.py --run` and the build their "
+                 "section names.")
+    return line
 
 
 def embed(name, title, sections=None):
