@@ -14,7 +14,7 @@
 //! numbers to the last bit; whatever the scheme,
 //! [`Fluid::populations`], [`Fluid::moments`] and [`Fluid::total_mass`] see the last
 //! collision's populations. Cell-free runs ([`Fluid::advance`]) fuse up to [`FUSED_STEPS`]
-//! in-place steps in one sweep over the rows (temporal blocking), so that each row comes in
+//! (or two) in-place steps in one sweep over the rows (temporal blocking), so that each row comes in
 //! from memory once per fused group, with the same bits. Rows are independent, so they run
 //! in parallel with rayon; each row writes only its own nodes and every reduction sums
 //! per-row results in row order, so the results do not depend on the number of threads.
@@ -487,8 +487,15 @@ dispatch!(
 );
 
 /// How many in-place steps [`Fluid::advance`] fuses at most, unless `RBCFLOW_FUSED_STEPS`
-/// says otherwise.
+/// says otherwise: [`FUSED_STEPS`] for a lattice whose populations exceed
+/// [`CACHED_BYTES`], two below that.
 pub const FUSED_STEPS: usize = 4;
+
+/// Population bytes up to which a lattice counts as cache-resident (a laptop's last-level
+/// cache). There the rows come from the caches whatever the order, and fusing four steps
+/// measured slower than two (`box_560x160` in f32: about 1000 MLUPS against 1100-1150, and
+/// 1060-1135 unfused), while from memory it is the faster (`channel_2048`).
+pub const CACHED_BYTES: usize = 16 << 20;
 
 /// The contiguous blocks of rows that [`Fluid::fused_steps_in_place`] tiles for `levels`
 /// steps: a few per thread, so that a block with more fluid than the others does not hold
@@ -501,16 +508,17 @@ fn row_blocks(ny: usize, threads: usize, levels: usize) -> Vec<std::ops::Range<u
         .collect()
 }
 
-/// The most steps [`Fluid::advance`] fuses: [`FUSED_STEPS`], or `RBCFLOW_FUSED_STEPS`.
-fn fused_steps() -> usize {
-    static STEPS: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
-    *STEPS.get_or_init(|| {
+/// The most steps [`Fluid::advance`] fuses for populations of `bytes`: `RBCFLOW_FUSED_STEPS`
+/// where set, else [`FUSED_STEPS`] or two ([`CACHED_BYTES`]).
+fn fused_steps(bytes: usize) -> usize {
+    static SET: std::sync::OnceLock<Option<usize>> = std::sync::OnceLock::new();
+    let set = SET.get_or_init(|| {
         std::env::var("RBCFLOW_FUSED_STEPS")
             .ok()
             .and_then(|v| v.parse().ok())
             .filter(|&k| k >= 1)
-            .unwrap_or(FUSED_STEPS)
-    })
+    });
+    set.unwrap_or(if bytes > CACHED_BYTES { FUSED_STEPS } else { 2 })
 }
 
 /// One in-place step's work on a row ([`InPlaceStep::row`]), shared by the row tasks of a
@@ -951,12 +959,12 @@ impl<T: Storage> Fluid<T> {
 
     /// Advance `n` time steps under a force that does not change between them, handing no
     /// velocities out (the cell-free step). In place, up to [`FUSED_STEPS`] steps at a time
-    /// run fused (temporal blocking, `Fluid::fused_steps_in_place`); the populations are
+    /// (two for a lattice of at most [`CACHED_BYTES`]) run fused (temporal blocking, `Fluid::fused_steps_in_place`); the populations are
     /// the same to the last bit as `n` calls of [`Fluid::step`]. `RBCFLOW_FUSED_STEPS=1`
     /// turns the fusing off (for timing), and other values set the number of steps fused.
     pub fn advance<C: Collision, F: BodyForce>(&mut self, coll: &C, force: &F, n: u64) {
         let most = if self.layout.is_some() {
-            fused_steps()
+            fused_steps(self.bytes())
         } else {
             1
         };
@@ -1414,18 +1422,42 @@ mod tests {
         assert_eq!(compared, 4 * 2 * 4 * 2 * 3);
     }
 
-    /// [`Fluid::advance`] fuses up to `FUSED_STEPS` steps and steps the rest singly: the same
-    /// bits as single steps, for every count up to two fused groups and a remainder.
+    /// [`Fluid::advance`] fuses two steps at a time on a cache-sized lattice and
+    /// `FUSED_STEPS` on a larger one, and steps the rest singly: the same bits as single
+    /// steps, for every count up to two fused groups and a remainder.
     #[test]
     fn advance_equals_single_steps() {
+        use super::{CACHED_BYTES, FUSED_STEPS};
         let coll = Trt::new(0.8, 3.0 / 16.0);
         let force = UniformForce { fx: 1e-5, fy: 0.0 };
-        for n in 0..=(2 * super::FUSED_STEPS + 1) {
+        // A channel with a pillar, large enough for four fused steps.
+        let (nx, ny) = (512, 480);
+        let solid: Vec<bool> = (0..nx * ny)
+            .map(|k| {
+                let (i, j) = ((k % nx) as f64, (k / nx) as f64);
+                j == 0.0 || j == (ny - 1) as f64 || (i - 200.0).hypot(j - 170.0) < 40.0
+            })
+            .collect();
+        let large = || {
+            let mut seed = 0.77f64;
+            let next = move || {
+                seed = (seed * 9301.0 + 0.49297).fract();
+                seed
+            };
+            let plan = StreamPlan::new(&solid, nx, ny);
+            random_fluid::<f64>(plan, &solid, Streaming::InPlace, None, next)
+        };
+        assert!(large().bytes() > CACHED_BYTES);
+        for n in 0..=(2 * FUSED_STEPS + 1) {
             let (mut one, _) = slit::<f64>(Streaming::InPlace, true);
             let (mut all, _) = slit::<f64>(Streaming::InPlace, true);
             advance(&mut one, n);
             all.advance(&coll, &force, n as u64);
             assert!(one.populations() == all.populations(), "{n} steps");
+            let (mut one, mut all) = (large(), large());
+            advance(&mut one, n);
+            all.advance(&coll, &force, n as u64);
+            assert!(one.populations() == all.populations(), "{n} steps, large");
         }
     }
 }
