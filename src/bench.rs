@@ -46,6 +46,9 @@ pub struct BenchScene {
     pub steps: u64,
     /// The streaming kernel, if not the default (in place).
     pub streaming: Option<Streaming>,
+    /// How many cell-free steps one sweep fuses, if not the default
+    /// ([`crate::lattice::Fluid::set_fused_steps`]).
+    pub fused_steps: Option<usize>,
 }
 
 fn base_case(name: &str, dx_m: f64, size_m: (f64, f64), geometry: Vec<Region>) -> Case {
@@ -122,6 +125,15 @@ pub fn scenes() -> Vec<BenchScene> {
             case: c.clone(),
             steps: 20,
             streaming: None,
+            fused_steps: None,
+        });
+        // The same one step per sweep (the in-place kernel unfused, like lbmpy's).
+        v.push(BenchScene {
+            name: "channel_2048_onestep",
+            case: c.clone(),
+            steps: 20,
+            streaming: None,
+            fused_steps: Some(1),
         });
         // The same with the two-grid pull kernel, for the ratio in one run.
         v.push(BenchScene {
@@ -129,6 +141,7 @@ pub fn scenes() -> Vec<BenchScene> {
             case: c,
             steps: 20,
             streaming: Some(Streaming::TwoGrid),
+            fused_steps: None,
         });
         let mut c = base_case(
             "bifurcation_asym",
@@ -142,6 +155,7 @@ pub fn scenes() -> Vec<BenchScene> {
             case: c.clone(),
             steps: 400,
             streaming: None,
+            fused_steps: None,
         });
         // The same with interpolated (Bouzidi) walls, the empty cases' default, in place and
         // on two grids.
@@ -151,12 +165,14 @@ pub fn scenes() -> Vec<BenchScene> {
             case: c.clone(),
             steps: 400,
             streaming: None,
+            fused_steps: None,
         });
         v.push(BenchScene {
             name: "bifurcation_asym_bouzidi_twogrid",
             case: c,
             steps: 400,
             streaming: Some(Streaming::TwoGrid),
+            fused_steps: None,
         });
         // 560 x 160 box, all fluid: the populations fit in cache.
         let mut c = base_case(
@@ -174,6 +190,7 @@ pub fn scenes() -> Vec<BenchScene> {
             case: c,
             steps: 400,
             streaming: None,
+            fused_steps: None,
         });
         // The hematocrit-32 % asymmetric case (80 cells) as shipped, at its default dx.
         let mut c = Case::parse(include_str!("../cases/paper/asym_hct80.ron"), "asym_hct80")
@@ -186,6 +203,7 @@ pub fn scenes() -> Vec<BenchScene> {
             case: c,
             steps: 200,
             streaming: None,
+            fused_steps: None,
         });
     }
     v
@@ -205,15 +223,16 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// scene with cells, its IB phases (ns per membrane node and step) over one more repetition.
 fn time_scene<T: Storage>(
     scene: Scene,
-    streaming: Option<Streaming>,
-    steps: u64,
+    b: &BenchScene,
     reps: usize,
 ) -> (usize, usize, f64, f64, Option<IbPhases>) {
+    let steps = b.steps;
     let (nx, ny) = (scene.grid().nx, scene.grid().ny);
     let mut sim = Simulation::<T>::new(scene);
-    if let Some(s) = streaming {
+    if let Some(s) = b.streaming {
         sim.fluid_mut().set_streaming(s);
     }
+    sim.fluid_mut().set_fused_steps(b.fused_steps);
     sim.advance((steps / 4).max(2));
     let runs: Vec<(f64, f64)> = (0..reps)
         .map(|_| {
@@ -245,8 +264,8 @@ pub fn run_scene(b: &BenchScene, reps: usize) -> BenchRecord {
     let fluid = scene.geometry.fluid_nodes() as f64;
     let precision = scene.case.lattice.precision;
     let (nx, ny, seconds, ib_fraction, ib_phases_ns_per_node) = match precision {
-        Precision::F32 => time_scene::<f32>(scene, b.streaming, b.steps, reps),
-        Precision::F64 => time_scene::<f64>(scene, b.streaming, b.steps, reps),
+        Precision::F32 => time_scene::<f32>(scene, b, reps),
+        Precision::F64 => time_scene::<f64>(scene, b, reps),
     };
     let updates = b.steps as f64 / seconds / 1e6;
     BenchRecord {

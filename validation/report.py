@@ -497,9 +497,9 @@ def main():
          "|---|---|---|---|---|---|---|---|---|---|"]
     for r in ours:
         roof = ""
-        if r["name"] in ("channel_2048", "channel_2048_twogrid"):
+        if r["name"] in ("channel_2048", "channel_2048_onestep", "channel_2048_twogrid"):
             bpp = 8 if r["precision"] == "f64" else 4
-            in_place = r["name"] == "channel_2048"
+            in_place = r["name"] != "channel_2048_twogrid"
             roof = f"{100 * r['mlups'] / roofline_mlups(bpp, in_place):.0f} %"
         L.append(f"| {r['name']} | {r['nx']}x{r['ny']} | {r['precision']} | {r['threads']} | "
                  f"{r['steps']} | {r['seconds']:.4f} | {r['mlups']:.1f} | {r['fluid_mlups']:.1f} | "
@@ -530,7 +530,11 @@ def main():
           f"{roofline_mlups(8, False):.0f} MLUPS in f64, {roofline_mlups(4, False):.0f} in f32. "
           "An in-place kernel (AA pattern) moves 2 x 9: "
           f"{roofline_mlups(8, True):.0f} and {roofline_mlups(4, True):.0f}. rbcflow streams in "
-          "place (AA pattern) by default; `channel_2048_twogrid` is the same scene on its two-grid "
+          "place (AA pattern) by default, and without cells it fuses four steps per sweep over the "
+          "rows on a lattice over 16 MiB (two on a smaller one; the README's \"Architecture\"), "
+          "so `channel_2048` moves the populations once per four steps and its share of the "
+          "one-step roofline can reach 400 %; `channel_2048_onestep` is the same scene one step "
+          "per sweep, like lbmpy's kernels, and `channel_2048_twogrid` on its two-grid "
           "pull kernel, in the same run; `bifurcation_asym_bouzidi` and its `_twogrid` twin "
           "are the empty bifurcation with Bouzidi walls, in place and on two grids. "
           "`box_560x160` fits in cache and "
@@ -573,6 +577,7 @@ def main():
               "| per-round range |",
               "|---|---|---|---|---|---|---|"]
         pairs = [("channel_2048", "aa_2048", "in-place AA kernel, periodic box"),
+                 ("channel_2048_onestep", "aa_2048", "in-place AA kernel, periodic box"),
                  ("channel_2048", "pull_2048", "two-grid pull kernel, periodic box"),
                  ("channel_2048", "channel_2048", "AA channel with walls and forcing"),
                  ("box_560x160", "box_560x160", "AA kernel at 560x160 (cache-resident)")]
@@ -593,9 +598,21 @@ def main():
             if r and o:
                 ratios.append(f"{prec} {ratio(r, o)[0]:.2f}")
         met = all(float(x.split()[1]) >= 1.0 for x in ratios) and ratios
+        single = []
+        for prec in ["f64", "f32"]:
+            r = next((x for x in ours if x["name"] == "channel_2048_onestep"
+                      and x["precision"] == prec), None)
+            o = by.get(("aa_2048", prec))
+            if r and o:
+                single.append(f"{prec} {ratio(r, o)[0]:.2f}")
         L += ["", "The bar (issue 4) is rbcflow at least as fast as lbmpy's AA kernel at 2048^2 "
-              f"(ratios {', '.join(ratios)}): " + ("met." if met else "not met; see \"What falls "
-              "short\" below."), ""]
+              f"(ratios {', '.join(ratios)}): " + ("met" if met else "not met; see \"What falls "
+              "short\" below") + (f". One step per sweep, as lbmpy runs (`channel_2048_onestep`), "
+              f"the ratios are {', '.join(single)}" + (
+                  ": the kernel alone meets it too." if all(float(x.split()[1]) >= 1.0
+                                                             for x in single)
+                  else ": without fusing steps, which lbmpy's kernels do not do, it is not met.")
+              if single else "."), ""]
     else:
         L += ["## Side by side with lbmpy", "", "lbmpy was not available when this report was "
               "written (`pip install lbmpy==2.0 pystencils==2.0`, then `report.py --run`).", ""]

@@ -93,6 +93,8 @@ pub struct Fluid<T: Storage> {
     /// The interpolated (Bouzidi) wall links, those whose fraction is not 1/2; empty for
     /// half-way bounce-back.
     links: WallLinks<T>,
+    /// How many steps [`Fluid::advance`] fuses, if set ([`Fluid::set_fused_steps`]).
+    fused_steps: Option<usize>,
 }
 
 /// The interpolated wall links ([`Fluid::interpolate_walls`]), in row order. Link k: fluid
@@ -605,7 +607,15 @@ impl<T: Storage> Fluid<T> {
             layout: (!two).then_some(Layout::Swapped),
             simd: Simd::active(),
             links: WallLinks::default(),
+            fused_steps: None,
         }
+    }
+
+    /// Fuse at most `k` steps in [`Fluid::advance`] (1: none), or, with `None`, the default
+    /// (`RBCFLOW_FUSED_STEPS`, else by the lattice's size). The results are the same either
+    /// way; this is for timing.
+    pub fn set_fused_steps(&mut self, k: Option<usize>) {
+        self.fused_steps = k.map(|k| k.max(1));
     }
 
     /// Switch the streaming scheme, keeping the state.
@@ -964,7 +974,8 @@ impl<T: Storage> Fluid<T> {
     /// turns the fusing off (for timing), and other values set the number of steps fused.
     pub fn advance<C: Collision, F: BodyForce>(&mut self, coll: &C, force: &F, n: u64) {
         let most = if self.layout.is_some() {
-            fused_steps(self.bytes())
+            self.fused_steps
+                .unwrap_or_else(|| fused_steps(self.bytes()))
         } else {
             1
         };
