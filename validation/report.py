@@ -547,11 +547,13 @@ def main():
           f"{ours[0].get('simd', 'avx2')} code (`rbcflow bench` prints the level; "
           "`RBCFLOW_SIMD=avx2` caps it).", ""]
     two = {r["precision"]: r for r in ours if r["name"] == "channel_2048_twogrid"}
-    one = {r["precision"]: r for r in ours if r["name"] == "channel_2048"}
+    one = {r["precision"]: r for r in ours if r["name"] == "channel_2048_onestep"}
+    fused = {r["precision"]: r for r in ours if r["name"] == "channel_2048"}
     for prec in ["f64", "f32"]:
-        if prec in two and prec in one:
+        if prec in two and prec in one and prec in fused:
             L.append(f"- {prec}: in place / two-grid = {one[prec]['mlups'] / two[prec]['mlups']:.2f} "
-                     "on the 2048^2 channel.")
+                     "on the 2048^2 channel, one step per sweep; fusing steps gains "
+                     f"{fused[prec]['mlups'] / one[prec]['mlups']:.2f} more.")
     by_name = {(r["name"], r["precision"]): r for r in ours}
     for prec in ["f64", "f32"]:
         hw = by_name.get(("bifurcation_asym", prec))
