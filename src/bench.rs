@@ -29,6 +29,9 @@ pub struct BenchRecord {
     pub fluid_mlups: f64,
     /// Share of step time in membrane and IB work (0 for cell-free scenes).
     pub ib_fraction: f64,
+    /// How many steps one sweep over the lattice advanced (1 unless the scene has no cells
+    /// and its steps were fused: [`crate::sim::Simulation::fused_depth`]).
+    pub fused_steps: usize,
     /// The instruction set the lattice and IB kernels ran (`crate::lattice::simd`).
     pub simd: String,
     /// Scenes with cells: where the IB share goes, in ns per membrane node and step, from one
@@ -225,7 +228,7 @@ fn time_scene<T: Storage>(
     scene: Scene,
     b: &BenchScene,
     reps: usize,
-) -> (usize, usize, f64, f64, Option<IbPhases>) {
+) -> (usize, usize, f64, f64, usize, Option<IbPhases>) {
     let steps = b.steps;
     let (nx, ny) = (scene.grid().nx, scene.grid().ny);
     let mut sim = Simulation::<T>::new(scene);
@@ -233,6 +236,7 @@ fn time_scene<T: Storage>(
         sim.fluid_mut().set_streaming(s);
     }
     sim.fluid_mut().set_fused_steps(b.fused_steps);
+    let fused = sim.fused_depth();
     sim.advance((steps / 4).max(2));
     let runs: Vec<(f64, f64)> = (0..reps)
         .map(|_| {
@@ -255,7 +259,7 @@ fn time_scene<T: Storage>(
         cells.time_phases(false);
         p
     });
-    (nx, ny, seconds, ib_fraction, phases)
+    (nx, ny, seconds, ib_fraction, fused, phases)
 }
 
 /// Run one scene `reps` times in the current rayon pool.
@@ -263,7 +267,7 @@ pub fn run_scene(b: &BenchScene, reps: usize) -> BenchRecord {
     let scene = Scene::new(b.case.clone(), "bench").expect("benchmark scenes are valid");
     let fluid = scene.geometry.fluid_nodes() as f64;
     let precision = scene.case.lattice.precision;
-    let (nx, ny, seconds, ib_fraction, ib_phases_ns_per_node) = match precision {
+    let (nx, ny, seconds, ib_fraction, fused_steps, ib_phases_ns_per_node) = match precision {
         Precision::F32 => time_scene::<f32>(scene, b, reps),
         Precision::F64 => time_scene::<f64>(scene, b, reps),
     };
@@ -279,6 +283,7 @@ pub fn run_scene(b: &BenchScene, reps: usize) -> BenchRecord {
         mlups: updates * (nx * ny) as f64,
         fluid_mlups: updates * fluid,
         ib_fraction,
+        fused_steps,
         simd: crate::lattice::simd::Simd::active().name().into(),
         ib_phases_ns_per_node,
     }

@@ -221,7 +221,7 @@ fn cmd_bench(a: BenchArgs) -> ExitCode {
             rbcflow::lattice::simd::Simd::active().name()
         );
         println!(
-            "{:<18} {:>10} {:>5} {:>7} {:>6} {:>10} {:>8} {:>11} {:>11}",
+            "{:<18} {:>10} {:>5} {:>7} {:>6} {:>10} {:>8} {:>11} {:>11} {:>5}",
             "scene",
             "size",
             "prec",
@@ -230,14 +230,15 @@ fn cmd_bench(a: BenchArgs) -> ExitCode {
             "median_s",
             "MLUPS",
             "fluid_MLUPS",
-            "ib_fraction"
+            "ib_fraction",
+            "fused"
         );
     }
     for s in &scenes {
         let r = pool.install(|| rbcflow::bench::run_scene(s, a.reps));
         if !a.json {
             println!(
-                "{:<18} {:>10} {:>5} {:>7} {:>6} {:>10.4} {:>8.1} {:>11.1} {:>11.3}",
+                "{:<18} {:>10} {:>5} {:>7} {:>6} {:>10.4} {:>8.1} {:>11.1} {:>11.3} {:>5}",
                 r.name,
                 format!("{}x{}", r.nx, r.ny),
                 r.precision,
@@ -246,7 +247,8 @@ fn cmd_bench(a: BenchArgs) -> ExitCode {
                 r.seconds,
                 r.mlups,
                 r.fluid_mlups,
-                r.ib_fraction
+                r.ib_fraction,
+                r.fused_steps
             );
             if let Some(p) = &r.ib_phases_ns_per_node {
                 println!(

@@ -147,6 +147,17 @@ impl<T: Storage> Simulation<T> {
         self.step as f64 * self.scene.units.dt_s
     }
 
+    /// How many steps one sweep over the lattice advances in [`Simulation::advance`]: the
+    /// fluid's fused depth without cells ([`Fluid::fused_depth`]), 1 with them (each step
+    /// needs the cells moved by the one before).
+    pub fn fused_depth(&self) -> usize {
+        if self.ib.is_some() {
+            1
+        } else {
+            self.fluid.fused_depth()
+        }
+    }
+
     /// Advance `n` steps. The collision model is chosen here, once, not per node.
     pub fn advance(&mut self, n: u64) {
         let lat = &self.scene.case.lattice;

@@ -865,11 +865,16 @@ fn bench_prints_json_records_and_names_its_scenes() {
             "fluid_mlups",
             "ib_fraction",
             "threads",
+            "fused_steps",
         ] {
             assert!(r[k].is_number(), "{k}: {r}");
         }
         assert!(r["mlups"].as_f64().unwrap() > 0.0);
         assert_eq!(r["ib_fraction"].as_f64(), Some(0.0));
+        // A cache-sized lattice without cells fuses two steps per sweep.
+        if std::env::var_os("RBCFLOW_FUSED_STEPS").is_none() {
+            assert_eq!(r["fused_steps"].as_u64(), Some(2), "{r}");
+        }
     }
     let o = rbcflow(&["bench", "--only", "nope"]);
     assert_eq!(o.status.code(), Some(2));

@@ -967,18 +967,24 @@ impl<T: Storage> Fluid<T> {
         (&self.plan, steps)
     }
 
+    /// How many steps [`Fluid::advance`] fuses at most: [`Fluid::set_fused_steps`]'s, else
+    /// `RBCFLOW_FUSED_STEPS`, else by the lattice's size; 1 (none) on two grids.
+    pub fn fused_depth(&self) -> usize {
+        if self.layout.is_some() {
+            self.fused_steps
+                .unwrap_or_else(|| fused_steps(self.bytes()))
+        } else {
+            1
+        }
+    }
+
     /// Advance `n` time steps under a force that does not change between them, handing no
     /// velocities out (the cell-free step). In place, up to [`FUSED_STEPS`] steps at a time
     /// (two for a lattice of at most [`CACHED_BYTES`]) run fused (temporal blocking, `Fluid::fused_steps_in_place`); the populations are
     /// the same to the last bit as `n` calls of [`Fluid::step`]. `RBCFLOW_FUSED_STEPS=1`
     /// turns the fusing off (for timing), and other values set the number of steps fused.
     pub fn advance<C: Collision, F: BodyForce>(&mut self, coll: &C, force: &F, n: u64) {
-        let most = if self.layout.is_some() {
-            self.fused_steps
-                .unwrap_or_else(|| fused_steps(self.bytes()))
-        } else {
-            1
-        };
+        let most = self.fused_depth();
         let blocks = if most > 1 && n > 1 {
             row_blocks(self.plan.ny, rayon::current_num_threads(), most)
         } else {
