@@ -972,6 +972,13 @@ fn print_sweep(rows: &[rbcflow::sweep::SweepRow], dir: &Path) {
 }
 
 fn main() -> ExitCode {
+    // A closed pipe on stdout (`rbcflow bench | head -3`) ends the process quietly, as it
+    // does any Unix filter, instead of a panic with a backtrace at the next print.
+    #[cfg(target_os = "linux")]
+    // SAFETY: set once, first thing, before any thread starts; SIG_DFL is a valid handler.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {

@@ -883,3 +883,36 @@ fn bench_prints_json_records_and_names_its_scenes() {
         assert!(e.contains(name), "{e}");
     }
 }
+
+/// A reader that closes the pipe early (`rbcflow bench | head -1`) ends the program quietly:
+/// no panic and no backtrace on stderr.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_closed_stdout_pipe_ends_the_program_quietly() {
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rbcflow"))
+        .args([
+            "bench",
+            "--only",
+            "box_560x160",
+            "--reps",
+            "1",
+            "--threads",
+            "1",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    // The reader is gone: the next lines go to a closed pipe.
+    let o = child.wait_with_output().unwrap();
+    assert!(first.contains("kernels"), "{first}");
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!e.contains("panicked"), "{e}");
+    assert!(!o.status.success());
+}
