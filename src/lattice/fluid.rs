@@ -7,10 +7,10 @@
 //! node's populations from its neighbours in one array (or, across a wall, reflects its own:
 //! [`super::boundary`]), collides with Guo forcing and writes the other, then swaps them.
 //! Interpolated (Bouzidi) walls ([`super::bouzidi`]) are work done before each row's update
-//! (in place, `Fluid::step_in_place`) or before the step (two grids,
-//! `Fluid::interpolate_walls`): each interpolated link's incoming population is written
-//! where the kernel loads the half-way one, so the kernels themselves only know half-way
-//! bounce-back. Both compute the same
+//! (in place, by the row's task for its own links, `InPlaceStep::row`) or before the step
+//! (two grids, `Fluid::interpolate_walls`): each interpolated link's incoming population is
+//! written where the kernel loads the half-way one, so the kernels themselves only know
+//! half-way bounce-back. Both compute the same
 //! numbers to the last bit; whatever the scheme,
 //! [`Fluid::populations`], [`Fluid::moments`] and [`Fluid::total_mass`] see the last
 //! collision's populations. Cell-free runs ([`Fluid::advance`]) fuse up to [`FUSED_STEPS`]
@@ -71,6 +71,17 @@ enum Layout {
     Swapped,
     /// After an odd step: in slot q of x + c_q, or slot q' of x where x + c_q is a wall.
     Pushed,
+}
+
+impl Layout {
+    /// The layout `steps` in-place steps later: each step swaps the two.
+    fn after(self, steps: usize) -> Layout {
+        match (self, steps % 2) {
+            (l, 0) => l,
+            (Layout::Swapped, _) => Layout::Pushed,
+            (Layout::Pushed, _) => Layout::Swapped,
+        }
+    }
 }
 
 /// The populations of a lattice and the plan that streams them.
@@ -541,6 +552,28 @@ struct InPlaceStep<'a, T> {
     links: &'a [std::ops::Range<usize>],
 }
 
+/// The row tasks of consecutive in-place steps from the layout `start`: the kinds alternate,
+/// and each step finds its links in the layouts before and after it.
+struct InPlaceSteps<'a, T> {
+    start: Layout,
+    at: &'a [Vec<(usize, usize, Option<usize>)>; 3],
+    /// Step 0's.
+    first: InPlaceStep<'a, T>,
+}
+
+impl<'a, T: Copy> InPlaceSteps<'a, T> {
+    /// The `m`-th step's task (from 0).
+    fn level(&self, m: usize) -> InPlaceStep<'a, T> {
+        let from = self.start.after(m);
+        InPlaceStep {
+            odd: from == Layout::Swapped,
+            now: &self.at[layout_slot(Some(from))],
+            next: &self.at[layout_slot(Some(from.after(1)))],
+            ..self.first
+        }
+    }
+}
+
 impl<T: Storage> InPlaceStep<'_, T> {
     /// Update row j: its interpolated links' incoming populations, the kernel, then the
     /// links' new `f*_q(x)` saved ([`Fluid::step_in_place`]).
@@ -557,8 +590,9 @@ impl<T: Storage> InPlaceStep<'_, T> {
         let (p, kept) = (self.a.ptr(), self.kept.ptr());
         for k in mine.clone() {
             let (own_p, _, behind) = self.now[k];
-            // SAFETY: these slots are node x's alone in this step (above), x is in row j,
-            // and link k is row j's; the indices lie in the Q * stride array.
+            // SAFETY: these slots are node x's alone in this step (`Fluid::step_in_place`'s
+            // doc), x is in row j, and link k is row j's; the indices lie in the Q * stride
+            // array.
             unsafe {
                 let own_q = kept.add(k).read().to_f64();
                 let behind = behind.map(|b| p.add(b).read().to_f64());
@@ -874,7 +908,8 @@ impl<T: Storage> Fluid<T> {
         vel: &V,
     ) {
         if let Some(layout) = self.layout {
-            self.step_in_place(layout == Layout::Swapped, coll, force, vel);
+            debug_assert!(self.layout == Some(layout));
+            self.step_in_place(coll, force, vel);
             return;
         }
         self.interpolate_walls();
@@ -907,18 +942,16 @@ impl<T: Storage> Fluid<T> {
     /// saved copy (`WallLinks::kept`, rebuilt from the storage when stale).
     fn step_in_place<C: Collision, F: BodyForce, V: VelocitySink>(
         &mut self,
-        odd: bool,
         coll: &C,
         force: &F,
         vel: &V,
     ) {
-        let layout = self.prepare_in_place();
-        let after = if odd { Layout::Pushed } else { Layout::Swapped };
-        let (plan, steps) = self.in_place_steps(1);
-        debug_assert!(steps[0].odd == odd && after != layout);
-        for_each_row(plan, |j, row| steps[0].row(j, row, coll, force, vel));
+        let start = self.prepare_in_place();
+        let (plan, steps) = self.in_place_steps(start);
+        let step = steps.level(0);
+        for_each_row(plan, |j, row| step.row(j, row, coll, force, vel));
         self.links.kept_fresh = !self.links.delta.is_empty();
-        self.layout = Some(after);
+        self.layout = Some(start.after(1));
     }
 
     /// The layout an in-place step starts from, with the interpolated links' saved
@@ -934,36 +967,30 @@ impl<T: Storage> Fluid<T> {
         layout
     }
 
-    /// The plan, and the row tasks of `count` in-place steps from the current layout: the
-    /// kinds alternate, and each step's links are found in the layouts before and after it.
-    fn in_place_steps(&mut self, count: usize) -> (&StreamPlan, Vec<InPlaceStep<'_, T>>) {
+    /// The plan, and the row tasks of in-place steps from the layout `start`
+    /// ([`InPlaceSteps::level`]).
+    fn in_place_steps(&mut self, start: Layout) -> (&StreamPlan, InPlaceSteps<'_, T>) {
         let a = RowWriter(self.src.as_mut_ptr());
         let kept = RowWriter(self.links.kept.as_mut_ptr());
-        let (nx, stride, simd) = (self.plan.nx, self.stride, self.simd);
         let WallLinks {
             delta, at, rows, ..
         } = &self.links;
-        let mut from = self.layout.expect("in-place storage");
-        let steps = (0..count)
-            .map(|_| {
-                let odd = from == Layout::Swapped;
-                let to = if odd { Layout::Pushed } else { Layout::Swapped };
-                let step = InPlaceStep {
-                    nx,
-                    stride,
-                    simd,
-                    odd,
-                    a,
-                    kept,
-                    now: &at[layout_slot(Some(from))],
-                    next: &at[layout_slot(Some(to))],
-                    delta,
-                    links: rows,
-                };
-                from = to;
-                step
-            })
-            .collect();
+        let steps = InPlaceSteps {
+            start,
+            at,
+            first: InPlaceStep {
+                nx: self.plan.nx,
+                stride: self.stride,
+                simd: self.simd,
+                odd: start == Layout::Swapped,
+                a,
+                kept,
+                now: &at[layout_slot(Some(start))],
+                next: &at[layout_slot(Some(start.after(1)))],
+                delta,
+                links: rows,
+            },
+        };
         (&self.plan, steps)
     }
 
@@ -979,17 +1006,23 @@ impl<T: Storage> Fluid<T> {
     }
 
     /// Advance `n` time steps under a force that does not change between them, handing no
-    /// velocities out (the cell-free step). In place, up to [`FUSED_STEPS`] steps at a time
-    /// (two for a lattice of at most [`CACHED_BYTES`]) run fused (temporal blocking, `Fluid::fused_steps_in_place`); the populations are
-    /// the same to the last bit as `n` calls of [`Fluid::step`]. `RBCFLOW_FUSED_STEPS=1`
-    /// turns the fusing off (for timing), and other values set the number of steps fused.
+    /// velocities out (the cell-free step). In place, groups of up to
+    /// [`Fluid::fused_depth`] steps run fused (temporal blocking,
+    /// `Fluid::fused_steps_in_place`), the last group taking what is left, unless the
+    /// lattice has too few rows to give each thread a block; the populations are the same to
+    /// the last bit as `n` calls of [`Fluid::step`].
     pub fn advance<C: Collision, F: BodyForce>(&mut self, coll: &C, force: &F, n: u64) {
-        let most = self.fused_depth();
+        let threads = rayon::current_num_threads();
+        let mut most = self.fused_depth();
         let blocks = if most > 1 && n > 1 {
-            row_blocks(self.plan.ny, rayon::current_num_threads(), most)
+            row_blocks(self.plan.ny, threads, most)
         } else {
             Vec::new()
         };
+        // Too few rows to give every thread a block: single steps keep them all busy.
+        if blocks.len() < threads {
+            most = 1;
+        }
         let mut left = n;
         while left > 0 {
             let k = left.min(most as u64);
@@ -1031,10 +1064,18 @@ impl<T: Storage> Fluid<T> {
         blocks: &[std::ops::Range<usize>],
     ) {
         let ny = self.plan.ny;
-        debug_assert!(blocks.iter().all(|b| b.len() >= 2 * (levels - 1)));
-        debug_assert_eq!(blocks.iter().map(|b| b.len()).sum::<usize>(), ny);
+        // The tiling's premise, checked once per group: contiguous blocks from row 0 to the
+        // top, each long enough that the inverted trapezoids of its two ends do not meet.
+        assert!(
+            blocks.first().is_some_and(|b| b.start == 0)
+                && blocks.last().is_some_and(|b| b.end == ny)
+                && blocks.windows(2).all(|w| w[0].end == w[1].start)
+                && blocks.iter().all(|b| b.len() >= 2 * (levels - 1)),
+            "row blocks {blocks:?} do not tile {ny} rows for {levels} fused steps"
+        );
         let start = self.prepare_in_place();
-        let (plan, steps) = self.in_place_steps(levels);
+        let (plan, steps) = self.in_place_steps(start);
+        let steps: Vec<InPlaceStep<'_, T>> = (0..levels).map(|m| steps.level(m)).collect();
         let rows = &plan.rows;
         let vel = &NoVelocity;
         let update = |m: usize, j: usize| steps[m].row(j, &rows[j], coll, force, vel);
@@ -1065,14 +1106,7 @@ impl<T: Storage> Fluid<T> {
             }
         });
         self.links.kept_fresh = !self.links.delta.is_empty();
-        self.layout = Some(if levels.is_multiple_of(2) {
-            start
-        } else {
-            match start {
-                Layout::Swapped => Layout::Pushed,
-                Layout::Pushed => Layout::Swapped,
-            }
-        });
+        self.layout = Some(start.after(levels));
     }
 
     /// Density deviation and force-corrected velocity of the current state.
@@ -1320,14 +1354,14 @@ mod tests {
     }
 
     /// Fused in-place steps leave the populations of single steps to the last bit: two to
-    /// five steps at a time, from either layout, for step counts that leave a remainder, with
-    /// Bouzidi and half-way walls (pillars, one on the seam, and a slit one node wide), in
-    /// f64 and f32, in pools of one to three threads, and in blocks of the fewest rows
-    /// allowed and more.
+    /// eight steps at a time, from either layout, for step counts that leave a remainder,
+    /// with Bouzidi and half-way walls (pillars, one on the seam, and a slit one node wide),
+    /// in f64 and f32, in pools of one, two, three and eight threads, and in blocks of the
+    /// fewest rows allowed and more.
     #[test]
     fn fused_steps_equal_single_steps_bit_for_bit() {
         use super::row_blocks;
-        let (nx, ny) = (24, 40);
+        let (nx, ny) = (24, 64);
         let solid: Vec<bool> = (0..nx * ny)
             .map(|k| {
                 let (i, j) = ((k % nx) as f64, (k / nx) as f64);
@@ -1340,6 +1374,7 @@ mod tests {
                     || near(6.0, 10.0, 3.0)
                     || near(17.3, 22.6, 4.2)
                     || near(0.5, 31.0, 2.5)
+                    || near(11.0, 47.5, 3.5)
                     || (i == 12.0 && (j == 4.0 || j == 6.0))
             })
             .collect();
@@ -1394,11 +1429,16 @@ mod tests {
             }
         };
         let mut compared = 0;
-        for levels in 2..=5 {
+        let pools = [1, 2, 3, 8];
+        for levels in 2..=8 {
             // Blocks of the fewest rows the tiling allows, and longer ones.
             let least = 2 * (levels - 1);
             let mut tight = Vec::new();
-            for (k, len) in [least, least + 1, least, 9].into_iter().cycle().enumerate() {
+            for (k, len) in [least, least + 1, least, least.max(9)]
+                .into_iter()
+                .cycle()
+                .enumerate()
+            {
                 let at = tight.last().map_or(0, |b: &std::ops::Range<usize>| b.end);
                 if at + len + least > ny || k > 8 {
                     tight.push(at..ny);
@@ -1419,7 +1459,7 @@ mod tests {
                         let want = run(f32, bouzidi, start, None);
                         let got = run(f32, bouzidi, start, Some((levels, &tight)));
                         assert!(want == got, "{what}, f32 {f32}, blocks {tight:?}");
-                        for threads in 1..=3 {
+                        for threads in pools {
                             let pool = rayon::ThreadPoolBuilder::new()
                                 .num_threads(threads)
                                 .build()
@@ -1436,18 +1476,19 @@ mod tests {
                 }
             }
         }
-        assert_eq!(compared, 4 * 2 * 4 * 2 * 3);
+        assert_eq!(compared, 7 * 2 * 4 * 2 * pools.len());
     }
 
-    /// [`Fluid::advance`] fuses two steps at a time on a cache-sized lattice and
-    /// `FUSED_STEPS` on a larger one, and steps the rest singly: the same bits as single
-    /// steps, for every count up to two fused groups and a remainder.
+    /// [`Fluid::advance`] leaves the bits of single steps for every count up to two fused
+    /// groups and a remainder: on the slit (one block, one thread), and on a channel with a
+    /// pillar large enough for the default of four fused steps, with Bouzidi walls, in f64
+    /// and f32, in pools of two and three threads. Without `RBCFLOW_FUSED_STEPS`, the depth
+    /// is two on the slit and `FUSED_STEPS` on the channel.
     #[test]
     fn advance_equals_single_steps() {
         use super::{CACHED_BYTES, FUSED_STEPS};
         let coll = Trt::new(0.8, 3.0 / 16.0);
         let force = UniformForce { fx: 1e-5, fy: 0.0 };
-        // A channel with a pillar, large enough for four fused steps.
         let (nx, ny) = (512, 480);
         let solid: Vec<bool> = (0..nx * ny)
             .map(|k| {
@@ -1455,26 +1496,85 @@ mod tests {
                 j == 0.0 || j == (ny - 1) as f64 || (i - 200.0).hypot(j - 170.0) < 40.0
             })
             .collect();
-        let large = || {
+        fn large<T: Storage>(solid: &[bool], (nx, ny): (usize, usize)) -> Fluid<T> {
             let mut seed = 0.77f64;
-            let next = move || {
+            let mut next = move || {
                 seed = (seed * 9301.0 + 0.49297).fract();
                 seed
             };
-            let plan = StreamPlan::new(&solid, nx, ny);
-            random_fluid::<f64>(plan, &solid, Streaming::InPlace, None, next)
-        };
-        assert!(large().bytes() > CACHED_BYTES);
-        for n in 0..=(2 * FUSED_STEPS + 1) {
-            let (mut one, _) = slit::<f64>(Streaming::InPlace, true);
-            let (mut all, _) = slit::<f64>(Streaming::InPlace, true);
-            advance(&mut one, n);
-            all.advance(&coll, &force, n as u64);
-            assert!(one.populations() == all.populations(), "{n} steps");
-            let (mut one, mut all) = (large(), large());
-            advance(&mut one, n);
-            all.advance(&coll, &force, n as u64);
-            assert!(one.populations() == all.populations(), "{n} steps, large");
+            let plan = StreamPlan::new(solid, nx, ny);
+            let fractions = random_fractions(&plan, &mut next);
+            random_fluid::<T>(plan, solid, Streaming::InPlace, Some(fractions), next)
         }
+        fn same<T: Storage>(mut one: Fluid<T>, mut all: Fluid<T>, n: usize, depth: usize) {
+            let coll = Trt::new(0.8, 3.0 / 16.0);
+            let force = UniformForce { fx: 1e-5, fy: 0.0 };
+            all.set_fused_steps(Some(depth));
+            advance(&mut one, n);
+            all.advance(&coll, &force, n as u64);
+            let bits = |f: &Fluid<T>| -> Vec<u64> {
+                f.populations()
+                    .iter()
+                    .map(|x| x.to_f64().to_bits())
+                    .collect()
+            };
+            assert!(bits(&one) == bits(&all), "{n} steps, depth {depth}");
+        }
+        if std::env::var_os("RBCFLOW_FUSED_STEPS").is_none() {
+            let slit = slit::<f64>(Streaming::InPlace, true).0;
+            assert!(slit.bytes() <= CACHED_BYTES && slit.fused_depth() == 2);
+            let big = large::<f64>(&solid, (nx, ny));
+            assert!(big.bytes() > CACHED_BYTES && big.fused_depth() == FUSED_STEPS);
+        }
+        let one_thread = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        for n in 0..=(2 * FUSED_STEPS + 1) {
+            one_thread.install(|| {
+                let (a, b) = (
+                    slit::<f64>(Streaming::InPlace, true),
+                    slit(Streaming::InPlace, true),
+                );
+                same::<f64>(a.0, b.0, n, 2);
+            });
+        }
+        for threads in [2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                for n in [2, 3, FUSED_STEPS, FUSED_STEPS + 2, 2 * FUSED_STEPS + 1] {
+                    same::<f64>(
+                        large(&solid, (nx, ny)),
+                        large(&solid, (nx, ny)),
+                        n,
+                        FUSED_STEPS,
+                    );
+                }
+                let n = FUSED_STEPS + 3;
+                same::<f32>(
+                    large(&solid, (nx, ny)),
+                    large(&solid, (nx, ny)),
+                    n,
+                    FUSED_STEPS,
+                );
+            });
+        }
+        // Too few rows for every thread's block: single steps, the same bits.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let (mut one, mut all) = (
+                slit::<f64>(Streaming::InPlace, true).0,
+                slit::<f64>(Streaming::InPlace, true).0,
+            );
+            advance(&mut one, 5);
+            all.advance(&coll, &force, 5);
+            assert!(one.populations() == all.populations());
+        });
     }
 }

@@ -215,7 +215,9 @@ fn run<T: Storage, A: Arith<T>, C: super::Collision, F: BodyForce, V: VelocitySi
     } = *args;
     // SAFETY: each region holds the slots one direction of this run's nodes loads, and its
     // opposite stores (above): they belong to these nodes alone (module docs), so the nine
-    // ranges are disjoint from each other and from every other task's. Off the seam, x - c_q
+    // ranges are disjoint from each other and from every other task's in the same step; a
+    // task running another step at the same time (fused steps) is rows away, which
+    // `Fluid::fused_steps_in_place`'s tiling ensures. Off the seam, x - c_q
     // needs no wrap and stays in the Q * stride array. Two regions of the same slot are
     // slot q at x and at x + c_q (q walled, q' not); they are one row apart, or, for q
     // along x, the run is one node long (`plan::WallRun`), so they never overlap.
