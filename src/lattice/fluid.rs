@@ -14,8 +14,8 @@
 //! numbers to the last bit; whatever the scheme,
 //! [`Fluid::populations`], [`Fluid::moments`] and [`Fluid::total_mass`] see the last
 //! collision's populations. Cell-free runs ([`Fluid::advance`]) fuse up to [`FUSED_STEPS`]
-//! (or two) in-place steps in one sweep over the rows (temporal blocking), so that each row comes in
-//! from memory once per fused group, with the same bits. Rows are independent, so they run
+//! (or two) in-place steps in one sweep over the rows (temporal blocking), so that each row
+//! comes in from memory once per fused group, with the same bits. Rows are independent, so they run
 //! in parallel with rayon; each row writes only its own nodes and every reduction sums
 //! per-row results in row order, so the results do not depend on the number of threads.
 
@@ -994,35 +994,36 @@ impl<T: Storage> Fluid<T> {
         (&self.plan, steps)
     }
 
-    /// How many steps [`Fluid::advance`] fuses at most: [`Fluid::set_fused_steps`]'s, else
-    /// `RBCFLOW_FUSED_STEPS`, else by the lattice's size; 1 (none) on two grids.
+    /// How many steps [`Fluid::advance`] fuses at most in the current thread pool:
+    /// [`Fluid::set_fused_steps`]'s, else `RBCFLOW_FUSED_STEPS`, else by the lattice's size;
+    /// 1 (none) on two grids, and where the lattice has too few rows to give every thread a
+    /// block (`row_blocks`), as single steps keep them all busy.
     pub fn fused_depth(&self) -> usize {
-        if self.layout.is_some() {
-            self.fused_steps
-                .unwrap_or_else(|| fused_steps(self.bytes()))
-        } else {
-            1
+        if self.layout.is_none() {
+            return 1;
         }
+        let most = self
+            .fused_steps
+            .unwrap_or_else(|| fused_steps(self.bytes()));
+        let threads = rayon::current_num_threads();
+        if most > 1 && row_blocks(self.plan.ny, threads, most).len() < threads {
+            return 1;
+        }
+        most
     }
 
     /// Advance `n` time steps under a force that does not change between them, handing no
     /// velocities out (the cell-free step). In place, groups of up to
     /// [`Fluid::fused_depth`] steps run fused (temporal blocking,
-    /// `Fluid::fused_steps_in_place`), the last group taking what is left, unless the
-    /// lattice has too few rows to give each thread a block; the populations are the same to
-    /// the last bit as `n` calls of [`Fluid::step`].
+    /// `Fluid::fused_steps_in_place`), the last group taking what is left; the populations
+    /// are the same to the last bit as `n` calls of [`Fluid::step`].
     pub fn advance<C: Collision, F: BodyForce>(&mut self, coll: &C, force: &F, n: u64) {
-        let threads = rayon::current_num_threads();
-        let mut most = self.fused_depth();
+        let most = self.fused_depth();
         let blocks = if most > 1 && n > 1 {
-            row_blocks(self.plan.ny, threads, most)
+            row_blocks(self.plan.ny, rayon::current_num_threads(), most)
         } else {
             Vec::new()
         };
-        // Too few rows to give every thread a block: single steps keep them all busy.
-        if blocks.len() < threads {
-            most = 1;
-        }
         let mut left = n;
         while left > 0 {
             let k = left.min(most as u64);
@@ -1520,16 +1521,17 @@ mod tests {
             };
             assert!(bits(&one) == bits(&all), "{n} steps, depth {depth}");
         }
-        if std::env::var_os("RBCFLOW_FUSED_STEPS").is_none() {
-            let slit = slit::<f64>(Streaming::InPlace, true).0;
-            assert!(slit.bytes() <= CACHED_BYTES && slit.fused_depth() == 2);
-            let big = large::<f64>(&solid, (nx, ny));
-            assert!(big.bytes() > CACHED_BYTES && big.fused_depth() == FUSED_STEPS);
-        }
         let one_thread = rayon::ThreadPoolBuilder::new()
             .num_threads(1)
             .build()
             .unwrap();
+        if std::env::var_os("RBCFLOW_FUSED_STEPS").is_none() {
+            let slit = slit::<f64>(Streaming::InPlace, true).0;
+            assert!(slit.bytes() <= CACHED_BYTES);
+            assert_eq!(one_thread.install(|| slit.fused_depth()), 2);
+            let big = large::<f64>(&solid, (nx, ny));
+            assert!(big.bytes() > CACHED_BYTES && big.fused_depth() == FUSED_STEPS);
+        }
         for n in 0..=(2 * FUSED_STEPS + 1) {
             one_thread.install(|| {
                 let (a, b) = (
@@ -1568,6 +1570,7 @@ mod tests {
             .build()
             .unwrap();
         pool.install(|| {
+            assert_eq!(slit::<f64>(Streaming::InPlace, true).0.fused_depth(), 1);
             let (mut one, mut all) = (
                 slit::<f64>(Streaming::InPlace, true).0,
                 slit::<f64>(Streaming::InPlace, true).0,
