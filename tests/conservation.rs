@@ -61,6 +61,40 @@ fn mass_is_conserved_in_the_bifurcation() {
     assert!(drift.abs() < 1e-13, "mass drift {drift:e}");
 }
 
+/// Cell-free runs fuse steps (temporal blocking) with the bits of single steps: the empty
+/// asymmetric bifurcation with its Bouzidi walls, perturbed, advanced in uneven chunks (as
+/// the run loop's observers do) at depths 1 (none), 2, 4 and 8, in f64 and f32, ends in the
+/// same state at every depth. (The mass tests above run through the fused path too.)
+#[test]
+fn fused_steps_change_no_bit_of_a_run() {
+    fn run<T: Storage>(depth: usize) -> Vec<u64> {
+        let sc = common::scene(
+            "empty_asymmetric.ron",
+            Overrides {
+                dx_m: Some(0.5e-6),
+                ..Default::default()
+            },
+        );
+        let mut sim = Simulation::<T>::new(sc);
+        sim.fluid_mut().set_fused_steps(Some(depth));
+        perturb(&mut sim, 5);
+        for n in [1, 7, 2, 13, 4, 30, 3] {
+            sim.advance(n);
+        }
+        assert_eq!(sim.steps(), 60);
+        sim.fluid()
+            .populations()
+            .iter()
+            .map(|x| x.to_f64().to_bits())
+            .collect()
+    }
+    let one = run::<f64>(1);
+    for depth in [2, 4, 8] {
+        assert!(run::<f64>(depth) == one, "depth {depth}");
+    }
+    assert!(run::<f32>(4) == run::<f32>(1), "f32");
+}
+
 /// The moments reproduce what `set_node` put in, force correction included.
 #[test]
 fn set_node_round_trips_through_the_moments() {
