@@ -68,13 +68,7 @@ fn mass_is_conserved_in_the_bifurcation() {
 #[test]
 fn fused_steps_change_no_bit_of_a_run() {
     fn run<T: Storage>(depth: usize) -> Vec<u64> {
-        let sc = common::scene(
-            "empty_asymmetric.ron",
-            Overrides {
-                dx_m: Some(0.5e-6),
-                ..Default::default()
-            },
-        );
+        let sc = common::scene_at("empty_asymmetric.ron", 0.5e-6);
         let mut sim = Simulation::<T>::new(sc);
         sim.fluid_mut().set_fused_steps(Some(depth));
         perturb(&mut sim, 5);
@@ -114,13 +108,7 @@ fn state_after<T: Storage>(threads: usize, steps: u64) -> Vec<T> {
         .build()
         .unwrap();
     pool.install(|| {
-        let sc = common::scene(
-            "empty_symmetric.ron",
-            Overrides {
-                dx_m: Some(1e-6),
-                ..Default::default()
-            },
-        );
+        let sc = common::scene_at("empty_symmetric.ron", 1e-6);
         let mut sim = Simulation::<T>::new(sc);
         perturb(&mut sim, 3);
         sim.advance(steps);
@@ -147,13 +135,7 @@ fn results_do_not_depend_on_the_thread_count() {
 #[test]
 fn kernel_velocity_matches_the_moments() {
     use rbcflow::lattice::{Fluid, StreamPlan, Trt, UniformForce, VelocityField};
-    let sc = common::scene(
-        "empty_asymmetric.ron",
-        Overrides {
-            dx_m: Some(1e-6),
-            ..Default::default()
-        },
-    );
+    let sc = common::scene_at("empty_asymmetric.ron", 1e-6);
     let g = sc.grid();
     let plan = StreamPlan::new(sc.geometry.solid_slice(), g.nx, g.ny);
     let mut fluid = Fluid::<f64>::at_rest(plan);
@@ -192,13 +174,7 @@ fn streamed<T: Storage>(
 
 /// The lattice [`streamed_band`] runs on: the asymmetric bifurcation at dx = 1 um.
 fn streamed_scene() -> rbcflow::case::Scene {
-    common::scene(
-        "empty_asymmetric.ron",
-        Overrides {
-            dx_m: Some(1e-6),
-            ..Default::default()
-        },
-    )
+    common::scene_at("empty_asymmetric.ron", 1e-6)
 }
 
 /// [`streamed`], with `band = Some(flag)`: the force field is zero outside the middle third of

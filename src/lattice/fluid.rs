@@ -521,9 +521,9 @@ fn row_blocks(ny: usize, threads: usize, levels: usize) -> Vec<std::ops::Range<u
         .collect()
 }
 
-/// The most steps [`Fluid::advance`] fuses for populations of `bytes`: `RBCFLOW_FUSED_STEPS`
-/// where set, else [`FUSED_STEPS`] or two ([`CACHED_BYTES`]).
-fn fused_steps(bytes: usize) -> usize {
+/// The most steps [`Fluid::advance`] fuses for populations of `bytes` unless the fluid says
+/// otherwise: `RBCFLOW_FUSED_STEPS` where set, else [`FUSED_STEPS`] or two ([`CACHED_BYTES`]).
+fn default_fused_depth(bytes: usize) -> usize {
     static SET: std::sync::OnceLock<Option<usize>> = std::sync::OnceLock::new();
     let set = SET.get_or_init(|| {
         std::env::var("RBCFLOW_FUSED_STEPS")
@@ -907,8 +907,7 @@ impl<T: Storage> Fluid<T> {
         force: &F,
         vel: &V,
     ) {
-        if let Some(layout) = self.layout {
-            debug_assert!(self.layout == Some(layout));
+        if self.layout.is_some() {
             self.step_in_place(coll, force, vel);
             return;
         }
@@ -999,17 +998,27 @@ impl<T: Storage> Fluid<T> {
     /// 1 (none) on two grids, and where the lattice has too few rows to give every thread a
     /// block (`row_blocks`), as single steps keep them all busy.
     pub fn fused_depth(&self) -> usize {
+        self.fused_plan().0
+    }
+
+    /// [`Fluid::fused_depth`] and, where it is more than 1, the row blocks its groups tile.
+    fn fused_plan(&self) -> (usize, Vec<std::ops::Range<usize>>) {
         if self.layout.is_none() {
-            return 1;
+            return (1, Vec::new());
         }
         let most = self
             .fused_steps
-            .unwrap_or_else(|| fused_steps(self.bytes()));
+            .unwrap_or_else(|| default_fused_depth(self.bytes()));
         let threads = rayon::current_num_threads();
-        if most > 1 && row_blocks(self.plan.ny, threads, most).len() < threads {
-            return 1;
+        let blocks = if most > 1 {
+            row_blocks(self.plan.ny, threads, most)
+        } else {
+            Vec::new()
+        };
+        if blocks.len() < threads {
+            return (1, Vec::new());
         }
-        most
+        (most, blocks)
     }
 
     /// Advance `n` time steps under a force that does not change between them, handing no
@@ -1018,12 +1027,7 @@ impl<T: Storage> Fluid<T> {
     /// `Fluid::fused_steps_in_place`), the last group taking what is left; the populations
     /// are the same to the last bit as `n` calls of [`Fluid::step`].
     pub fn advance<C: Collision, F: BodyForce>(&mut self, coll: &C, force: &F, n: u64) {
-        let most = self.fused_depth();
-        let blocks = if most > 1 && n > 1 {
-            row_blocks(self.plan.ny, rayon::current_num_threads(), most)
-        } else {
-            Vec::new()
-        };
+        let (most, blocks) = self.fused_plan();
         let mut left = n;
         while left > 0 {
             let k = left.min(most as u64);
@@ -1255,6 +1259,14 @@ mod tests {
         f
     }
 
+    /// The bits of the last collision's populations.
+    fn bits<T: Storage>(f: &Fluid<T>) -> Vec<u64> {
+        f.populations()
+            .iter()
+            .map(|x| x.to_f64().to_bits())
+            .collect()
+    }
+
     fn advance<T: Storage>(f: &mut Fluid<T>, steps: usize) {
         for _ in 0..steps {
             f.step(
@@ -1272,10 +1284,7 @@ mod tests {
         fn run<T: Storage>(streaming: Streaming, bouzidi: bool, steps: usize) -> Vec<u64> {
             let (mut f, _) = slit::<T>(streaming, bouzidi);
             advance(&mut f, steps);
-            f.populations()
-                .iter()
-                .map(|x| x.to_f64().to_bits())
-                .collect()
+            bits(&f)
         }
         for steps in [1, 2, 5, 12] {
             let a = run::<f64>(Streaming::InPlace, true, steps);
@@ -1418,10 +1427,7 @@ mod tests {
                         advance(&mut f, steps % levels);
                     }
                 }
-                f.populations()
-                    .iter()
-                    .map(|x| x.to_f64().to_bits())
-                    .collect()
+                bits(&f)
             }
             if precision32 {
                 go::<f32>(&solid, (nx, ny), bouzidi, (before, steps), fused)
@@ -1513,12 +1519,6 @@ mod tests {
             all.set_fused_steps(Some(depth));
             advance(&mut one, n);
             all.advance(&coll, &force, n as u64);
-            let bits = |f: &Fluid<T>| -> Vec<u64> {
-                f.populations()
-                    .iter()
-                    .map(|x| x.to_f64().to_bits())
-                    .collect()
-            };
             assert!(bits(&one) == bits(&all), "{n} steps, depth {depth}");
         }
         let one_thread = rayon::ThreadPoolBuilder::new()

@@ -18,6 +18,17 @@ pub fn scene(name: &str, over: Overrides) -> Scene {
     Scene::load(&case_path(name), &over).expect("shipped case is valid")
 }
 
+/// A shipped case at lattice spacing `dx_m`, nothing else overridden.
+pub fn scene_at(name: &str, dx_m: f64) -> Scene {
+    scene(
+        name,
+        Overrides {
+            dx_m: Some(dx_m),
+            ..Default::default()
+        },
+    )
+}
+
 pub fn case(name: &str) -> Case {
     Case::load(&case_path(name)).expect("shipped case parses")
 }
