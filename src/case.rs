@@ -721,25 +721,28 @@ pub fn available_memory_bytes() -> Option<u64> {
     Some(kib * 1024)
 }
 
-/// Fluid-node updates per second (millions) of one thread, by wall rule and precision, for the
-/// wall-time estimate before a run, all on the in-place kernel: `[half-way f64, half-way f32,
-/// Bouzidi f64, Bouzidi f32]`. The half-way figures are `rbcflow bench`'s channel_2048 medians
-/// on this project's 2-core benchmark machine (validation/REPORT.md at commit 1a7c210), halved
-/// from 2 threads; the Bouzidi figures are the half-way ones times the ratio
-/// `bifurcation_asym_bouzidi` / `bifurcation_asym` measured on one thread (0.89 in f64, 0.93
-/// in f32: medians of 5 paired rounds), since the cost of the interpolated links depends on
-/// the geometry more than on the lattice size. Lattices that fit in cache run
-/// faster than these.
-pub const ONE_THREAD_FLUID_MLUPS: [f64; 4] = [165.0, 345.0, 147.0, 321.0];
+/// Fluid-node updates per second (millions) of one thread on this project's 2-core benchmark
+/// machine, for the wall-time estimate before a run, by wall rule and precision: `[half-way
+/// f64, half-way f32, Bouzidi f64, Bouzidi f32]`. Scenes without cells:
+/// `rbcflow bench --threads 1 --only bifurcation_asym` and `--only bifurcation_asym_bouzidi`,
+/// the steps fused at the default depth (medians of 3 rounds, at commit 1c8aab4). Larger
+/// lattices fuse more steps per sweep and can run faster than this.
+pub const ONE_THREAD_FLUID_MLUPS: [f64; 4] = [271.0, 421.0, 254.0, 379.0];
+/// The same with cells: one step per sweep, the lattice also reading the spread forces and
+/// writing the velocity the cells interpolate. The half-way figures are the lattice part of
+/// `rbcflow bench --threads 1 --only hct32_asym` (its step time times 1 - ib_fraction, over
+/// its fluid nodes; medians of the same 3 rounds), the Bouzidi ones those times the
+/// Bouzidi / half-way ratio of the cell-free scenes run one step per sweep
+/// (`RBCFLOW_FUSED_STEPS=1`: 0.945 in f64, 0.918 in f32).
+pub const ONE_THREAD_FLUID_MLUPS_WITH_CELLS: [f64; 4] = [185.0, 227.0, 175.0, 208.0];
 /// Immersed-boundary work per membrane node and step on one thread (membrane and contact
-/// forces, weights, spreading, interpolation): hct32_asym's IB share on the same machine,
-/// measured on one thread (`rbcflow bench --only hct32_asym --threads 1`: ib_fraction times
-/// the step time over its 6080 nodes; 0.58 ms per step, median of 7 rounds of
-/// `validation/ab.py --threads 1 --no-run8`, in the commit that set this value).
-pub const ONE_THREAD_IB_NS_PER_NODE: f64 = 96.0;
+/// forces, weights, spreading, interpolation, moving): hct32_asym's IB share in the same runs
+/// (ib_fraction times the step time over its 6080 nodes: 70 ns in f64, 68 in f32).
+pub const ONE_THREAD_IB_NS_PER_NODE: f64 = 70.0;
 
 /// One thread's wall time for `steps` steps of `fluid` fluid nodes and `membrane_nodes`
-/// membrane nodes, with the given kernel.
+/// membrane nodes, with the given kernel: the cell-free rates without membrane nodes, the
+/// rates with cells plus the IB work with them.
 pub fn one_thread_wall_s(
     steps: u64,
     fluid: usize,
@@ -753,9 +756,13 @@ pub fn one_thread_wall_s(
         (WallRule::Bouzidi, Precision::F64) => 2,
         (WallRule::Bouzidi, Precision::F32) => 3,
     };
+    let mlups = if membrane_nodes == 0 {
+        ONE_THREAD_FLUID_MLUPS[k]
+    } else {
+        ONE_THREAD_FLUID_MLUPS_WITH_CELLS[k]
+    };
     steps as f64
-        * (fluid as f64 / (ONE_THREAD_FLUID_MLUPS[k] * 1e6)
-            + membrane_nodes as f64 * ONE_THREAD_IB_NS_PER_NODE * 1e-9)
+        * (fluid as f64 / (mlups * 1e6) + membrane_nodes as f64 * ONE_THREAD_IB_NS_PER_NODE * 1e-9)
 }
 
 /// What a run is expected to cost and reach, before it starts.
@@ -786,12 +793,19 @@ mod tests {
     fn the_wall_time_estimate_follows_the_kernel_and_the_cells() {
         let t = |m, p, b| one_thread_wall_s(1000, 50_000, m, p, b);
         let base = t(0, Precision::F64, WallRule::HalfWay);
-        // 1000 steps of 50 000 nodes at 165 MLUPS.
-        assert!((base - 1000.0 * 50_000.0 / 165e6).abs() < 1e-12);
+        // 1000 steps of 50 000 nodes at the cell-free half-way f64 rate.
+        assert!((base - 1000.0 * 50_000.0 / (ONE_THREAD_FLUID_MLUPS[0] * 1e6)).abs() < 1e-12);
         assert!(t(0, Precision::F32, WallRule::HalfWay) < base);
         assert!(t(0, Precision::F64, WallRule::Bouzidi) > base);
-        // 608 membrane nodes add 1000 x 608 x the IB cost per node.
-        let cells = t(608, Precision::F64, WallRule::HalfWay) - base;
+        // With 608 membrane nodes the lattice runs at the rate with cells, and the nodes add
+        // 1000 x 608 x the IB cost per node.
+        let with_cells = t(608, Precision::F64, WallRule::HalfWay);
+        let lattice = 1000.0 * 50_000.0 / (ONE_THREAD_FLUID_MLUPS_WITH_CELLS[0] * 1e6);
+        let cells = with_cells - lattice;
         assert!((cells - 1000.0 * 608.0 * ONE_THREAD_IB_NS_PER_NODE * 1e-9).abs() < 1e-12);
+        assert!(lattice > base, "the lattice costs more per step with cells");
+        for k in 0..4 {
+            assert!(ONE_THREAD_FLUID_MLUPS_WITH_CELLS[k] < ONE_THREAD_FLUID_MLUPS[k]);
+        }
     }
 }
