@@ -236,6 +236,7 @@ fn time_scene<T: Storage>(
         sim.fluid_mut().set_streaming(s);
     }
     sim.fluid_mut().set_fused_steps(b.fused_steps);
+    sim.time_ib_rows(true);
     let fused = sim.fused_depth();
     sim.advance((steps / 4).max(2));
     let runs: Vec<(f64, f64)> = (0..reps)

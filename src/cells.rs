@@ -305,11 +305,10 @@ pub struct CellSystem {
 
 /// Time in the cells' part of the step by phase (s), summed since [`CellSystem::time_phases`]
 /// switched it on: where the immersed-boundary share goes. The per-cell phases are timed cell
-/// by cell and summed over the cells, so on several threads they add up the threads' times;
-/// `add_patches`, which runs over rows, is elapsed time. The two kinds do not add up to a
-/// total, and the loop's own bookkeeping is in neither. The clock is read ten times per cell
-/// and step (a few ns per membrane node), so `rbcflow bench` measures this on a repetition of
-/// its own, not on the timed ones.
+/// by cell and summed over the cells, and `add_patches` row by row, so on several threads
+/// each adds up the threads' times; the loop's own bookkeeping is in none. The clock is read
+/// ten times per cell and step (a few ns per membrane node), so `rbcflow bench` measures this
+/// on a repetition of its own, not on the timed ones.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct IbPhases {
     /// Stretch, bending and area forces (eqs. 9-12).
@@ -320,7 +319,8 @@ pub struct IbPhases {
     pub stencils: f64,
     /// Spreading each cell's forces onto its patch.
     pub spread: f64,
-    /// Adding the patches onto the lattice's force field.
+    /// Summing the patches into each lattice row's force, inside the lattice pass
+    /// ([`crate::ib::PatchForce`]).
     pub add_patches: f64,
     /// Interpolating the velocities, moving the nodes, copying them for the next step's
     /// contact, recording passages (and recomputing the stencils, on a step whose positions
@@ -673,21 +673,19 @@ impl CellSystem {
 
     /// Steps 1 and 2 of a time step, in one pass over the cells: the membrane forces (eqs.
     /// 9-12) plus the contact forces into each cell's `force`, then the spread of those forces,
-    /// scaled by `scale` (N/m^3 -> lattice), into `fx`, `fy`.
+    /// scaled by `scale` (N/m^3 -> lattice), onto each cell's patch; `rows` (one flag per
+    /// lattice row) then flags the rows the patches cover. The lattice pass reads the patches
+    /// ([`CellSystem::patches`]) through [`ib::PatchForce`].
     ///
     /// A cell's forces depend only on positions: its own, and for contact the other cells',
     /// read from a copy taken before the pass. Each cell sums what it receives in a fixed
-    /// order and spreads onto its own patch, and the patches are summed onto the lattice row
-    /// by row in cell order, so running cells in parallel changes nothing in the result.
-    /// `dirty` flags the rows the previous call wrote: only those and the rows the cells cover
-    /// are touched. The fields must be zero wherever `dirty` is false.
+    /// order and spreads onto its own patch, and the patches are summed onto each lattice row
+    /// in cell order, so running cells in parallel changes nothing in the result.
     pub fn forces_and_spread(
         &mut self,
         grid: &crate::geometry::Grid,
         scale: f64,
-        fx: &mut [f64],
-        fy: &mut [f64],
-        dirty: &mut [bool],
+        rows: &mut [bool],
     ) {
         let parallel = self.node_count() >= PARALLEL_NODES;
         self.snapshot_for_contact();
@@ -736,10 +734,26 @@ impl CellSystem {
             });
         });
         self.stencils_fresh = true;
-        let cells = &self.cells;
-        timed(on, &mut self.add_s, || {
-            ib::add_patches(grid, cells, |c| &c.patch, fx, fy, dirty)
-        });
+        ib::covered_rows(self.cells.iter().map(|c| &c.patch), rows);
+    }
+
+    /// The cells' patches, in cell order: the force field of the last
+    /// [`CellSystem::forces_and_spread`], for [`ib::PatchForce`].
+    pub fn patches(&self) -> Vec<&ib::Patch> {
+        self.cells.iter().map(|c| &c.patch).collect()
+    }
+
+    /// Whether the phases are being timed ([`CellSystem::time_phases`]).
+    pub fn timing_phases(&self) -> bool {
+        self.timing
+    }
+
+    /// Add `s` seconds (the threads' time) to the assembly of the lattice rows from the
+    /// patches, a phase that runs inside the lattice pass ([`ib::PatchForce`]).
+    pub fn add_assembly_seconds(&mut self, s: f64) {
+        if self.timing {
+            self.add_s += s;
+        }
     }
 
     /// Start timing the phases of the step (`on`), from zero, or stop.
@@ -751,9 +765,8 @@ impl CellSystem {
         }
     }
 
-    /// The phases' seconds since [`CellSystem::time_phases`] switched timing on. The per-cell
-    /// phases are summed over the cells (on several threads, the threads' times added up);
-    /// adding the patches, which runs over rows, is its elapsed time.
+    /// The phases' seconds since [`CellSystem::time_phases`] switched timing on, each summed
+    /// over the cells or rows (on several threads, the threads' times added up).
     pub fn phases(&self) -> IbPhases {
         let p = IbPhases {
             add_patches: self.add_s,
@@ -1178,7 +1191,7 @@ mod tests {
         let mut sim = crate::sim::Simulation::<f64>::new(scene);
         let sys = sim.cells_mut().expect("the case has cells");
         let n = g.nx * g.ny;
-        let (mut fx, mut fy, mut dirty) = (vec![0.0; n], vec![0.0; n], vec![false; g.ny]);
+        let mut rows = vec![false; g.ny];
         let (ux, uy) = (vec![1e-3; n], vec![-2e-4; n]);
         let matches = |sys: &CellSystem| {
             sys.cells.iter().enumerate().all(|(k, c)| {
@@ -1186,7 +1199,7 @@ mod tests {
                     && sys.boxes[k] == bbox(&c.pos)
             })
         };
-        sys.forces_and_spread(&g, 1.0, &mut fx, &mut fy, &mut dirty);
+        sys.forces_and_spread(&g, 1.0, &mut rows);
         assert!(matches(sys) && !sys.snapshot_fresh);
         sys.interpolate_and_move(&g, &ux, &uy, 1.0, 1e-6, 0.0);
         assert!(
@@ -1198,7 +1211,7 @@ mod tests {
         }
         sys.positions_changed();
         assert!(!sys.snapshot_fresh && !sys.stencils_fresh);
-        sys.forces_and_spread(&g, 1.0, &mut fx, &mut fy, &mut dirty);
+        sys.forces_and_spread(&g, 1.0, &mut rows);
         assert!(matches(sys), "the spread copies the nodes changed by hand");
     }
 

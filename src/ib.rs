@@ -56,9 +56,13 @@
 
 use crate::geometry::Grid;
 use crate::lattice::simd::{Simd, dispatch};
+use crate::lattice::{BodyForce, FieldForce, RowTask, UniformForce};
 use crate::numeric;
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
 use std::f64::consts::PI;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
 
 /// A 1D immersed-boundary kernel `phi(r)`, `r` in lattice spacings.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -619,6 +623,10 @@ fn spread_patch(p: &mut Patch, grid: &Grid, stencils: &[Stencil], forces: &[[f64
 /// result does not depend on the number of threads. `dirty` (one flag per row) says which
 /// rows hold anything from the previous call: only those, and the rows the patches cover, are
 /// touched, so the cost follows the cells, not the lattice.
+///
+/// The time step does not use this: its lattice pass reads the patches row by row through
+/// [`PatchForce`], which gives each row these same sums. It is the reference form, for tests
+/// and for whoever wants the field.
 pub fn add_patches<T: Sync>(
     grid: &Grid,
     owners: &[T],
@@ -642,20 +650,115 @@ pub fn add_patches<T: Sync>(
                 rx.fill(0.0);
                 ry.fill(0.0);
             }
-            *d = false;
-            for p in owners.iter().map(&patch).filter(|p| p.rows().contains(&j)) {
-                *d = true;
-                let at = (j - p.j0) * p.width;
-                let src = &p.f[at..at + p.width];
-                // The patch's row runs from column i0 (wrapped) to the box's end, then on
-                // from column 0: two contiguous runs, one add per entry either way.
-                let i = p.i0.rem_euclid(nx as i64) as usize;
-                let first = (nx - i).min(p.width);
-                let rest = p.width - first;
-                add_to(&mut rx[i..i + first], &mut ry[i..i + first], &src[..first]);
-                add_to(&mut rx[..rest], &mut ry[..rest], &src[first..]);
-            }
+            *d = add_row(j, owners.iter().map(&patch), rx, ry);
         });
+}
+
+/// Add row `j` of every patch in `patches`, in order, onto `rx`, `ry` (one lattice row);
+/// whether any patch covers the row.
+#[inline]
+fn add_row<'p>(
+    j: usize,
+    patches: impl Iterator<Item = &'p Patch>,
+    rx: &mut [f64],
+    ry: &mut [f64],
+) -> bool {
+    let nx = rx.len();
+    let mut any = false;
+    for p in patches.filter(|p| p.rows().contains(&j)) {
+        any = true;
+        let at = (j - p.j0) * p.width;
+        let src = &p.f[at..at + p.width];
+        // The patch's row runs from column i0 (wrapped) to the box's end, then on from
+        // column 0: two contiguous runs, one add per entry either way.
+        let i = p.i0.rem_euclid(nx as i64) as usize;
+        let first = (nx - i).min(p.width);
+        let rest = p.width - first;
+        add_to(&mut rx[i..i + first], &mut ry[i..i + first], &src[..first]);
+        add_to(&mut rx[..rest], &mut ry[..rest], &src[first..]);
+    }
+    any
+}
+
+/// Flag the rows that any of `patches` covers (`rows`: one flag per lattice row).
+pub fn covered_rows<'p>(patches: impl IntoIterator<Item = &'p Patch>, rows: &mut [bool]) {
+    rows.fill(false);
+    for p in patches {
+        rows[p.rows()].fill(true);
+    }
+}
+
+/// The lattice force of a step with cells: the uniform drive plus the sum of the cells'
+/// patches, which is never stored as a field over the lattice. The lattice pass asks for it
+/// row by row ([`BodyForce::with_row`]): a row no patch covers reads the uniform force alone,
+/// and any other is summed from the patches, in their order, into a one-row buffer of the
+/// worker thread (in its L1 cache, where a lattice-sized field would come back from memory),
+/// just before the row is updated. These are [`add_patches`]' sums, to the bit.
+pub struct PatchForce<'a> {
+    pub uniform: UniformForce,
+    /// The patches, in the order their forces are added (the cells' order).
+    pub patches: &'a [&'a Patch],
+    /// Which rows a patch covers ([`covered_rows`] of `patches`).
+    pub rows: &'a [bool],
+    pub nx: usize,
+    /// Where to add the nanoseconds that assembling the rows takes (summed over the threads),
+    /// if they are timed: they are the immersed boundary's share of the lattice pass.
+    pub clock: Option<&'a AtomicU64>,
+}
+
+impl BodyForce for PatchForce<'_> {
+    /// One node's force, summed from the patches as its row would be (for code that reads
+    /// nodes one at a time; the kernels go through [`Self::with_row`]).
+    fn at(&self, idx: usize) -> (f64, f64) {
+        let (j, i) = (idx / self.nx, idx % self.nx);
+        let (mut sx, mut sy) = (0.0, 0.0);
+        if self.rows[j] {
+            for p in self.patches.iter().filter(|p| p.rows().contains(&j)) {
+                let k = (i as i64 - p.i0).rem_euclid(self.nx as i64) as usize;
+                if k < p.width {
+                    let e = p.f[(j - p.j0) * p.width + k];
+                    sx += e[0];
+                    sy += e[1];
+                }
+            }
+        }
+        (self.uniform.fx + sx, self.uniform.fy + sy)
+    }
+
+    fn with_row<K: RowTask>(&self, j: usize, task: K) -> K::Out {
+        if !self.rows[j] {
+            return task.run(&self.uniform);
+        }
+        thread_local! {
+            static ROW: RefCell<(Vec<f64>, Vec<f64>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+        }
+        ROW.with(|buf| {
+            // A task that asked for a row inside another row's would find the buffer taken:
+            // it gets its own.
+            let mut mine = buf.try_borrow_mut().ok();
+            let mut spare = (Vec::new(), Vec::new());
+            let (rx, ry) = match mine.as_deref_mut() {
+                Some(b) => b,
+                None => &mut spare,
+            };
+            let t0 = self.clock.map(|_| Instant::now());
+            for r in [&mut *rx, &mut *ry] {
+                r.clear();
+                r.resize(self.nx, 0.0);
+            }
+            add_row(j, self.patches.iter().copied(), rx, ry);
+            if let (Some(clock), Some(t0)) = (self.clock, t0) {
+                clock.fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
+            }
+            task.run(&FieldForce {
+                uniform: self.uniform,
+                fx: rx,
+                fy: ry,
+                base: j * self.nx,
+                rows: None,
+            })
+        })
+    }
 }
 
 /// `dx[k] += src[k][0]` and `dy[k] += src[k][1]`.
@@ -1184,6 +1287,7 @@ mod tests {
             let mut dirty = vec![false; g.ny];
             add_patches(&g, &all, |p| p, &mut bx, &mut by, &mut dirty);
             assert_same_bits((&rx, &ry), (&bx, &by), &format!("{}, all sets", k.name()));
+            check_patch_force(&g, &all, &bx, &by, &dirty, k.name());
             for (j, &d) in dirty.iter().enumerate() {
                 let row = j * g.nx..(j + 1) * g.nx;
                 let any = all.iter().any(|p| p.rows().contains(&j));
@@ -1193,6 +1297,99 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The force one row's task reads ([`BodyForce::with_row`]): every node's `at`.
+    struct ReadRow<'a> {
+        j: usize,
+        nx: usize,
+        /// Ask this force for this other row from inside the task (whose buffer is then
+        /// taken), and append what it reads.
+        nested: Option<(&'a PatchForce<'a>, usize)>,
+    }
+
+    impl RowTask for ReadRow<'_> {
+        type Out = Vec<(f64, f64)>;
+        fn run<F: BodyForce>(self, force: &F) -> Self::Out {
+            let inner = self.nested.map(|(outer, j)| {
+                let task = ReadRow {
+                    j,
+                    nx: self.nx,
+                    nested: None,
+                };
+                outer.with_row(j, task)
+            });
+            let mut out: Vec<_> = (0..self.nx)
+                .map(|i| force.at(self.j * self.nx + i))
+                .collect();
+            out.extend(inner.into_iter().flatten());
+            out
+        }
+    }
+
+    /// [`PatchForce`] gives every row, and every node through `at`, the uniform force plus
+    /// `add_patches`' field `(fx, fy)` (whose covered rows are `covered`), to the bit; rows no
+    /// patch covers read the uniform force itself.
+    fn check_patch_force(
+        g: &Grid,
+        patches: &[Patch],
+        fx: &[f64],
+        fy: &[f64],
+        covered: &[bool],
+        what: &str,
+    ) {
+        let uniform = UniformForce {
+            fx: 3.7e-7,
+            fy: 0.0,
+        };
+        let refs: Vec<&Patch> = patches.iter().collect();
+        let mut rows = vec![true; g.ny];
+        covered_rows(refs.iter().copied(), &mut rows);
+        assert_eq!(rows, covered, "{what}: covered rows");
+        let clock = AtomicU64::new(0);
+        let force = PatchForce {
+            uniform,
+            patches: &refs,
+            rows: &rows,
+            nx: g.nx,
+            clock: Some(&clock),
+        };
+        let expect = |j: usize| -> Vec<(u64, u64)> {
+            (0..g.nx)
+                .map(|i| {
+                    let idx = j * g.nx + i;
+                    let v = (uniform.fx + fx[idx], uniform.fy + fy[idx]);
+                    (v.0.to_bits(), v.1.to_bits())
+                })
+                .collect()
+        };
+        let bits = |v: &[(f64, f64)]| -> Vec<(u64, u64)> {
+            v.iter().map(|p| (p.0.to_bits(), p.1.to_bits())).collect()
+        };
+        for j in 0..g.ny {
+            let task = ReadRow {
+                j,
+                nx: g.nx,
+                nested: None,
+            };
+            assert_eq!(bits(&force.with_row(j, task)), expect(j), "{what}: row {j}");
+            let direct: Vec<_> = (0..g.nx).map(|i| force.at(j * g.nx + i)).collect();
+            assert_eq!(bits(&direct), expect(j), "{what}: at() in row {j}");
+        }
+        // A row asked for inside another row's task gets a buffer of its own.
+        let (a, b) = (g.ny / 2, g.ny / 2 + 1);
+        let task = ReadRow {
+            j: a,
+            nx: g.nx,
+            nested: Some((&force, b)),
+        };
+        let mut both = expect(a);
+        both.extend(expect(b));
+        assert_eq!(bits(&force.with_row(a, task)), both, "{what}: nested rows");
+        assert!(
+            clock.load(Ordering::Relaxed) > 0 || !rows.contains(&true),
+            "{what}: the assembly is timed"
+        );
     }
 
     /// Every instruction-set level this CPU runs computes the generic build's stencils,

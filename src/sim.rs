@@ -3,10 +3,12 @@
 //! One step, in one place (`Simulation::advance_with`), at time `t`:
 //! 1. membrane forces (stretch, bending, area penalty) and contact forces from the node
 //!    positions `X(t)`;
-//! 2. spread the node forces onto the lattice force field (IB kernel), converted to lattice
-//!    units;
-//! 3. stream and collide with Guo forcing (uniform drive + IB field), half-way bounce-back at
-//!    walls; the kernel hands out the force-corrected velocity `u(t)` of every fluid node;
+//! 2. spread the node forces (IB kernel, converted to lattice units) onto each cell's patch of
+//!    the lattice;
+//! 3. stream and collide with Guo forcing (uniform drive + IB field, each row's field summed
+//!    from the patches just before the row is updated: `ib::PatchForce`), half-way
+//!    bounce-back at walls; the kernel hands out the force-corrected velocity `u(t)` of every
+//!    fluid node the cells can reach;
 //! 4. interpolate `u(t)` at `X(t)` with the same kernel and move the nodes by explicit Euler,
 //!    `X(t + dt) = X(t) + dt U` (eq. 8); record branch passages.
 //!
@@ -18,9 +20,10 @@
 use crate::case::{Scene, StopSpec};
 use crate::cells::CellSystem;
 use crate::checkpoint;
+use crate::ib::PatchForce;
 use crate::lattice::{
-    Bgk, Collision, CollisionKind, FieldForce, Fluid, Moments, Precision, Storage, Trt,
-    UniformForce, VelocityField,
+    Bgk, Collision, CollisionKind, Fluid, Moments, Precision, Storage, Trt, UniformForce,
+    VelocityField,
 };
 use crate::observe::{self, Divergence, FlowField, SteadyMonitor};
 use crate::output::csv::ProfileCsv;
@@ -46,20 +49,22 @@ pub struct Simulation<T: Storage> {
     ib: Option<IbState>,
 }
 
-/// Immersed-boundary state: the cells, the force field spread onto the lattice (lattice
-/// units) and the velocity field the kernel writes for interpolation (lattice units).
+/// Immersed-boundary state: the cells (whose patches hold the force they spread) and the
+/// velocity field the kernel writes for interpolation (lattice units).
 struct IbState {
     cells: CellSystem,
-    fx: Vec<f64>,
-    fy: Vec<f64>,
     ux: Vec<f64>,
     uy: Vec<f64>,
     /// N/m^3 to lattice force density.
     force_scale: f64,
-    /// Rows of `fx`, `fy` that the last spreading wrote (the rest are zero).
-    dirty_rows: Vec<bool>,
-    /// Wall time spent so far in membrane forces, spreading, interpolation and moving.
+    /// The rows the cells' patches cover: the rows whose force has a field, and whose
+    /// velocity the interpolation reads.
+    rows: Vec<bool>,
+    /// Wall time spent so far in membrane forces, spreading, interpolation and moving (and,
+    /// while [`Simulation::time_ib_rows`] is on, the rows' assembly inside the lattice pass).
     seconds: f64,
+    /// Whether the rows' assembly from the patches is timed.
+    time_rows: bool,
 }
 
 impl<T: Storage> Simulation<T> {
@@ -86,13 +91,12 @@ impl<T: Storage> Simulation<T> {
         let mass0 = fluid.total_mass();
         let ib = scene.cells.clone().map(|cells| IbState {
             cells,
-            fx: vec![0.0; n],
-            fy: vec![0.0; n],
             ux: vec![0.0; n],
             uy: vec![0.0; n],
             force_scale: scene.units.force_density_to_lat(1.0),
             seconds: 0.0,
-            dirty_rows: vec![false; scene.grid().ny],
+            rows: vec![false; scene.grid().ny],
+            time_rows: false,
         });
         Simulation {
             scene,
@@ -176,38 +180,30 @@ impl<T: Storage> Simulation<T> {
         };
         let grid = self.scene.geometry.grid;
         let units = self.scene.units;
+        let clock = std::sync::atomic::AtomicU64::new(0);
         for _ in 0..n {
             let t0 = Instant::now();
-            // 1. forces at X(t), 2. spread (this sets the whole field: rows without cells end
-            // up zero), in one pass over the cells
-            ib.cells.forces_and_spread(
-                &grid,
-                ib.force_scale,
-                &mut ib.fx,
-                &mut ib.fy,
-                &mut ib.dirty_rows,
-            );
-            // The kernel drops the field of unflagged rows: it must be zero there.
-            debug_assert!(ib.dirty_rows.iter().enumerate().all(|(j, &d)| {
-                let row = j * grid.nx..(j + 1) * grid.nx;
-                d || (ib.fx[row.clone()]
-                    .iter()
-                    .chain(&ib.fy[row])
-                    .all(|&v| v == 0.0))
-            }));
+            // 1. forces at X(t), 2. spread, onto each cell's patch, in one pass over the cells
+            ib.cells
+                .forces_and_spread(&grid, ib.force_scale, &mut ib.rows);
             let t1 = Instant::now();
             // 3. stream and collide; u(t) comes back in ux, uy
-            // Rows no cell reaches feel the drive alone, and step 4 reads no velocity there
-            // (it reads the rows of the stencils that spreading used, which are the rows it
-            // flagged): the kernel updates them as in a cell-free step.
-            let force = FieldForce {
+            // Rows no patch covers feel the drive alone, and step 4 reads no velocity there (it
+            // reads the rows of the stencils that spreading used, which the patches cover): the
+            // kernel updates them as in a cell-free step.
+            let patches = ib.cells.patches();
+            let force = PatchForce {
                 uniform: self.force,
-                fx: &ib.fx,
-                fy: &ib.fy,
-                rows: Some(&ib.dirty_rows),
+                patches: &patches,
+                rows: &ib.rows,
+                nx: grid.nx,
+                clock: (ib.time_rows || ib.cells.timing_phases()).then_some(&clock),
             };
-            let vel = VelocityField::new(&mut ib.ux, &mut ib.uy).only_rows(&ib.dirty_rows);
+            let vel = VelocityField::new(&mut ib.ux, &mut ib.uy).only_rows(&ib.rows);
             self.fluid.step_with(coll, &force, &vel);
+            drop(patches);
+            let assembly_s = 1e-9 * clock.swap(0, std::sync::atomic::Ordering::Relaxed) as f64;
+            ib.cells.add_assembly_seconds(assembly_s);
             // 4. interpolate and move
             let t2 = Instant::now();
             self.step += 1;
@@ -221,6 +217,11 @@ impl<T: Storage> Simulation<T> {
                 t,
             );
             ib.seconds += (t1 - t0).as_secs_f64() + t2.elapsed().as_secs_f64();
+            if ib.time_rows {
+                // The threads' time over their number: the assembly's share of the pass's
+                // wall time, if the rows' work is spread evenly.
+                ib.seconds += assembly_s / rayon::current_num_threads() as f64;
+            }
         }
     }
 
@@ -287,9 +288,19 @@ impl<T: Storage> Simulation<T> {
 
     /// Wall time spent so far in the cells' part of the step (membrane and contact forces,
     /// spreading, interpolation, moving); 0 for a cell-free scene. `rbcflow bench` reports
-    /// it as a share of the step time (`ib_fraction`).
+    /// it as a share of the step time (`ib_fraction`). The part of the spreading that runs
+    /// inside the lattice pass (each row's force summed from the patches) is counted only
+    /// while [`Simulation::time_ib_rows`] is on, as its threads' time over their number.
     pub fn ib_seconds(&self) -> f64 {
         self.ib.as_ref().map_or(0.0, |ib| ib.seconds)
+    }
+
+    /// Time the rows' assembly from the patches inside the lattice pass, for
+    /// [`Simulation::ib_seconds`] (two clock reads per row with cells: off unless asked).
+    pub fn time_ib_rows(&mut self, on: bool) {
+        if let Some(ib) = self.ib.as_mut() {
+            ib.time_rows = on;
+        }
     }
 
     /// Recompute and return the moments (lattice units) of the current state.
@@ -304,11 +315,13 @@ impl<T: Storage> Simulation<T> {
         match &self.ib {
             None => self.fluid.moments(&self.force, &mut self.moments),
             Some(ib) => {
-                let force = FieldForce {
+                let patches = ib.cells.patches();
+                let force = PatchForce {
                     uniform: self.force,
-                    fx: &ib.fx,
-                    fy: &ib.fy,
-                    rows: None,
+                    patches: &patches,
+                    rows: &ib.rows,
+                    nx: self.scene.grid().nx,
+                    clock: None,
                 };
                 self.fluid.moments(&force, &mut self.moments)
             }

@@ -236,6 +236,7 @@ fn streamed_band<T: Storage>(
                 uniform,
                 fx: &fx,
                 fy: &fy,
+                base: 0,
                 rows: flags,
             };
             let mut vel = VelocityField::new(&mut ux, &mut uy);

@@ -491,7 +491,10 @@ def main():
          "listed steps after a warm-up of a quarter as many; the table shows each scene's median "
          "round. MLUPS counts every box node (lbmpy's convention); fluid MLUPS "
          "counts fluid nodes only (solid nodes are never visited). `ib_fraction` is the share of the "
-         "step time spent in membrane and contact forces, spreading, interpolation and moving.", "",
+         "step time spent in membrane and contact forces, spreading, interpolation and moving; the "
+         "part of spreading that runs inside the lattice pass (each row's force summed from the "
+         "cells' patches just before the row is updated) counts as its threads' time over their "
+         "number.", "",
          "| scene | size | precision | threads | steps | median s | MLUPS | fluid MLUPS | ib_fraction "
          "| share of its kernel's roofline |",
          "|---|---|---|---|---|---|---|---|---|---|"]
@@ -508,16 +511,15 @@ def main():
     if phased:
         names = [("membrane", "membrane forces"), ("contact", "contact (walls, cells)"),
                  ("stencils", "kernel stencils"), ("spread", "spreading onto patches"),
-                 ("add_patches", "adding patches to the lattice"),
+                 ("add_patches", "summing the patches into each row (in the lattice pass)"),
                  ("interpolate_move", "interpolating and moving")]
         threads = sorted({r["threads"] for r in phased})
         L += ["", "Where the IB share goes: `ib_phases_ns_per_node` of the scenes above (the same "
               "median rounds; each scene with cells runs one more repetition with the phases "
-              "timed, after its timed ones). Nanoseconds per membrane node and step. The "
-              "per-cell phases add up the threads' times "
-              f"({' or '.join(map(str, threads))} threads here), and adding the patches, "
-              "which runs over rows, is elapsed time, so the column does not sum to the IB "
-              "share:", "",
+              "timed, after its timed ones). Nanoseconds per membrane node and step. Each "
+              "phase adds up the threads' times "
+              f"({' or '.join(map(str, threads))} threads here), so the column is not the IB "
+              "share's wall time:", "",
               "| phase | " + " | ".join(f"{r['name']} {r['precision']}" for r in phased) + " |",
               "|---|" + "---|" * len(phased)]
         for key, label in names:

@@ -23,7 +23,7 @@ use super::bouzidi;
 use super::collision::Collision;
 use super::inplace;
 pub use super::node::{
-    BodyForce, FieldForce, NoVelocity, UniformForce, VelocityField, VelocitySink,
+    BodyForce, FieldForce, NoVelocity, RowTask, UniformForce, VelocityField, VelocitySink,
 };
 use super::node::{RowWriter, field_node, update_node};
 use super::plan::{RowPlan, StreamPlan};
@@ -244,17 +244,16 @@ fn stream_run<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
         return;
     }
     // SAFETY: nodes start..start + len are this run's, written by this task alone.
-    if let (Some((gx, gy, fxs, fys)), Some((vx, vy))) =
-        (force.field(), unsafe { vel.run_slices(start, len) })
-    {
+    if let (Some(f), Some((vx, vy))) = (force.field(), unsafe { vel.run_slices(start, len) }) {
         let [d0, d1, d2, d3, d4, d5, d6, d7, d8] = d;
+        let at = start - f.base;
         field_run(
             *s,
             [d0, d1, d2, d3, d4, d5, d6, d7, d8],
             coll,
-            (gx, gy),
-            &fxs[start..start + len],
-            &fys[start..start + len],
+            (f.uniform.fx, f.uniform.fy),
+            &f.fx[at..at + len],
+            &f.fy[at..at + len],
             vx,
             vy,
         );
@@ -534,6 +533,40 @@ fn default_fused_depth(bytes: usize) -> usize {
     set.unwrap_or(if bytes > CACHED_BYTES { FUSED_STEPS } else { 2 })
 }
 
+/// One row's in-place kernel call, run on the force that row reads ([`BodyForce::with_row`]).
+struct InPlaceRow<'a, T, C, V> {
+    simd: Simd,
+    row: &'a RowPlan,
+    args: &'a inplace::RowArgs<T>,
+    coll: &'a C,
+    vel: &'a V,
+}
+
+impl<T: Storage, C: Collision, V: VelocitySink> RowTask for InPlaceRow<'_, T, C, V> {
+    type Out = ();
+    #[inline(always)]
+    fn run<F: BodyForce>(self, force: &F) {
+        inplace::row_simd(self.simd, self.row, self.args, self.coll, force, self.vel)
+    }
+}
+
+/// One row's two-grid kernel call, run on the force that row reads.
+struct TwoGridRow<'a, 'b, T, C, V> {
+    simd: Simd,
+    row: &'a RowPlan,
+    args: &'a RowArgs<'b, T>,
+    coll: &'a C,
+    vel: &'a V,
+}
+
+impl<T: Storage, C: Collision, V: VelocitySink> RowTask for TwoGridRow<'_, '_, T, C, V> {
+    type Out = ();
+    #[inline(always)]
+    fn run<F: BodyForce>(self, force: &F) {
+        stream_row_simd(self.simd, self.row, self.args, self.coll, force, self.vel)
+    }
+}
+
 /// One in-place step's work on a row ([`InPlaceStep::row`]), shared by the row tasks of a
 /// pass: the storage, and the interpolated links' places in the layouts before (`now`)
 /// and after (`next`) the step.
@@ -608,7 +641,16 @@ impl<T: Storage> InPlaceStep<'_, T> {
             a: self.a,
             odd: self.odd,
         };
-        inplace::row_simd(self.simd, row, &args, coll, force, vel);
+        force.with_row(
+            j,
+            InPlaceRow {
+                simd: self.simd,
+                row,
+                args: &args,
+                coll,
+                vel,
+            },
+        );
         for k in mine {
             // SAFETY: node x has stored its new f*_q there in this row's update, and no
             // other node touches that slot for the rest of the step; entry k is row j's.
@@ -924,7 +966,14 @@ impl<T: Storage> Fluid<T> {
                 src,
                 out,
             };
-            stream_row_simd(simd, row, &args, coll, force, vel);
+            let task = TwoGridRow {
+                simd,
+                row,
+                args: &args,
+                coll,
+                vel,
+            };
+            force.with_row(j, task);
         });
         std::mem::swap(&mut self.src, &mut self.dst);
     }
@@ -1129,21 +1178,12 @@ impl<T: Storage> Fluid<T> {
                 dr.fill(0.0);
                 ux.fill(0.0);
                 uy.fill(0.0);
-                self.visit_row(j, |i, walls| {
-                    let idx = j * nx + i;
-                    let (mut d, mut jx, mut jy) = (0.0, 0.0, 0.0);
-                    for q in 0..Q {
-                        let gq = self.post(q, i, j, walls).to_f64();
-                        d += gq;
-                        jx += CX[q] as f64 * gq;
-                        jy += CY[q] as f64 * gq;
-                    }
-                    let (fx, fy) = force.at(idx);
-                    let rho = 1.0 + d;
-                    dr[i] = d;
-                    ux[i] = (jx - 0.5 * fx) / rho;
-                    uy[i] = (jy - 0.5 * fy) / rho;
-                });
+                let task = MomentsRow {
+                    fluid: self,
+                    j,
+                    out: (dr, ux, uy),
+                };
+                force.with_row(j, task);
             });
     }
 
@@ -1163,6 +1203,38 @@ impl<T: Storage> Fluid<T> {
             })
             .collect();
         per_row.iter().sum()
+    }
+}
+
+/// One row of [`Fluid::moments`], run on the force that row reads.
+struct MomentsRow<'a, T: Storage> {
+    fluid: &'a Fluid<T>,
+    j: usize,
+    /// The row's density deviation and velocity.
+    out: (&'a mut [f64], &'a mut [f64], &'a mut [f64]),
+}
+
+impl<T: Storage> RowTask for MomentsRow<'_, T> {
+    type Out = ();
+    fn run<F: BodyForce>(self, force: &F) {
+        let MomentsRow { fluid, j, out } = self;
+        let (dr, ux, uy) = out;
+        let nx = fluid.plan.nx;
+        fluid.visit_row(j, |i, walls| {
+            let idx = j * nx + i;
+            let (mut d, mut jx, mut jy) = (0.0, 0.0, 0.0);
+            for q in 0..Q {
+                let gq = fluid.post(q, i, j, walls).to_f64();
+                d += gq;
+                jx += CX[q] as f64 * gq;
+                jy += CY[q] as f64 * gq;
+            }
+            let (fx, fy) = force.at(idx);
+            let rho = 1.0 + d;
+            dr[i] = d;
+            ux[i] = (jx - 0.5 * fx) / rho;
+            uy[i] = (jy - 0.5 * fy) / rho;
+        });
     }
 }
 

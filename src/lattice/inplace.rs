@@ -238,11 +238,11 @@ fn run<T: Storage, A: Arith<T>, C: super::Collision, F: BodyForce, V: VelocitySi
         return;
     }
     // SAFETY: nodes start..start + len are this run's, written by this task alone.
-    if let (Some((gx, gy, fxs, fys)), Some((vx, vy))) =
-        (force.field(), unsafe { vel.run_slices(start, len) })
-    {
-        let (f, fy) = (&fxs[start..start + len], &fys[start..start + len]);
-        field_run::<T, A, C>(r, coll, (gx, gy), f, fy, vx, vy);
+    if let (Some(f), Some((vx, vy))) = (force.field(), unsafe { vel.run_slices(start, len) }) {
+        let at = start - f.base;
+        let g0 = (f.uniform.fx, f.uniform.fy);
+        let (fx, fy) = (&f.fx[at..at + len], &f.fy[at..at + len]);
+        field_run::<T, A, C>(r, coll, g0, fx, fy, vx, vy);
         return;
     }
     general_run(r, start, coll, force, vel);

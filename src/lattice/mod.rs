@@ -30,8 +30,8 @@ pub mod stencil;
 
 pub use collision::{Bgk, Collision, CollisionKind, Trt};
 pub use fluid::{
-    BodyForce, FieldForce, Fluid, Moments, NoVelocity, Streaming, UniformForce, VelocityField,
-    VelocitySink,
+    BodyForce, FieldForce, Fluid, Moments, NoVelocity, RowTask, Streaming, UniformForce,
+    VelocityField, VelocitySink,
 };
 pub use plan::StreamPlan;
 pub use precision::{Precision, Storage};

@@ -11,14 +11,25 @@ use super::stencil::{CX, CY, Q};
 /// Body force density on the lattice (lattice units), looked up per node.
 pub trait BodyForce: Sync {
     fn at(&self, idx: usize) -> (f64, f64);
+    /// Run `task` on the force as row `j`'s update reads it. Most forces are the same object
+    /// for every row; one that keeps its field elsewhere (the immersed boundary's per-cell
+    /// patches, `crate::ib::PatchForce`) assembles row `j`'s share first, so the kernels
+    /// call this once per row and read only what `task` is given.
+    #[inline(always)]
+    fn with_row<K: RowTask>(&self, _j: usize, task: K) -> K::Out
+    where
+        Self: Sized,
+    {
+        task.run(self)
+    }
     /// The force, if it is the same at every node.
     #[inline(always)]
     fn uniform(&self) -> Option<(f64, f64)> {
         None
     }
-    /// A uniform part and per-node fields, if the force is that ([`FieldForce`]).
+    /// The force as a uniform part and per-node fields, if it is that ([`FieldForce`]).
     #[inline(always)]
-    fn field(&self) -> Option<(f64, f64, &[f64], &[f64])> {
+    fn field(&self) -> Option<FieldForce<'_>> {
         None
     }
     /// The force, if it is the same at every node of row `j`.
@@ -26,6 +37,12 @@ pub trait BodyForce: Sync {
     fn row_uniform(&self, _j: usize) -> Option<(f64, f64)> {
         self.uniform()
     }
+}
+
+/// The work of one row, given the force that row reads ([`BodyForce::with_row`]).
+pub trait RowTask {
+    type Out;
+    fn run<F: BodyForce>(self, force: &F) -> Self::Out;
 }
 
 /// The same force everywhere: the driving pressure gradient.
@@ -50,8 +67,11 @@ impl BodyForce for UniformForce {
 #[derive(Clone, Copy, Debug)]
 pub struct FieldForce<'a> {
     pub uniform: UniformForce,
+    /// The field of nodes `base ..`: node `idx` has `fx[idx - base]` (`base` is 0 for a
+    /// field over the whole lattice, the row's first node for one row's).
     pub fx: &'a [f64],
     pub fy: &'a [f64],
+    pub base: usize,
     /// One flag per row, false where the field is zero along the whole row (the rows no cell
     /// reaches), so the row feels the uniform force alone; `None`: any row may hold a field.
     pub rows: Option<&'a [bool]>,
@@ -59,14 +79,14 @@ pub struct FieldForce<'a> {
 
 impl BodyForce for FieldForce<'_> {
     #[inline(always)]
-    fn field(&self) -> Option<(f64, f64, &[f64], &[f64])> {
-        Some((self.uniform.fx, self.uniform.fy, self.fx, self.fy))
+    fn field(&self) -> Option<FieldForce<'_>> {
+        Some(*self)
     }
     #[inline(always)]
     fn at(&self, idx: usize) -> (f64, f64) {
         (
-            self.uniform.fx + self.fx[idx],
-            self.uniform.fy + self.fy[idx],
+            self.uniform.fx + self.fx[idx - self.base],
+            self.uniform.fy + self.fy[idx - self.base],
         )
     }
     #[inline(always)]
