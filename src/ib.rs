@@ -701,9 +701,11 @@ pub struct PatchForce<'a> {
     /// Which rows a patch covers ([`covered_rows`] of `patches`).
     pub rows: &'a [bool],
     pub nx: usize,
-    /// Where to add the nanoseconds that assembling the rows takes (summed over the threads),
-    /// if they are timed: they are the immersed boundary's share of the lattice pass.
-    pub clock: Option<&'a AtomicU64>,
+    /// Where to put the nanoseconds that assembling each row takes, if they are timed (one
+    /// slot per row, written by the row's task: no two threads add to one counter): the
+    /// immersed boundary's share of the lattice pass. Rows that `rows` does not flag are
+    /// left as they were.
+    pub clock: Option<&'a [AtomicU64]>,
 }
 
 impl BodyForce for PatchForce<'_> {
@@ -748,7 +750,7 @@ impl BodyForce for PatchForce<'_> {
             }
             add_row(j, self.patches.iter().copied(), rx, ry);
             if let (Some(clock), Some(t0)) = (self.clock, t0) {
-                clock.fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
+                clock[j].store(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
             }
             task.run(&FieldForce {
                 uniform: self.uniform,
@@ -1346,7 +1348,7 @@ mod tests {
         let mut rows = vec![true; g.ny];
         covered_rows(refs.iter().copied(), &mut rows);
         assert_eq!(rows, covered, "{what}: covered rows");
-        let clock = AtomicU64::new(0);
+        let clock: Vec<AtomicU64> = (0..g.ny).map(|_| AtomicU64::new(0)).collect();
         let force = PatchForce {
             uniform,
             patches: &refs,
@@ -1386,10 +1388,10 @@ mod tests {
         let mut both = expect(a);
         both.extend(expect(b));
         assert_eq!(bits(&force.with_row(a, task)), both, "{what}: nested rows");
-        assert!(
-            clock.load(Ordering::Relaxed) > 0 || !rows.contains(&true),
-            "{what}: the assembly is timed"
-        );
+        for (j, c) in clock.iter().enumerate() {
+            let t = c.load(Ordering::Relaxed);
+            assert!((t > 0) == rows[j], "{what}: row {j} timed {t} ns");
+        }
     }
 
     /// Every instruction-set level this CPU runs computes the generic build's stencils,

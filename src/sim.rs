@@ -63,8 +63,10 @@ struct IbState {
     /// Wall time spent so far in membrane forces, spreading, interpolation and moving (and,
     /// while [`Simulation::time_ib_rows`] is on, the rows' assembly inside the lattice pass).
     seconds: f64,
-    /// Whether the rows' assembly from the patches is timed.
+    /// Whether the rows' assembly from the patches is timed, and its nanoseconds per row in
+    /// the last step (where `rows` flags the row).
     time_rows: bool,
+    row_ns: Vec<std::sync::atomic::AtomicU64>,
 }
 
 impl<T: Storage> Simulation<T> {
@@ -97,6 +99,9 @@ impl<T: Storage> Simulation<T> {
             seconds: 0.0,
             rows: vec![false; scene.grid().ny],
             time_rows: false,
+            row_ns: (0..scene.grid().ny)
+                .map(|_| std::sync::atomic::AtomicU64::new(0))
+                .collect(),
         });
         Simulation {
             scene,
@@ -180,7 +185,6 @@ impl<T: Storage> Simulation<T> {
         };
         let grid = self.scene.geometry.grid;
         let units = self.scene.units;
-        let clock = std::sync::atomic::AtomicU64::new(0);
         for _ in 0..n {
             let t0 = Instant::now();
             // 1. forces at X(t), 2. spread, onto each cell's patch, in one pass over the cells
@@ -191,18 +195,27 @@ impl<T: Storage> Simulation<T> {
             // Rows no patch covers feel the drive alone, and step 4 reads no velocity there (it
             // reads the rows of the stencils that spreading used, which the patches cover): the
             // kernel updates them as in a cell-free step.
+            let timed = ib.time_rows || ib.cells.timing_phases();
             let patches = ib.cells.patches();
             let force = PatchForce {
                 uniform: self.force,
                 patches: &patches,
                 rows: &ib.rows,
                 nx: grid.nx,
-                clock: (ib.time_rows || ib.cells.timing_phases()).then_some(&clock),
+                clock: timed.then_some(&ib.row_ns),
             };
             let vel = VelocityField::new(&mut ib.ux, &mut ib.uy).only_rows(&ib.rows);
             self.fluid.step_with(coll, &force, &vel);
             drop(patches);
-            let assembly_s = 1e-9 * clock.swap(0, std::sync::atomic::Ordering::Relaxed) as f64;
+            let assembly_s = if timed {
+                let ns = (ib.row_ns.iter().zip(&ib.rows))
+                    .filter(|(_, covered)| **covered)
+                    .map(|(t, _)| t.load(std::sync::atomic::Ordering::Relaxed))
+                    .sum::<u64>();
+                1e-9 * ns as f64
+            } else {
+                0.0
+            };
             ib.cells.add_assembly_seconds(assembly_s);
             // 4. interpolate and move
             let t2 = Instant::now();
