@@ -514,8 +514,9 @@ fn interpolate_stencils_body(
 
 /// The force density one cell spreads, on the smallest rectangle of rows and (unwrapped)
 /// columns that holds its nodes' supports. Built per cell, independently (so cells can be
-/// spread in parallel), then summed onto the lattice in a fixed cell order by
-/// [`add_patches`], which makes the result independent of the number of threads.
+/// spread in parallel), then summed onto each lattice row in a fixed cell order by
+/// [`PatchForce`] (or onto a lattice-sized field by [`add_patches`], to the same bits), which
+/// makes the result independent of the number of threads.
 #[derive(Clone, Debug, Default)]
 pub struct Patch {
     /// First (unwrapped) column and first row; rows are clipped to the grid.
@@ -1248,6 +1249,7 @@ mod tests {
                 .collect(), // folded: wider than the box
         ];
         for k in Kernel::all() {
+            let (mut bare_rows, mut nested_runs) = (0, 0);
             // Point-form spreads of each set alone, summed over the sets in order: the order of
             // sums `add_patches` promises.
             let n = g.nodes();
@@ -1269,6 +1271,11 @@ mod tests {
                 let mut dirty = vec![true; g.ny];
                 add_patches(&g, &[&patch], |p| *p, &mut bx, &mut by, &mut dirty);
                 assert_same_bits((&ax, &ay), (&bx, &by), k.name());
+                let one = std::slice::from_ref(&patch);
+                let (bare, nested) =
+                    check_patch_force(&g, one, &bx, &by, &dirty, &format!("{}, one set", k.name()));
+                bare_rows += bare;
+                nested_runs += nested as usize;
                 // An empty call clears the rows the last one wrote, and flags none.
                 add_patches(&g, &[] as &[&Patch], |p| *p, &mut bx, &mut by, &mut dirty);
                 assert!(bx.iter().chain(&by).all(|&v| v == 0.0) && !dirty.contains(&true));
@@ -1289,7 +1296,14 @@ mod tests {
             let mut dirty = vec![false; g.ny];
             add_patches(&g, &all, |p| p, &mut bx, &mut by, &mut dirty);
             assert_same_bits((&rx, &ry), (&bx, &by), &format!("{}, all sets", k.name()));
-            check_patch_force(&g, &all, &bx, &by, &dirty, k.name());
+            let (bare, nested) = check_patch_force(&g, &all, &bx, &by, &dirty, k.name());
+            bare_rows += bare;
+            nested_runs += nested as usize;
+            assert!(
+                bare_rows > 0 && nested_runs > 0,
+                "{}: rows without patches and nested rows were both checked",
+                k.name()
+            );
             for (j, &d) in dirty.iter().enumerate() {
                 let row = j * g.nx..(j + 1) * g.nx;
                 let any = all.iter().any(|p| p.rows().contains(&j));
@@ -1321,9 +1335,27 @@ mod tests {
                 };
                 outer.with_row(j, task)
             });
-            let mut out: Vec<_> = (0..self.nx)
-                .map(|i| force.at(self.j * self.nx + i))
-                .collect();
+            let row = self.j * self.nx..(self.j + 1) * self.nx;
+            let mut out: Vec<(f64, f64)> = match force.field() {
+                // The kernels' way in: slices from the field's first node, `base`.
+                Some(f) => row
+                    .clone()
+                    .map(|idx| {
+                        let k = idx - f.base;
+                        (f.uniform.fx + f.fx[k], f.uniform.fy + f.fy[k])
+                    })
+                    .collect(),
+                None => row.clone().map(|idx| force.at(idx)).collect(),
+            };
+            for (idx, v) in row.zip(&out) {
+                let a = force.at(idx);
+                assert_eq!(
+                    (a.0.to_bits(), a.1.to_bits()),
+                    (v.0.to_bits(), v.1.to_bits())
+                );
+            }
+            // A row with a field is not uniform, and one without is.
+            assert_eq!(force.row_uniform(self.j).is_some(), force.field().is_none());
             out.extend(inner.into_iter().flatten());
             out
         }
@@ -1332,6 +1364,8 @@ mod tests {
     /// [`PatchForce`] gives every row, and every node through `at`, the uniform force plus
     /// `add_patches`' field `(fx, fy)` (whose covered rows are `covered`), to the bit; rows no
     /// patch covers read the uniform force itself.
+    /// Returns how many rows no patch covers, and whether the nested case ran (it needs two
+    /// adjacent covered rows).
     fn check_patch_force(
         g: &Grid,
         patches: &[Patch],
@@ -1339,7 +1373,7 @@ mod tests {
         fy: &[f64],
         covered: &[bool],
         what: &str,
-    ) {
+    ) -> (usize, bool) {
         let uniform = UniformForce {
             fx: 3.7e-7,
             fy: 0.0,
@@ -1379,7 +1413,11 @@ mod tests {
             assert_eq!(bits(&direct), expect(j), "{what}: at() in row {j}");
         }
         // A row asked for inside another row's task gets a buffer of its own.
-        let (a, b) = (g.ny / 2, g.ny / 2 + 1);
+        let bare = rows.iter().filter(|&&r| !r).count();
+        let Some(a) = (0..g.ny - 1).find(|&j| rows[j] && rows[j + 1]) else {
+            return (bare, false);
+        };
+        let b = a + 1;
         let task = ReadRow {
             j: a,
             nx: g.nx,
@@ -1388,10 +1426,20 @@ mod tests {
         let mut both = expect(a);
         both.extend(expect(b));
         assert_eq!(bits(&force.with_row(a, task)), both, "{what}: nested rows");
-        for (j, c) in clock.iter().enumerate() {
-            let t = c.load(Ordering::Relaxed);
-            assert!((t > 0) == rows[j], "{what}: row {j} timed {t} ns");
+        // Only the covered rows are timed (each summing takes well over a nanosecond, but a
+        // coarse clock may read zero for one row: the test asks for time on some row only).
+        let t: Vec<u64> = clock.iter().map(|c| c.load(Ordering::Relaxed)).collect();
+        for (j, &tj) in t.iter().enumerate() {
+            assert!(
+                rows[j] || tj == 0,
+                "{what}: row {j}, which no patch covers, timed"
+            );
         }
+        assert!(
+            !rows.contains(&true) || t.iter().any(|&tj| tj > 0),
+            "{what}: the covered rows are timed"
+        );
+        (bare, true)
     }
 
     /// Every instruction-set level this CPU runs computes the generic build's stencils,

@@ -262,13 +262,18 @@ fn asymmetric_h0_sends_every_cell_into_the_bigger_branch() {
     assert_eq!(partition("paper/asym_s0.481_h0.ron"), (0, 8));
 }
 
-/// The in-place kernel runs the rows no cell reaches through the cell-free path and writes no
-/// velocity there; the two-grid kernel runs every row through the field path. Both compute the
-/// same numbers node for node, so a cell run ends with the same membrane and the same flow to
-/// the last bit on either, which holds only if every row the interpolation read was written in
-/// that step.
+/// Both kernels run the rows no cell reaches through the cell-free path and write no velocity
+/// there, and the rows the cells reach through the field path. They compute the same numbers
+/// node for node, so a cell run ends with the same membrane and the same flow to the last bit
+/// on either, in f64 and in f32 (whose bulk nodes compute in f32 on both), which holds only if
+/// every row the interpolation read was written in that step.
 #[test]
 fn a_cell_run_is_the_same_on_both_streaming_kernels() {
+    same_on_both_streaming_kernels::<f64>();
+    same_on_both_streaming_kernels::<f32>();
+}
+
+fn same_on_both_streaming_kernels<T: rbcflow::lattice::Storage>() {
     use rbcflow::lattice::Streaming;
     let scene = common::scene(
         "paper/sym_s0.7_h5.ron",
@@ -277,12 +282,12 @@ fn a_cell_run_is_the_same_on_both_streaming_kernels() {
             ..Default::default()
         },
     );
-    let mut a = Simulation::<f64>::new(scene.clone());
-    let mut b = Simulation::<f64>::new(scene);
+    let mut a = Simulation::<T>::new(scene.clone());
+    let mut b = Simulation::<T>::new(scene);
     b.fluid_mut().set_streaming(Streaming::TwoGrid);
-    // Some rows hold no cell, so the in-place kernel does skip rows.
+    // Some rows hold no cell, so the kernels do skip rows.
     let ny = a.scene().grid().ny;
-    let rows_with_cells = |s: &Simulation<f64>| {
+    let rows_with_cells = |s: &Simulation<T>| {
         let g = s.scene().grid();
         let mut rows = vec![false; g.ny];
         for c in &s.cells().unwrap().cells {
@@ -294,31 +299,68 @@ fn a_cell_run_is_the_same_on_both_streaming_kernels() {
         rows.iter().filter(|&&r| r).count()
     };
     assert!(rows_with_cells(&a) + 8 < ny);
+    let what = std::any::type_name::<T>();
     for _ in 0..4 {
         a.advance(150);
         b.advance(150);
+        assert_eq!(
+            a.state_digest(),
+            b.state_digest(),
+            "{what}: populations and membranes"
+        );
         let (ca, cb) = (a.cells().unwrap(), b.cells().unwrap());
         for (x, y) in ca.cells.iter().zip(&cb.cells) {
             for (p, q) in x.pos.iter().zip(&y.pos) {
                 for d in 0..2 {
                     let (pd, qd) = (p[d].to_bits(), q[d].to_bits());
-                    assert_eq!(pd, qd, "cell {} after {} steps", x.id, a.steps());
+                    assert_eq!(pd, qd, "{what}: cell {} after {} steps", x.id, a.steps());
                 }
             }
         }
         let (ma, mb) = (a.moments().clone(), b.moments().clone());
-        assert!(
-            ma.ux
-                .iter()
-                .zip(&mb.ux)
-                .all(|(x, y)| x.to_bits() == y.to_bits())
-        );
-        assert!(
-            ma.uy
-                .iter()
-                .zip(&mb.uy)
-                .all(|(x, y)| x.to_bits() == y.to_bits())
-        );
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&ma.ux), bits(&mb.ux), "{what}: ux");
+        assert_eq!(bits(&ma.uy), bits(&mb.uy), "{what}: uy");
+    }
+}
+
+/// The output velocity of a cell run (its moments, force-corrected with the last step's force)
+/// reads the cells' patches row by row; it equals the moments under the lattice-sized field
+/// that `ib::add_patches` sums from the same patches, to the bit, on both kernels.
+#[test]
+fn moments_read_the_patches_as_the_field_they_sum_to() {
+    use rbcflow::lattice::{FieldForce, Moments, Streaming};
+    let scene = common::scene(
+        "paper/asym_hct16.ron",
+        rbcflow::case::Overrides {
+            dx_m: Some(0.5e-6),
+            ..Default::default()
+        },
+    );
+    for streaming in [Streaming::InPlace, Streaming::TwoGrid] {
+        let mut sim = Simulation::<f64>::new(scene.clone());
+        sim.fluid_mut().set_streaming(streaming);
+        sim.advance(40);
+        let g = sim.scene().grid();
+        let n = g.nx * g.ny;
+        let (mut fx, mut fy, mut rows) = (vec![0.0; n], vec![0.0; n], vec![false; g.ny]);
+        let patches = sim.cells().unwrap().patches();
+        rbcflow::ib::add_patches(&g, &patches, |p| *p, &mut fx, &mut fy, &mut rows);
+        assert!(rows.contains(&true) && rows.contains(&false));
+        let field = FieldForce {
+            uniform: sim.force(),
+            fx: &fx,
+            fy: &fy,
+            base: 0,
+            rows: None,
+        };
+        let mut expect = Moments::zeros(n);
+        sim.fluid().moments(&field, &mut expect);
+        let got = sim.moments().clone();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&got.ux), bits(&expect.ux), "{streaming:?}: ux");
+        assert_eq!(bits(&got.uy), bits(&expect.uy), "{streaming:?}: uy");
+        assert_eq!(bits(&got.drho), bits(&expect.drho), "{streaming:?}: drho");
     }
 }
 

@@ -209,8 +209,10 @@ fn for_each_row(plan: &StreamPlan, f: impl Fn(usize, &RowPlan) + Sync) {
 
 /// Stream and collide one bulk run: node k pulls direction q from `s[q][k]` and writes its
 /// post-collision populations to `d[q][k]`. No wall links and no wrap-around, so every access
-/// is unit-stride.
+/// is unit-stride. `wanted`: whether the sink wants this run's velocities (where not, a
+/// uniform force takes the plain path, as in a cell-free step).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn stream_run<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
     s: &[&[T]; Q],
     d: [&mut [T]; Q],
@@ -219,11 +221,12 @@ fn stream_run<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
     coll: &C,
     force: &F,
     vel: &V,
+    wanted: bool,
 ) {
     for q in 0..Q {
         assert!(s[q].len() == len && d[q].len() == len);
     }
-    if let (Some((fx, fy)), true) = (force.uniform(), V::DISCARDS) {
+    if let (Some((fx, fy)), true) = (force.uniform(), V::DISCARDS || !wanted) {
         let [s0, s1, s2, s3, s4, s5, s6, s7, s8] = *s;
         let [d0, d1, d2, d3, d4, d5, d6, d7, d8] = d;
         uniform_run(
@@ -444,6 +447,7 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
         ..
     } = *a;
     let row_base = j * nx;
+    let wanted = vel.wants_row(j);
     for run in &row.bulk {
         let start = row_base + run.start as usize;
         let len = (run.end - run.start) as usize;
@@ -459,7 +463,7 @@ fn stream_row<T: Storage, C: Collision, F: BodyForce, V: VelocitySink>(
         let d: [&mut [T]; Q] = std::array::from_fn(|q| unsafe {
             std::slice::from_raw_parts_mut(out.ptr().add(q * stride + start), len)
         });
-        stream_run(&s, d, len, start, coll, force, vel);
+        stream_run(&s, d, len, start, coll, force, vel, wanted);
     }
     for e in &row.edge {
         let i = e.i as usize;
