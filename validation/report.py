@@ -372,6 +372,17 @@ def tables_stem(tau):
     return "paper_tables_dx0.25" + ("" if tau == "1" else f"_tau{tau}") + "_stretch6"
 
 
+def one_step_verdict(single):
+    """What the one-step-per-sweep ratios ("f64 0.96", ...) say about the bar."""
+    short = [x.split()[0] for x in single if float(x.split()[1]) < 1.0]
+    if not short:
+        return ": the kernel alone meets it too."
+    if len(short) == len(single):
+        return ": without fusing steps, which lbmpy's kernels do not do, it is not met."
+    return (f": without fusing steps, which lbmpy's kernels do not do, it is not met in "
+            f"{' or '.join(short)}.")
+
+
 def elapsed(md):
     """The "Wall time: N s (M min)" that paper_tables.py wrote into validation/MD, as the
     strings N and M, or None."""
@@ -612,10 +623,7 @@ def main():
         L += ["", "The bar (issue 4) is rbcflow at least as fast as lbmpy's AA kernel at 2048^2 "
               f"(ratios {', '.join(ratios)}): " + ("met" if met else "not met; see \"What falls "
               "short\" below") + (f". One step per sweep, as lbmpy runs (`channel_2048_onestep`), "
-              f"the ratios are {', '.join(single)}" + (
-                  ": the kernel alone meets it too." if all(float(x.split()[1]) >= 1.0
-                                                             for x in single)
-                  else ": without fusing steps, which lbmpy's kernels do not do, it is not met.")
+              f"the ratios are {', '.join(single)}" + one_step_verdict(single)
               if single else "."), ""]
     else:
         L += ["## Side by side with lbmpy", "", "lbmpy was not available when this report was "
@@ -652,15 +660,25 @@ def main():
         ib_s, fluid_s = step_s * hct["ib_fraction"], step_s * (1 - hct["ib_fraction"])
         nodes = 80 * 76
         need_s = 0.15 / 0.85 * fluid_s
+        spread = (hct.get("ib_phases_ns_per_node") or {}).get("spread")
+        alone = (f", and spreading alone, {spread:.1f} ns of the threads' time per node, is "
+                 f"{spread / hct['threads']:.1f} ns of wall time on {hct['threads']} threads, "
+                 + ("more than" if spread / hct['threads'] > need_s / nodes * 1e9
+                    else "a large part of") + " the whole budget" if spread else "")
         short.append(f"- `ib_fraction` for hct32_asym is {hct['ib_fraction']:.2f} (target 0.15): "
                      f"the cells' part of a step takes {ib_s * 1e3:.3f} ms ({ib_s / nodes * 1e9:.0f} "
-                     f"ns per membrane node on {hct['threads']} threads) against the fluid's "
+                     f"ns per membrane node on {hct['threads']} threads; the part inside the "
+                     "lattice pass, each row's force summed from the cells' patches, counted as "
+                     "its threads' time over their number) against the fluid's "
                      f"{fluid_s * 1e3:.3f} ms; the target needs {need_s / nodes * 1e9:.1f} ns per node. "
                      "Per node and step, the cosine kernel's 4 x 4 stencil is built, spread and "
                      "interpolated, and the membrane, wall and contact forces are summed"
-                     + (" (the phase table above: no phase dominates)" if phased else "") +
-                     "; profiles show these waiting on memory (80 cells' data are evicted by "
-                     "the lattice every step) and on divisions, not on vector width.")
+                     + (" (the phase table above: no phase dominates" + alone + ")" if phased else "")
+                     + ". Counting the lattice pass at its time before the rows' summing moved "
+                     "into it gives a larger share (0.61-0.65 in f64 in the README's A/B rounds). "
+                     "Prefetching the velocities the interpolation reads, and recomputing the "
+                     "stencils in the move instead of keeping them, were tried (2026-12-17) and "
+                     "gained nothing measurable.")
     e2e = load("end_to_end.json")
     if e2e and e2e["wall_s"] > 600:
         short.append(f"- End to end, the 18 Table 2-3 cases took {e2e['wall_s']:.0f} s "
