@@ -710,22 +710,19 @@ pub struct PatchForce<'a> {
 }
 
 impl BodyForce for PatchForce<'_> {
-    /// One node's force, summed from the patches as its row would be (for code that reads
-    /// nodes one at a time; the kernels go through [`Self::with_row`]).
+    /// One node's force, read from its row as [`Self::with_row`] sums it (for code that
+    /// reads nodes one at a time; it sums the whole row each call, and the kernels go through
+    /// `with_row` instead).
     fn at(&self, idx: usize) -> (f64, f64) {
-        let (j, i) = (idx / self.nx, idx % self.nx);
-        let (mut sx, mut sy) = (0.0, 0.0);
-        if self.rows[j] {
-            for p in self.patches.iter().filter(|p| p.rows().contains(&j)) {
-                let k = (i as i64 - p.i0).rem_euclid(self.nx as i64) as usize;
-                if k < p.width {
-                    let e = p.f[(j - p.j0) * p.width + k];
-                    sx += e[0];
-                    sy += e[1];
-                }
+        /// The force at one node of the row.
+        struct Node(usize);
+        impl RowTask for Node {
+            type Out = (f64, f64);
+            fn run<F: BodyForce>(self, force: &F) -> (f64, f64) {
+                force.at(self.0)
             }
         }
-        (self.uniform.fx + sx, self.uniform.fy + sy)
+        self.with_row(idx / self.nx, Node(idx))
     }
 
     fn with_row<K: RowTask>(&self, j: usize, task: K) -> K::Out {

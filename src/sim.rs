@@ -206,7 +206,6 @@ impl<T: Storage> Simulation<T> {
             };
             let vel = VelocityField::new(&mut ib.ux, &mut ib.uy).only_rows(&ib.rows);
             self.fluid.step_with(coll, &force, &vel);
-            drop(patches);
             let assembly_s = if timed {
                 let ns = (ib.row_ns.iter().zip(&ib.rows))
                     .filter(|(_, covered)| **covered)
