@@ -220,8 +220,14 @@ fn sample(b: &[(f64, f64, f64)], y: f64) -> Option<(f64, f64)> {
     gaps.sort_by(|x, z| x.total_cmp(z));
     let h = gaps[gaps.len() / 2];
     let k = b.partition_point(|p| p.0 < y);
-    if k < b.len() && (b[k].0 - y).abs() <= 1e-9 * h.max(1e-30) {
-        return Some((b[k].1, b[k].2));
+    // A node of B at y (to rounding) is taken as it is, whichever side of y it rounded to:
+    // the one below matters at the top of a run of nodes, where there is nothing above to
+    // interpolate towards (the node next to a wall).
+    let tol = 1e-9 * h.max(1e-30);
+    for i in [k, k.wrapping_sub(1)] {
+        if let Some(p) = b.get(i).filter(|p| (p.0 - y).abs() <= tol) {
+            return Some((p.1, p.2));
+        }
     }
     if k == 0 || k == b.len() {
         return None;
@@ -349,6 +355,26 @@ mod tests {
         assert_eq!(c.stations[0].points, 36);
         assert!((c.stations[0].max_rel - 0.1).abs() < 1e-12);
         assert!((c.stations[0].l2_rel - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_node_at_the_same_y_to_rounding_is_matched_next_to_a_wall_too() {
+        // A's nodes a rounding error above B's (as a reference written by another program
+        // has them): the node at the top of each run of B, with a wall gap or the box edge
+        // above it, must still be compared, not dropped.
+        let b = side(0.5, |y| y, Some((14.0, 16.0)));
+        let mut a = b.clone();
+        for p in a.profiles.values_mut().flatten() {
+            p.0 *= 1.0 + 4.0 * f64::EPSILON;
+        }
+        let c = compare(&a, &b, "a", "b");
+        assert_eq!(c.stations[0].points, 36, "{:?}", c.stations);
+        assert!(c.stations[0].max_rel < 1e-12);
+        // And a rounding error below B's nodes, for the bottom of each run.
+        for p in a.profiles.values_mut().flatten() {
+            p.0 *= 1.0 - 8.0 * f64::EPSILON;
+        }
+        assert_eq!(compare(&a, &b, "a", "b").stations[0].points, 36);
     }
 
     #[test]
