@@ -819,13 +819,15 @@ fn report_result(
                             s.wall_s,
                             s.fluid_mlups
                         );
-                        eprintln!(
-                            "flux        parent {:.4e}, upper {:.4e}, lower {:.4e} m^2/s; mass drift {:.2e}",
-                            s.flux_m2_s.parent,
-                            s.flux_m2_s.upper,
-                            s.flux_m2_s.lower,
-                            s.mass_drift_rel
-                        );
+                        if let Some(f) = &s.flux_m2_s {
+                            eprintln!(
+                                "flux        parent {:.4e}, upper {:.4e}, lower {:.4e} m^2/s; mass drift {:.2e}",
+                                f.parent,
+                                f.upper,
+                                f.lower,
+                                s.mass_drift_rel.unwrap_or(f64::NAN)
+                            );
+                        }
                     }
                 }
             }

@@ -724,15 +724,20 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         }
         Some(f)
     };
+    // A diverged state is not a flow to measure: no speed, no fluxes, nothing derived from
+    // them (`null` in summary.json), rather than zeros that read as a measurement.
     let (u_max_lat, fluxes) = match &field {
         Some(f) => {
             sim.update_moments();
             (
-                observe::max_speed_lat(sim.last_moments(), &sim.scene.geometry),
-                f.fluxes(&sim.scene.case.observe.flux),
+                finite(observe::max_speed_lat(
+                    sim.last_moments(),
+                    &sim.scene.geometry,
+                )),
+                Some(f.fluxes(&sim.scene.case.observe.flux)),
             )
         }
-        None => (f64::NAN, Default::default()),
+        None => (None, None),
     };
     let scene = sim.scene();
     let w = scene.geometry.widest_cross_section_m();
@@ -749,9 +754,9 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     if let Some((_, rows)) = &cells_summary {
         crate::output::cells::write_csv(&opts.out_dir.join("cells.csv"), rows)?;
     }
-    let ratios = match &cells_summary {
-        Some((cs, _)) => crate::output::cells::partition_ratios(&fluxes, cs),
-        None => Default::default(),
+    let ratios = match (&cells_summary, &fluxes) {
+        (Some((cs, _)), Some(f)) => crate::output::cells::partition_ratios(f, cs),
+        _ => Default::default(),
     };
     let summary = Summary {
         status,
@@ -771,12 +776,12 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             tau: scene.case.lattice.tau,
             collision: scene.case.lattice.collision.name().into(),
             precision: scene.case.lattice.precision.name().into(),
-            u_max_lat: finite_or_none(u_max_lat),
-            mach: finite_or_none(units::mach(u_max_lat)),
-            reynolds: finite_or_none(units.velocity_to_si(u_max_lat) * w / nu),
+            u_max_lat,
+            mach: u_max_lat.map(units::mach),
+            reynolds: u_max_lat.map(|u| units.velocity_to_si(u) * w / nu),
         },
         flux_m2_s: fluxes,
-        mass_drift_rel: finite_or_none(sim.mass_drift_rel()),
+        mass_drift_rel: finite(sim.mass_drift_rel()),
         steady_residual_per_s: residual.filter(|r| r.is_finite()),
         divergence: divergence.map(|(d, step, time_s, scheduled)| DivergenceSummary {
             step,
@@ -815,8 +820,8 @@ fn write_picture(
 }
 
 /// JSON has no NaN: values that are not finite are written as 0 and flagged by the status.
-fn finite_or_none(v: f64) -> f64 {
-    if v.is_finite() { v } else { 0.0 }
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
 }
 
 /// The run's summary, in its output directory.

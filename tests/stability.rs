@@ -158,6 +158,18 @@ fn assert_stopped_cleanly(o: &Output, out: &Path) -> serde_json::Value {
     );
     let (bad, _) = nonfinite_under(out);
     assert!(bad.is_empty(), "{bad:?}");
+    // The state it stopped in is no flow to measure: null, never zeros that read as one.
+    for k in ["u_max_lat", "mach", "reynolds"] {
+        assert!(s["lattice"][k].is_null(), "lattice.{k}: {s}");
+    }
+    assert!(s["flux_m2_s"].is_null(), "{s}");
+    for k in [
+        "flow_ratio",
+        "separation_efficiency",
+        "separation_efficiency_passed",
+    ] {
+        assert!(s.get(k).is_none(), "{k}: {s}");
+    }
     s
 }
 

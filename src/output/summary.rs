@@ -21,11 +21,12 @@ pub struct LatticeSummary {
     pub tau: f64,
     pub collision: String,
     pub precision: String,
-    /// Largest lattice speed at the end of the run.
-    pub u_max_lat: f64,
-    pub mach: f64,
+    /// Largest lattice speed at the end of the run; `null` when the run diverged (the state
+    /// it stopped in is not a flow to measure).
+    pub u_max_lat: Option<f64>,
+    pub mach: Option<f64>,
     /// `u_max w / nu`, with `w` the widest fluid cross-section of the geometry.
-    pub reynolds: f64,
+    pub reynolds: Option<f64>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -43,9 +44,10 @@ pub struct Summary {
     pub fluid_mlups: f64,
     pub threads: usize,
     pub lattice: LatticeSummary,
-    pub flux_m2_s: Fluxes,
-    /// `(M(t) - M(0)) / M(0)` over the fluid nodes.
-    pub mass_drift_rel: f64,
+    /// The fluxes at the end; `null` when the run diverged.
+    pub flux_m2_s: Option<Fluxes>,
+    /// `(M(t) - M(0)) / M(0)` over the fluid nodes; `null` where it is not finite.
+    pub mass_drift_rel: Option<f64>,
     /// Last relative velocity change per unit time (1/s), when it was measured.
     pub steady_residual_per_s: Option<f64>,
     /// Where and when a divergence was detected.
