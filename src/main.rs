@@ -409,7 +409,8 @@ struct ResumeArgs {
     /// Continue to this physical time (s) instead of the case's stop rule.
     #[arg(long, value_name = "SECONDS")]
     until: Option<f64>,
-    /// Keep writing checkpoints every this much physical time (s), and at the end.
+    /// Also write checkpoints every this much physical time (s). A resumed run that completes
+    /// always writes one at its end.
     #[arg(long, value_name = "SECONDS")]
     checkpoint_every: Option<f64>,
     /// Worker threads (default: all cores).
@@ -728,6 +729,29 @@ fn cmd_resume(a: ResumeArgs) -> ExitCode {
         Ok(s) => s,
         Err(e) => return input_error(&e),
     };
+    let dt = scene.units.dt_s;
+    let ck_time_s = ck.step as f64 * dt;
+    if let Some(t) = a.until
+        && t < ck_time_s - 0.5 * dt
+    {
+        return usage_error(&format!(
+            "--until {t:e} s is before the checkpoint's time ({ck_time_s:.6e} s): a resume only goes forward"
+        ));
+    }
+    // A checkpoint older than the directory's outputs (a run that went on without writing
+    // one at its end, as builds before this one did when resumed without
+    // --checkpoint-every): going on from it replaces what was written after it.
+    let summary_time_s = std::fs::read_to_string(a.dir.join(sim::SUMMARY_FILE))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["time_s"].as_f64());
+    if let Some(t) = summary_time_s.filter(|&t| t > ck_time_s + 0.5 * dt) {
+        eprintln!(
+            "warning: the checkpoint (t = {ck_time_s:.6e} s) is older than this directory's \
+             summary (t = {t:.6e} s); the outputs written after the checkpoint are replaced \
+             by this run's"
+        );
+    }
     let pool = match thread_pool(a.threads) {
         Ok(p) => p,
         Err(e) => return usage_error(&e),

@@ -518,7 +518,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             sim.restore(ck)
                 .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e))?;
             let r = &ck.run;
-            profiles = ProfileCsv::resume(&profiles_path, r.profiles_text.clone());
+            profiles = ProfileCsv::resume(&profiles_path, r.profiles_text.clone())?;
             vtk = VtkSeries::resume(&opts.out_dir, r.vtk_entries.clone(), r.vtk_snapshots)?;
             cfl = observe::CflAccumulator::from_samples(r.cfl_samples.clone());
             monitor = SteadyMonitor::from_state(r.monitor_prev.clone());
@@ -546,7 +546,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     let fluid_nodes = sim.scene.geometry.fluid_nodes() as f64;
     let start = Instant::now();
     let mut status = Status::Completed;
-    let reason: String;
+    let mut reason: String;
     // The divergence, its step and time, and whether one of the case's own checks found it.
     let mut divergence: Option<(Divergence, u64, f64, bool)> = None;
     let interrupted = || {
@@ -605,12 +605,15 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         sim.advance(next - now);
         let at = sim.steps();
 
-        let is_monitor = at.is_multiple_of(monitor_every) || at == end_step;
+        // The last step is checked like a monitor step; its own monitor sample, when it falls
+        // between the monitor's, waits until after the final checkpoint (below).
+        let is_monitor = at.is_multiple_of(monitor_every);
+        let is_last = at == end_step;
         let is_profile = profile_steps.binary_search(&at).is_ok();
         let is_vtk = vtk_steps.binary_search(&at).is_ok();
         let is_snapshot = snapshot_steps.binary_search(&at).is_ok();
         let mut done = false;
-        if is_monitor || is_profile || is_vtk || is_snapshot {
+        if is_monitor || is_last || is_profile || is_vtk || is_snapshot {
             let t = sim.time_s();
             if let Some(d) = sim.check() {
                 status = Status::Diverged;
@@ -652,7 +655,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             // state between monitor checks has not been checked: check it before saving. A
             // divergence found here is found at a step that only this run's checkpoints or
             // its interruption chose: a run without them finds it later, or not at all.
-            if !(is_monitor || is_profile || is_vtk || is_snapshot)
+            if !(is_monitor || is_last || is_profile || is_vtk || is_snapshot)
                 && let Some(d) = sim.check()
             {
                 status = Status::Diverged;
@@ -701,17 +704,40 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             break;
         }
     }
-    if status == Status::Completed && opts.checkpoint_every_s.is_some() {
+    if status == Status::Completed && (opts.checkpoint_every_s.is_some() || opts.resume.is_some()) {
         // Saved before the end-of-run extras below, so that a resumed run's outputs are the
-        // straight run's, row for row.
+        // straight run's, row for row. A resumed run always saves one: the directory's
+        // checkpoint then matches its outputs, and the next resume goes on from here.
         write_checkpoint(sim.checkpoint(loop_state!()))?;
+    }
+    let at = sim.steps();
+    if status == Status::Completed && at == end_step && !at.is_multiple_of(monitor_every) {
+        // The end's own monitor sample, between two of the monitor's: after the checkpoint,
+        // so a run resumed from it goes on as a straight run, which takes no sample here.
+        // (A run resumed at its end takes it again, as the straight run to this end did.)
+        let t = sim.time_s();
+        sim.update_moments();
+        residual = monitor.update(sim.last_moments(), t).or(residual);
+        sim.observe_shapes();
+        if let (Some(cells), Some(sec)) = (sim.cells(), &cfl_section) {
+            cfl.sample(t, cells, sec);
+        }
+        // A goal this sample reaches names the stop, as a monitor step's would.
+        match goal {
+            Goal::Steady(tol) if residual.is_some_and(|r| r < tol) => {
+                reason = "steady_state".into()
+            }
+            Goal::AllCellsPassed if sim.cells().is_some_and(|c| c.all_passed()) => {
+                reason = "all_cells_passed".into()
+            }
+            _ => {}
+        }
     }
     let wall_s = wall_before + start.elapsed().as_secs_f64();
     let wall_here_s = start.elapsed().as_secs_f64();
     let steps_here = sim.steps() - opts.resume.as_ref().map_or(0, |c| c.step);
     bar.finish_and_clear();
 
-    let at = sim.steps();
     let field = if status == Status::Diverged {
         None
     } else {

@@ -63,6 +63,106 @@ fn a_run_resumed_half_way_ends_bit_identical_to_a_straight_run() {
     }
 }
 
+/// A first leg that ends between two monitor samples (3.5e-5 s; the monitor samples every
+/// 1e-5 s): the checkpoint is the state a straight run passes through, so the monitor's
+/// observables (the steady-state residual, the cell-free layer's samples, the shapes) come out
+/// as the straight run's, not with the first leg's end sample added.
+#[test]
+fn a_run_split_between_monitor_samples_ends_with_the_straight_runs_observables() {
+    let (straight, split) = (tmp("mon_straight"), tmp("mon_split"));
+    assert!(run(&straight, "4e-5", "1", &[]).status.success());
+    let o = run(&split, "3.5e-5", "1", &["--checkpoint-every", "1e-5"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = resume(&split, "4e-5", &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (a, b) = (summary(&straight), summary(&split));
+    for k in [
+        "state_digest",
+        "steps",
+        "steady_residual_per_s",
+        "cells",
+        "flux_m2_s",
+    ] {
+        assert_eq!(a[k], b[k], "{k}");
+    }
+    for f in ["profiles.csv", "cells.csv"] {
+        let x = std::fs::read_to_string(straight.join(f)).unwrap();
+        let y = std::fs::read_to_string(split.join(f)).unwrap();
+        assert_eq!(x, y, "{f}");
+    }
+}
+
+/// A resumed run that completes leaves a checkpoint of its own end, without being asked, so the
+/// directory resumes from where it stands: a bare `resume` changes nothing, the next leg ends
+/// as a straight run does, and an `--until` before the checkpoint is refused.
+#[test]
+fn a_resumed_run_resumes_again_from_its_own_end() {
+    let (straight, split) = (tmp("again_straight"), tmp("again_split"));
+    assert!(run(&straight, "4e-5", "1", &[]).status.success());
+    let o = run(&split, "2e-5", "1", &["--checkpoint-every", "1e-5"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = resume(&split, "3e-5", &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let at_3 = summary(&split);
+    let profiles_3 = std::fs::read_to_string(split.join("profiles.csv")).unwrap();
+    // No --until: the stored case stops at 3e-5, where the checkpoint now is.
+    let o = rbcflow(&["resume", split.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let again = summary(&split);
+    for k in ["time_s", "steps", "state_digest"] {
+        assert_eq!(again[k], at_3[k], "{k}");
+    }
+    let profiles = std::fs::read_to_string(split.join("profiles.csv")).unwrap();
+    assert_eq!(profiles, profiles_3);
+    let o = resume(&split, "1e-5", &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("before the checkpoint"),
+        "{}",
+        stderr(&o)
+    );
+    let o = resume(&split, "4e-5", &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (a, b) = (summary(&straight), summary(&split));
+    assert_eq!(a["state_digest"], b["state_digest"]);
+    for f in ["profiles.csv", "cells.csv", "vtk/series.pvd"] {
+        let x = std::fs::read_to_string(straight.join(f)).unwrap();
+        let y = std::fs::read_to_string(split.join(f)).unwrap();
+        assert_eq!(x, y, "{f}");
+    }
+}
+
+/// A resumed run that diverges leaves what a straight run that diverges leaves: the first
+/// leg's end-of-run profile and snapshot, written after its checkpoint, are gone. The paper's
+/// membrane (k_b = 3e-13 J/m) over-stretches in this channel at about 0.4 ms.
+#[test]
+fn a_resumed_run_that_diverges_leaves_the_straight_runs_files() {
+    let (straight, split) = (tmp("div_straight"), tmp("div_split"));
+    let o = run(&straight, "1e-3", "1", &[]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let o = run(&split, "3e-4", "1", &["--checkpoint-every", "1e-4"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = resume(&split, "1e-3", &[]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let (a, b) = (summary(&straight), summary(&split));
+    for k in ["state_digest", "steps", "reason"] {
+        assert_eq!(a[k], b[k], "{k}");
+    }
+    let listing = |d: &Path| {
+        let mut v: Vec<String> = std::fs::read_dir(d.join("vtk"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v.extend(
+            ["profiles.csv", "cells.csv"]
+                .map(|f| format!("{f}: {:?}", std::fs::read_to_string(d.join(f)).ok())),
+        );
+        v
+    };
+    assert_eq!(listing(&straight), listing(&split));
+}
+
 /// The same with interpolated (Bouzidi) walls on curved ones, which the in-place kernel runs
 /// by having each row set its interpolated links' populations (found wherever the AA pattern
 /// left them) before its update, checkpointed after an odd step count (73): the resumed run

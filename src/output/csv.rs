@@ -22,11 +22,19 @@ impl ProfileCsv {
     }
 
     /// Continue a file whose text so far is `text` (header included), from a checkpoint.
-    pub fn resume(path: &Path, text: String) -> Self {
-        ProfileCsv {
+    /// Puts the file back as it was then at once (absent if no rows had been written): rows
+    /// the run wrote after the checkpoint (its end-of-run profile, for one) go, however the
+    /// resumed run ends.
+    pub fn resume(path: &Path, text: String) -> io::Result<Self> {
+        if text.lines().nth(1).is_some() {
+            super::atomic_write(path, text.as_bytes())?;
+        } else if path.exists() {
+            std::fs::remove_file(path)?;
+        }
+        Ok(ProfileCsv {
             path: path.to_path_buf(),
             text,
-        }
+        })
     }
 
     /// Everything written so far, header included.

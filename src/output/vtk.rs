@@ -136,7 +136,10 @@ impl VtkSeries {
     }
 
     /// Continue a series from a checkpoint: the entries and snapshot count written so far.
-    /// Rewrites `series.pvd` to list exactly those.
+    /// Rewrites `series.pvd` to list exactly those, and removes the snapshots numbered from
+    /// `snapshots` on (what the run wrote after the checkpoint, at its end for one), so that
+    /// the directory holds what a straight run to this point would, however the resumed run
+    /// ends.
     pub fn resume(
         out_dir: &Path,
         entries: Vec<(f64, u32, String)>,
@@ -146,6 +149,19 @@ impl VtkSeries {
         s.entries = entries;
         s.snapshots = snapshots;
         s.write_pvd()?;
+        for e in std::fs::read_dir(&s.dir)? {
+            let name = e?.file_name();
+            let Some(name) = name.to_str() else { continue };
+            let number = ["fluid_", "cells_"]
+                .iter()
+                .find_map(|p| name.strip_prefix(p))
+                .and_then(|r| r.strip_suffix(".vti").or_else(|| r.strip_suffix(".vtp")))
+                .filter(|n| n.len() == 6)
+                .and_then(|n| n.parse::<usize>().ok());
+            if number.is_some_and(|k| k >= snapshots) {
+                std::fs::remove_file(s.dir.join(name))?;
+            }
+        }
         Ok(s)
     }
 
