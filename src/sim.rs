@@ -493,6 +493,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     }
 
     let snapshot_steps = steps_at(&scene.case.output.snapshot_times_s, dt);
+    let picture_decimals = picture_decimals(&snapshot_steps, dt);
     let checkpoint_every = opts.checkpoint_every_s.map(|s| units.steps_for(s).max(1));
     let title = scene.case.name.clone();
     let cfl_section =
@@ -638,7 +639,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
                 // check() above has just computed the moments of this step.
                 let field = sim.last_flow_field();
                 if is_snapshot {
-                    write_picture(&opts.out_dir, &field, sim.cells(), &title)?;
+                    write_picture(&opts.out_dir, &field, sim.cells(), &title, picture_decimals)?;
                 }
                 if is_profile {
                     profiles.append(&field.profiles(&sim.scene.case.observe.stations))?;
@@ -829,23 +830,40 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     Ok(summary)
 }
 
+/// A snapshot's file name, `t_<time in ms>ms.png`, the time with `decimals` decimals.
+fn picture_name(time_s: f64, decimals: usize) -> String {
+    format!("t_{:0w$.decimals$}ms.png", time_s * 1e3, w = decimals + 4)
+}
+
+/// The fewest decimals (4 at least) that give the snapshots at `steps` distinct file names,
+/// so that no picture overwrites another.
+fn picture_decimals(steps: &[u64], dt_s: f64) -> usize {
+    (4..=12)
+        .find(|&d| {
+            let names: std::collections::BTreeSet<String> = steps
+                .iter()
+                .map(|&s| picture_name(s as f64 * dt_s, d))
+                .collect();
+            names.len() == steps.len()
+        })
+        .unwrap_or(12)
+}
+
 /// `DIR/snapshots/t_<time in ms>ms.png`: speed, walls and cell outlines.
 fn write_picture(
     dir: &std::path::Path,
     field: &FlowField,
     cells: Option<&CellSystem>,
     title: &str,
+    decimals: usize,
 ) -> io::Result<()> {
     let sub = dir.join("snapshots");
     std::fs::create_dir_all(&sub)?;
     let bytes = crate::output::png::render_snapshot(field, cells, title)?;
-    crate::output::atomic_write(
-        &sub.join(format!("t_{:08.4}ms.png", field.time_s * 1e3)),
-        &bytes,
-    )
+    crate::output::atomic_write(&sub.join(picture_name(field.time_s, decimals)), &bytes)
 }
 
-/// JSON has no NaN: values that are not finite are written as 0 and flagged by the status.
+/// JSON has no NaN: a value that is not finite is written as `null`.
 fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
 }
@@ -856,4 +874,27 @@ pub const SUMMARY_FILE: &str = "summary.json";
 pub fn write_summary(dir: &std::path::Path, s: &Summary) -> io::Result<()> {
     let text = serde_json::to_string_pretty(s).map_err(io::Error::other)?;
     crate::output::atomic_write(&dir.join(SUMMARY_FILE), text.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn snapshot_names_keep_four_decimals_and_never_collide() {
+        let dt = 8.6806e-9;
+        assert_eq!(picture_name(0.5e-3, 4), "t_000.5000ms.png");
+        let usual = steps_at(&[0.5e-3, 1e-3, 2e-3], dt);
+        assert_eq!(picture_decimals(&usual, dt), 4);
+        // 1e-5 and 1.002e-5 s are two steps apart, and both read 0.0100 ms at four decimals.
+        let close = steps_at(&[1.0e-5, 1.002e-5], dt);
+        assert_eq!(close.len(), 2);
+        let d = picture_decimals(&close, dt);
+        assert!(d > 4);
+        let names: Vec<String> = close
+            .iter()
+            .map(|&s| picture_name(s as f64 * dt, d))
+            .collect();
+        assert_ne!(names[0], names[1]);
+    }
 }
