@@ -256,6 +256,35 @@ impl Overrides {
             case.lattice.boundary = b;
         }
     }
+
+    /// An override that makes no sense for `case` (a kernel for a case without cells), as an
+    /// error naming the flag.
+    pub fn check(&self, case: &Case) -> Result<(), InputError> {
+        if self.kernel.is_some() && case.cells.is_none() {
+            return Err(InputError {
+                origin: "command line".into(),
+                location: "--kernel".into(),
+                message: "the case has no cells, so it has no IB kernel to set".into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// `e`, found in a case these overrides changed, blamed on the flag that set the field it
+    /// names: the value came from the command line, not from the file.
+    pub fn blame(&self, e: InputError) -> InputError {
+        let flag = match e.location.as_str() {
+            "lattice.dx_m" if self.dx_m.is_some() => "--dx",
+            "lattice.tau" if self.tau.is_some() => "--tau",
+            "stop.end_s" if self.until_s.is_some() => "--until",
+            _ => return e,
+        };
+        InputError {
+            origin: format!("command line (overriding {})", e.origin),
+            location: flag.into(),
+            message: e.message,
+        }
+    }
 }
 
 /// A problem with the input, naming where it is.
@@ -630,8 +659,9 @@ impl Scene {
     /// Load, override and validate in one go.
     pub fn load(path: &Path, overrides: &Overrides) -> Result<Scene, InputError> {
         let mut case = Case::load(path)?;
+        overrides.check(&case)?;
         overrides.apply(&mut case);
-        Scene::new(case, &path.display().to_string())
+        Scene::new(case, &path.display().to_string()).map_err(|e| overrides.blame(e))
     }
 
     pub fn grid(&self) -> Grid {

@@ -92,7 +92,12 @@ struct SweepArgs {
     #[arg(long, value_name = "N")]
     ensemble: Option<usize>,
     /// Largest shift of each cell's start position for --ensemble (m).
-    #[arg(long, value_name = "M", default_value_t = 0.05e-6)]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        value_name = "M",
+        default_value_t = 0.05e-6
+    )]
     perturb: f64,
     /// Everything `run` accepts, applied to every point; `--threads` is the total, shared
     /// out as threads / jobs per point (at least 1; default: all cores).
@@ -109,7 +114,12 @@ struct ShapeArgs {
     #[arg(long, default_value_t = 76)]
     nodes: usize,
     /// Radius of the starting circle (m).
-    #[arg(long, value_name = "M", default_value_t = 2.8e-6)]
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        value_name = "M",
+        default_value_t = 2.8e-6
+    )]
     radius: f64,
     /// Output CSV (columns x_m,y_m).
     #[arg(long, value_name = "FILE.csv")]
@@ -305,10 +315,10 @@ enum PrecisionArg {
 #[derive(Args, Clone)]
 struct OverrideArgs {
     /// Lattice spacing (m).
-    #[arg(long, value_name = "M")]
+    #[arg(long, allow_negative_numbers = true, value_name = "M")]
     dx: Option<f64>,
     /// Relaxation time (> 0.5).
-    #[arg(long, value_name = "T")]
+    #[arg(long, allow_negative_numbers = true, value_name = "T")]
     tau: Option<f64>,
     #[arg(long)]
     collision: Option<CollisionArg>,
@@ -321,7 +331,7 @@ struct OverrideArgs {
     #[arg(long)]
     boundary: Option<BoundaryArg>,
     /// Stop at this physical time (s) instead of the case's stop rule.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, allow_negative_numbers = true, value_name = "SECONDS")]
     until: Option<f64>,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N")]
@@ -370,7 +380,7 @@ struct RunArgs {
     #[arg(long)]
     quiet: bool,
     /// Write DIR/checkpoint.bin every this much physical time (s), and at the end.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, allow_negative_numbers = true, value_name = "SECONDS")]
     checkpoint_every: Option<f64>,
     #[command(flatten)]
     over: OverrideArgs,
@@ -407,11 +417,11 @@ struct ResumeArgs {
     /// Directory of an earlier run, holding checkpoint.bin.
     dir: PathBuf,
     /// Continue to this physical time (s) instead of the case's stop rule.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, allow_negative_numbers = true, value_name = "SECONDS")]
     until: Option<f64>,
     /// Also write checkpoints every this much physical time (s). A resumed run that completes
     /// always writes one at its end.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, allow_negative_numbers = true, value_name = "SECONDS")]
     checkpoint_every: Option<f64>,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N")]

@@ -225,17 +225,31 @@ fn bad_input_is_refused_before_anything_is_written() {
         out.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(2));
-    let o = rbcflow(&[
-        "run",
-        common::case_path("poiseuille.ron").to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--tau",
-        "0.45",
-    ]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("lattice.tau"));
-    assert!(!out.exists());
+    // A bad value from the command line is blamed on its flag, not on a field of the file
+    // (which may not even hold it: this case stops at a steady state, not at an end_s).
+    let case = common::case_path("poiseuille.ron");
+    for (flag, value) in [
+        ("--tau", "0.45"),
+        ("--until", "0"),
+        ("--dx", "-1"),
+        ("--kernel", "roma3"),
+    ] {
+        let o = rbcflow(&[
+            "run",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            flag,
+            value,
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{flag}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(
+            e.contains("command line") && e.contains(&format!("{flag}: ")),
+            "{flag}: {e}"
+        );
+        assert!(!out.exists());
+    }
 }
 
 #[test]
