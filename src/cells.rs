@@ -288,6 +288,9 @@ pub struct CellSystem {
     pub box_length_m: f64,
     pub x0_m: f64,
     pub station: BranchStation,
+    /// The cells placed off their spot on their file's line (README, "Placement"): the cell
+    /// and how far it was moved `(along x, along y)` in m, to clear a wall or another cell.
+    pub placement_moves_m: Vec<(usize, [f64; 2])>,
     /// Whether every cell's `stencils` match its current positions.
     stencils_fresh: bool,
     /// Bounding boxes and a copy of every cell's nodes, for contact (scratch, reused every
@@ -513,6 +516,7 @@ impl CellSystem {
             0.0
         };
         let mut cells: Vec<Cell> = Vec::new();
+        let mut placement_moves_m = Vec::new();
         for (fi, f) in spec.files.iter().enumerate() {
             let shape = shapes.get(f.nodes, f.radius_m, f.reduced_area).clone();
             if !shape.converged {
@@ -543,6 +547,9 @@ impl CellSystem {
                             .iter()
                             .all(|c| !closer_than(&pos, &c.pos, clearance.max(g.dx_m), l));
                         if wall_ok && cells_ok {
+                            if tried > 0.0 || dy != 0.0 {
+                                placement_moves_m.push((id, [tried, dy * 1e-6]));
+                            }
                             placed = Some(pos);
                             break 'scan;
                         }
@@ -604,6 +611,7 @@ impl CellSystem {
             box_length_m: l,
             x0_m: g.origin_m.0,
             station,
+            placement_moves_m,
             stencils_fresh: false,
             snapshot_fresh: false,
             boxes: vec![],

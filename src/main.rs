@@ -531,12 +531,29 @@ fn describe(scene: &Scene, est: &Estimate) -> String {
             c.kernel.name(),
             100.0 * c.cell_area_m2() / scene.geometry.fluid_area_m2()
         );
+        if !c.placement_moves_m.is_empty() {
+            s += &format!(
+                "placement   {} of {} cells moved off their file's line to clear a wall or another \
+                 cell, by up to {:.2} um (README, \"Placement\")\n",
+                c.placement_moves_m.len(),
+                c.cells.len(),
+                largest_move_m(c) * 1e6
+            );
+        }
     }
     s += &rbcflow::accuracy::describe(scene);
     for w in &scene.warnings {
         s += &format!("warning     {w}\n");
     }
     s
+}
+
+/// The longest of the placement's moves (m), 0 when none was moved.
+fn largest_move_m(c: &rbcflow::cells::CellSystem) -> f64 {
+    c.placement_moves_m
+        .iter()
+        .map(|(_, d)| d[0].hypot(d[1]))
+        .fold(0.0, f64::max)
 }
 
 fn cmd_info(a: InfoArgs) -> ExitCode {
@@ -555,6 +572,16 @@ fn cmd_info(a: InfoArgs) -> ExitCode {
             "trt_magic": scene.case.lattice.trt_magic,
             "precision": scene.case.lattice.precision.name(),
             "force_lat": scene.force_lat,
+            "boundary": scene.case.lattice.boundary.name(),
+            "stop": scene.case.stop,
+            "cells": scene.cells.as_ref().map(|c| serde_json::json!({
+                "count": c.cells.len(),
+                "membrane_nodes": c.node_count(),
+                "kernel": c.kernel.name(),
+                "hematocrit": c.cell_area_m2() / scene.geometry.fluid_area_m2(),
+                "moved_at_placement": c.placement_moves_m.len(),
+                "largest_placement_move_m": largest_move_m(c),
+            })),
             "estimate": est,
             "expected_error": rbcflow::accuracy::expected(&scene),
             "warnings": scene.warnings,

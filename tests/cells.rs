@@ -138,6 +138,26 @@ fn cells_overlapping_walls_are_refused() {
     );
 }
 
+/// A cell within reach of the scan's offsets is moved, and the move is recorded (the listing
+/// of `run` and `info` reports it): 0.5 um off the wall, it goes 4 um up; on the centreline,
+/// nothing moves.
+#[test]
+fn a_moved_cell_is_recorded() {
+    let placed = |y_m: f64| {
+        let mut case = common::case("single_cell_channel.ron");
+        case.lattice.dx_m = 0.5e-6;
+        case.cells.as_mut().unwrap().files[0].y_m = y_m;
+        let scene = Scene::new(case, "moved.ron").unwrap();
+        scene.cells.unwrap().placement_moves_m
+    };
+    assert!(placed(20e-6).is_empty());
+    let moves = placed(10.5e-6);
+    assert_eq!(moves.len(), 1, "{moves:?}");
+    let (id, [mx, my]) = moves[0];
+    assert_eq!((id, mx), (0, 0.0));
+    assert!(my > 3e-6 && my <= 5e-6, "{my}");
+}
+
 /// Run `f` on the hct44 case (symmetric, 44 cells, dx 0.5 um) in a pool of `threads`.
 fn with_hct44<R: Send>(threads: usize, f: impl FnOnce(Simulation<f64>) -> R + Send) -> R {
     let pool = rayon::ThreadPoolBuilder::new()
