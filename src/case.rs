@@ -576,6 +576,26 @@ impl Scene {
                     format!("{} m lies outside the box in x", s.x_m),
                 ));
             }
+            // The name is a column of profiles.csv, which `compare` matches stations by.
+            let bad = |c: char| c == ',' || c == '"' || c.is_control();
+            if s.name.is_empty() || s.name.chars().any(bad) {
+                return Err(err(
+                    &format!("observe.stations[{k}].name"),
+                    format!(
+                        "{:?}: a station needs a name without commas, quotes or line breaks",
+                        s.name
+                    ),
+                ));
+            }
+            if case.observe.stations[..k].iter().any(|o| o.name == s.name) {
+                return Err(err(
+                    &format!("observe.stations[{k}].name"),
+                    format!(
+                        "{:?} names an earlier station too: names must differ",
+                        s.name
+                    ),
+                ));
+            }
         }
         for (loc, v) in [
             ("observe.flux.parent_x_m", case.observe.flux.parent_x_m),

@@ -73,6 +73,8 @@ fn run_writes_summary_profiles_and_vtk() {
     }
     assert_eq!(s["lattice"]["collision"], "trt");
     assert_eq!(s["lattice"]["precision"], "f64");
+    assert_eq!(s["lattice"]["trt_magic"], 0.1875);
+    assert!(s["lattice"]["boundary"].is_string());
     // Q = G H^3 / (12 mu) = 6.667e-7 m^2/s; the node sum of the exact parabola is higher by
     // dx^2 / (2 H^2) = 1.25e-3 at dx = 1 um.
     let q = s["flux_m2_s"]["parent"].as_f64().unwrap();
@@ -202,6 +204,19 @@ fn bad_input_is_refused_before_anything_is_written() {
                 "monitor: (max_stretch: 0.5),\n    stop: SteadyState(",
             ),
             "monitor.max_stretch",
+        ),
+        (
+            "station_comma.ron",
+            poiseuille_text().replace("name: \"parent\"", "name: \"par,ent\""),
+            "observe.stations[0].name",
+        ),
+        (
+            "station_twice.ron",
+            poiseuille_text().replace(
+                "stations: [(name: \"parent\", x_m: 0.5e-6)]",
+                "stations: [(name: \"parent\", x_m: 0.5e-6), (name: \"parent\", x_m: 0.25e-6)]",
+            ),
+            "observe.stations[1].name",
         ),
         (
             "missing.ron",

@@ -98,6 +98,7 @@ pub fn summarize(
     let transits: Vec<f64> = rows.iter().filter_map(|r| r.transit_velocity_m_s).collect();
     CellsSummary {
         count: rows.len(),
+        kernel: cells.kernel.name().into(),
         upper,
         lower,
         pending: rows.len() - upper - lower,
@@ -145,6 +146,7 @@ mod tests {
     fn cells(upper: usize, lower: usize, pending: usize) -> CellsSummary {
         CellsSummary {
             count: upper + lower + pending,
+            kernel: "cosine".into(),
             upper,
             lower,
             pending,

@@ -20,7 +20,11 @@ pub struct LatticeSummary {
     pub dt_s: f64,
     pub tau: f64,
     pub collision: String,
+    /// TRT's magic parameter Lambda (unused by BGK).
+    pub trt_magic: f64,
     pub precision: String,
+    /// Wall rule: `halfway` or `bouzidi`.
+    pub boundary: String,
     /// Largest lattice speed at the end of the run; `null` when the run diverged (the state
     /// it stopped in is not a flow to measure).
     pub u_max_lat: Option<f64>,
@@ -80,6 +84,8 @@ pub struct Summary {
 #[derive(Clone, Debug, Serialize)]
 pub struct CellsSummary {
     pub count: usize,
+    /// The IB kernel the run used (`cosine`, `peskin4`, `roma3`, `linear2`).
+    pub kernel: String,
     /// Cells whose first passage through the branch station was above the island centre.
     pub upper: usize,
     pub lower: usize,
