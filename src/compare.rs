@@ -33,6 +33,8 @@ impl Fluxes {
 #[derive(Clone, Debug, Default)]
 pub struct Side {
     pub profiles: Profiles,
+    /// Each station's x (m), where the file has an `x_m` column.
+    pub station_x_m: BTreeMap<String, f64>,
     pub fluxes: Option<Fluxes>,
     /// The time the profiles are from, when the file has one.
     pub time_s: Option<f64>,
@@ -73,11 +75,23 @@ pub struct Comparison {
     pub stations: Vec<StationDiff>,
     /// Stations in only one of the two.
     pub unmatched_stations: Vec<String>,
+    /// What makes the two sides unlike: a station of one name at other x (more than 1 um
+    /// apart: more than two runs' nearest columns differ at any dx up to 2 um). The times
+    /// are in `time_a_s` and `time_b_s`.
+    pub warnings: Vec<String>,
     pub fluxes: Option<FluxDiff>,
 }
 
-/// Parse a profiles CSV (header names the columns; `time_s` optional), keeping the last time.
-pub fn parse_profiles(text: &str, origin: &str) -> Result<(Profiles, Option<f64>), String> {
+/// A profiles CSV as read: the rows of the last time, that time, and each station's x.
+pub struct ParsedProfiles {
+    pub profiles: Profiles,
+    pub time_s: Option<f64>,
+    pub station_x_m: BTreeMap<String, f64>,
+}
+
+/// Parse a profiles CSV (header names the columns; `time_s` and `x_m` optional), keeping the
+/// last time.
+pub fn parse_profiles(text: &str, origin: &str) -> Result<ParsedProfiles, String> {
     let mut lines = text.lines();
     let header = lines.next().ok_or(format!("{origin}: empty file"))?;
     let cols: Vec<&str> = header.split(',').map(|c| c.trim()).collect();
@@ -90,6 +104,8 @@ pub fn parse_profiles(text: &str, origin: &str) -> Result<(Profiles, Option<f64>
         need("uy_m_s")?,
     );
     let it = find("time_s");
+    let ix = find("x_m");
+    let mut station_x_m = BTreeMap::new();
     let mut rows = Vec::new();
     for (n, line) in lines.enumerate() {
         if line.trim().is_empty() {
@@ -111,6 +127,9 @@ pub fn parse_profiles(text: &str, origin: &str) -> Result<(Profiles, Option<f64>
             .get(ist)
             .ok_or(format!("{origin}: line {}: too few columns", n + 2))?
             .to_string();
+        if let Some(i) = ix {
+            station_x_m.insert(station.clone(), num(i)?);
+        }
         rows.push((t, station, num(iy)?, num(iux)?, num(iuy)?));
     }
     let last = rows
@@ -130,7 +149,11 @@ pub fn parse_profiles(text: &str, origin: &str) -> Result<(Profiles, Option<f64>
     if out.is_empty() {
         return Err(format!("{origin}: no profile rows"));
     }
-    Ok((out, last))
+    Ok(ParsedProfiles {
+        profiles: out,
+        time_s: last,
+        station_x_m,
+    })
 }
 
 /// Read fluxes from a summary-like JSON (`flux_m2_s {..}` or top-level keys).
@@ -150,7 +173,11 @@ pub fn load_side(dir: &Path) -> Result<Side, String> {
     }
     let p = dir.join("profiles.csv");
     let text = std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()))?;
-    let (profiles, time_s) = parse_profiles(&text, &p.display().to_string())?;
+    let ParsedProfiles {
+        profiles,
+        time_s,
+        station_x_m,
+    } = parse_profiles(&text, &p.display().to_string())?;
     let s = dir.join(crate::sim::SUMMARY_FILE);
     let fluxes = match std::fs::read_to_string(&s) {
         Ok(t) => {
@@ -162,6 +189,7 @@ pub fn load_side(dir: &Path) -> Result<Side, String> {
     };
     Ok(Side {
         profiles,
+        station_x_m,
         fluxes,
         time_s,
     })
@@ -171,7 +199,11 @@ pub fn load_side(dir: &Path) -> Result<Side, String> {
 /// that, from a JSON beside it (`X.json` for `X.csv`, or `X.json` for `X_profiles.csv`).
 pub fn load_reference(csv: &Path, fluxes: Option<&Path>) -> Result<Side, String> {
     let text = std::fs::read_to_string(csv).map_err(|e| format!("{}: {e}", csv.display()))?;
-    let (profiles, time_s) = parse_profiles(&text, &csv.display().to_string())?;
+    let ParsedProfiles {
+        profiles,
+        time_s,
+        station_x_m,
+    } = parse_profiles(&text, &csv.display().to_string())?;
     let guesses: Vec<std::path::PathBuf> = match fluxes {
         Some(f) => vec![f.to_path_buf()],
         None => {
@@ -202,6 +234,7 @@ pub fn load_reference(csv: &Path, fluxes: Option<&Path>) -> Result<Side, String>
     }
     Ok(Side {
         profiles,
+        station_x_m,
         fluxes: found,
         time_s,
     })
@@ -299,6 +332,15 @@ pub fn compare(a: &Side, b: &Side, name_a: &str, name_b: &str) -> Comparison {
         }),
         _ => None,
     };
+    let warnings: Vec<String> = a
+        .station_x_m
+        .iter()
+        .filter_map(|(st, xa)| {
+            let xb = b.station_x_m.get(st)?;
+            ((xa - xb).abs() > 1e-6)
+                .then(|| format!("station {st} is at x = {xa:.4e} m in A and {xb:.4e} m in B"))
+        })
+        .collect();
     Comparison {
         a: name_a.into(),
         b: name_b.into(),
@@ -307,6 +349,7 @@ pub fn compare(a: &Side, b: &Side, name_a: &str, name_b: &str) -> Comparison {
         u_scale_m_s: u_scale,
         stations,
         unmatched_stations: unmatched,
+        warnings,
         fluxes,
     }
 }
@@ -325,11 +368,12 @@ mod tests {
             }
             text += &format!("mid,0,{y},{},0\n", f(y));
         }
-        let (profiles, t) = parse_profiles(&text, "test").unwrap();
+        let p = parse_profiles(&text, "test").unwrap();
         Side {
-            profiles,
+            profiles: p.profiles,
+            station_x_m: p.station_x_m,
             fluxes: None,
-            time_s: t,
+            time_s: p.time_s,
         }
     }
 
@@ -380,9 +424,23 @@ mod tests {
     #[test]
     fn the_last_time_is_the_one_compared() {
         let text = "time_s,station,x_m,y_m,ux_m_s,uy_m_s\n1,mid,0,1,5,0\n2,mid,0,1,7,0\n";
-        let (p, t) = parse_profiles(text, "t").unwrap();
-        assert_eq!(t, Some(2.0));
-        assert_eq!(p["mid"], vec![(1.0, 7.0, 0.0)]);
+        let p = parse_profiles(text, "t").unwrap();
+        assert_eq!(p.time_s, Some(2.0));
+        assert_eq!(p.profiles["mid"], vec![(1.0, 7.0, 0.0)]);
         assert!(parse_profiles("time_s,station\n", "t").is_err());
+    }
+
+    #[test]
+    fn a_station_at_other_x_is_warned_about() {
+        let a = side(1.0, |y| y, None);
+        let mut b = a.clone();
+        assert!(compare(&a, &b, "a", "b").warnings.is_empty());
+        // Half a micrometre: two runs' nearest columns can be that far apart.
+        b.station_x_m.insert("mid".into(), 0.5e-6);
+        assert!(compare(&a, &b, "a", "b").warnings.is_empty());
+        b.station_x_m.insert("mid".into(), 20e-6);
+        let w = compare(&a, &b, "a", "b").warnings;
+        assert_eq!(w.len(), 1);
+        assert!(w[0].contains("station mid"), "{w:?}");
     }
 }

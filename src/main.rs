@@ -711,6 +711,9 @@ fn cmd_compare(a: CompareArgs) -> ExitCode {
     if !c.unmatched_stations.is_empty() {
         println!("unmatched   {}", c.unmatched_stations.join(", "));
     }
+    for w in &c.warnings {
+        println!("warning     {w}");
+    }
     match &c.fluxes {
         Some(f) => {
             println!(
