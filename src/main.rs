@@ -511,7 +511,8 @@ fn describe(scene: &Scene, est: &Estimate) -> String {
         scene.case.drive.pressure_gradient_pa_m, scene.force_lat
     );
     s += &format!(
-        "estimate    u_max = {:.4} m/s = {:.3e} lattice, Mach = {:.4}, Re = {:.3}\n",
+        "estimate    u_max <= {:.4} m/s = {:.3e} lattice, Mach <= {:.4}, Re <= {:.3} (plane Poiseuille \
+         in the widest cross-section: an upper bound)\n",
         est.u_max_m_s, est.u_max_lat, est.mach, est.reynolds
     );
     s += &format!("stop        {stop}\n");
