@@ -623,11 +623,8 @@ impl CellSystem {
         for c in &mut sys.cells {
             c.crossings = sys_crossings(c.centroid()[0], station.x_m, l);
         }
-        if let Some(e) = sys.check_walls() {
-            return Err(format!("initial placement: {e}"));
-        }
-        if let Some(e) = sys.check_overlap() {
-            return Err(format!("initial placement: {e}"));
+        if let Some(e) = sys.check_walls().or_else(|| sys.check_overlap()) {
+            return Err(format!("initial placement: {}", e.reason));
         }
         Ok(sys)
     }
@@ -897,56 +894,77 @@ impl CellSystem {
         self.cells.iter().all(|c| c.first_branch.is_some())
     }
 
-    /// The first membrane node found inside a wall, as a message.
-    pub fn check_walls(&self) -> Option<String> {
+    /// `p` with its x wrapped into the box.
+    fn in_box(&self, p: [f64; 2]) -> [f64; 2] {
+        [
+            self.x0_m + (p[0] - self.x0_m).rem_euclid(self.box_length_m),
+            p[1],
+        ]
+    }
+
+    /// The first membrane node found inside a wall.
+    pub fn check_walls(&self) -> Option<CellFault> {
         for c in &self.cells {
             for (k, p) in c.pos.iter().enumerate() {
                 if !(p[0].is_finite() && p[1].is_finite()) {
-                    return Some(format!("cell {} node {k} has a non-finite position", c.id));
+                    return Some(CellFault {
+                        reason: format!("cell {} node {k} has a non-finite position", c.id),
+                        at_m: None,
+                    });
                 }
                 let (y_lo, y_hi) = self.wall.y_range_m();
                 if p[1] <= y_lo || p[1] >= y_hi {
-                    return Some(format!(
-                        "cell {} node {k} at y = {:.4e} m is inside a wall: outside the box \
-                         ({y_lo:.4e} to {y_hi:.4e} m), whose y edges are walls",
-                        c.id, p[1]
-                    ));
+                    return Some(CellFault {
+                        reason: format!(
+                            "cell {} node {k} at y = {:.4e} m is inside a wall: outside the box \
+                             ({y_lo:.4e} to {y_hi:.4e} m), whose y edges are walls",
+                            c.id, p[1]
+                        ),
+                        at_m: Some(self.in_box(*p)),
+                    });
                 }
                 let (d, _) = self.wall.at(p[0], p[1]);
                 if d <= 0.0 {
-                    return Some(format!(
-                        "cell {} node {k} at ({:.4e}, {:.4e}) m is inside a wall",
-                        c.id,
-                        self.x0_m + (p[0] - self.x0_m).rem_euclid(self.box_length_m),
-                        p[1]
-                    ));
+                    let at = self.in_box(*p);
+                    return Some(CellFault {
+                        reason: format!(
+                            "cell {} node {k} at ({:.4e}, {:.4e}) m is inside a wall",
+                            c.id, at[0], at[1]
+                        ),
+                        at_m: Some(at),
+                    });
                 }
             }
         }
         None
     }
 
-    /// Springs stretched beyond `factor` times their rest length, as a message.
-    pub fn check_stretch(&self, factor: f64) -> Option<String> {
+    /// A spring stretched beyond `factor` times its rest length (placed at its middle).
+    pub fn check_stretch(&self, factor: f64) -> Option<CellFault> {
         for c in &self.cells {
             let n = c.pos.len();
             for i in 0..n {
                 let (a, b) = (c.pos[i], c.pos[(i + 1) % n]);
                 let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
                 if len > factor * c.params.l0_m {
-                    return Some(format!(
-                        "cell {} spring {i} over-stretched: {:.2} x its rest length",
-                        c.id,
-                        len / c.params.l0_m
-                    ));
+                    let mid = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+                    return Some(CellFault {
+                        reason: format!(
+                            "cell {} spring {i} over-stretched: {:.2} x its rest length",
+                            c.id,
+                            len / c.params.l0_m
+                        ),
+                        at_m: mid.iter().all(|v| v.is_finite()).then(|| self.in_box(mid)),
+                    });
                 }
             }
         }
         None
     }
 
-    /// Two cells whose membranes overlap (a node of one inside the other), as a message.
-    pub fn check_overlap(&self) -> Option<String> {
+    /// Two cells whose membranes overlap (a node of one inside the other), placed at the
+    /// first such node.
+    pub fn check_overlap(&self) -> Option<CellFault> {
         let l = self.box_length_m;
         for (i, a) in self.cells.iter().enumerate() {
             let ba = bbox(&a.pos);
@@ -954,20 +972,33 @@ impl CellSystem {
                 let Some(shift) = boxes_within(ba, bbox(&b.pos), 0.0, l) else {
                     continue;
                 };
-                let overlap = a
+                let inside = a
                     .pos
                     .iter()
-                    .any(|p| inside_polygon([p[0] + shift, p[1]], &b.pos))
-                    || b.pos
-                        .iter()
-                        .any(|p| inside_polygon([p[0] - shift, p[1]], &a.pos));
-                if overlap {
-                    return Some(format!("cells {} and {} overlap", a.id, b.id));
+                    .find(|p| inside_polygon([p[0] + shift, p[1]], &b.pos))
+                    .or_else(|| {
+                        b.pos
+                            .iter()
+                            .find(|p| inside_polygon([p[0] - shift, p[1]], &a.pos))
+                    });
+                if let Some(p) = inside {
+                    return Some(CellFault {
+                        reason: format!("cells {} and {} overlap", a.id, b.id),
+                        at_m: Some(self.in_box(*p)),
+                    });
                 }
             }
         }
         None
     }
+}
+
+/// What a cell check found: the message, naming the cell, and where (m, x in the box), when
+/// the place is a number.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CellFault {
+    pub reason: String,
+    pub at_m: Option<[f64; 2]>,
 }
 
 /// A worker's scratch for one cell's forces: the membrane's, the contact forces, and the

@@ -377,11 +377,14 @@ impl<T: Storage> Simulation<T> {
         });
         match (fluid, cell) {
             (f, None) => f,
-            (None, Some(reason)) => Some(Divergence { reason, at_m: None }),
+            (None, Some(c)) => Some(Divergence {
+                reason: c.reason,
+                at_m: c.at_m.map(|p| (p[0], p[1])),
+            }),
             // A membrane that blew up between two checks drags the fluid with it: name the
             // cells first, and keep where the fluid failed.
             (Some(f), Some(c)) => Some(Divergence {
-                reason: format!("{c}; the fluid too: {}", f.reason),
+                reason: format!("{}; the fluid too: {}", c.reason, f.reason),
                 at_m: f.at_m,
             }),
         }

@@ -118,6 +118,10 @@ fn a_node_inside_a_wall_is_an_error() {
         d.reason
     );
     assert_eq!(sim.cells().unwrap().cells[0].pos[5][1], 9.0e-6);
+    // And it says where, for summary.json's divergence.x_m, y_m.
+    let (x, y) = d.at_m.expect("a place");
+    assert_eq!(y, 9.0e-6);
+    assert!((0.0..40e-6).contains(&x), "{x}");
 }
 
 /// Placement refuses cells that overlap a wall, naming the file and the cell.
