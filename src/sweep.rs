@@ -94,7 +94,8 @@ impl Point {
     pub fn log_file(&self, dir: &Path) -> PathBuf {
         dir.join("logs").join(format!("{}.log", self.name))
     }
-    /// The summary the point's run writes (and a rerun deletes first).
+    /// The summary the point's run writes (a rerun deletes it, and the run's other files,
+    /// first).
     pub fn summary_file(&self, dir: &Path) -> PathBuf {
         self.out_dir(dir).join(crate::sim::SUMMARY_FILE)
     }
@@ -387,8 +388,10 @@ pub struct Ran {
 /// Run the points of a sweep that need it ([`earlier`]; all of them with `force`), each as
 /// its own `rbcflow run` process into `DIR/<point>/`, `jobs` at a time, its standard error in
 /// `DIR/logs/<point>.log`. Says on standard error which points it reuses and why the others
-/// run, and reports each point as it ends. An earlier run's summary is deleted before its
-/// point runs again, so a rerun that dies cannot leave the old result in the table. A point
+/// run, and reports each point as it ends. An earlier run's files
+/// ([`crate::output::clear_run_outputs`]) are deleted before its point runs again, so a rerun
+/// that dies cannot leave the old result in the table, nor a rerun that writes less (it
+/// diverges sooner, say) leave the old profiles or snapshots beside its own. A point
 /// that fails does not stop the others; an I/O error of the sweep itself does (`Err`), with
 /// the points already started left to finish.
 pub fn run_points(points: &[Point], dir: &Path, plan: &RunPlan) -> Result<Ran, String> {
@@ -439,13 +442,15 @@ pub fn run_points(points: &[Point], dir: &Path, plan: &RunPlan) -> Result<Ran, S
                 Ok(f) => f,
                 Err(e) => return Err(format!("cannot create {}: {e}", p.log_file(dir).display())),
             };
-            // An earlier run's summary goes first: if this run dies before it writes its
-            // own, the table must not show the old one as this point's result.
-            let old = p.summary_file(dir);
-            if let Err(e) = std::fs::remove_file(&old)
-                && e.kind() != std::io::ErrorKind::NotFound
-            {
-                return Err(format!("cannot remove {}: {e}", old.display()));
+            // An earlier run's files go first: if this run dies before it writes its own
+            // summary, the table must not show the old one as this point's result, and
+            // profiles, snapshots or a checkpoint of the earlier run must not lie beside
+            // the new one's.
+            if let Err(e) = crate::output::clear_run_outputs(&p.out_dir(dir)) {
+                return Err(format!(
+                    "cannot remove the earlier run's files from {}: {e}",
+                    p.out_dir(dir).display()
+                ));
             }
             // --force: a half-written directory from an interrupted sweep is redone.
             let child = std::process::Command::new(plan.exe)

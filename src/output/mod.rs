@@ -9,7 +9,7 @@ pub mod summary;
 pub mod vtk;
 
 use std::io;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Write `bytes` to `path` atomically: to `path.tmp`, then rename over `path`.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> io::Result<()> {
@@ -18,4 +18,135 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> io::Result<()> {
     let tmp = std::path::PathBuf::from(tmp);
     std::fs::write(&tmp, bytes)?;
     std::fs::rename(&tmp, path)
+}
+
+/// The files `rbcflow run` writes at the top of its output directory.
+const RUN_FILES: [&str; 4] = [
+    crate::sim::SUMMARY_FILE,
+    "profiles.csv",
+    "cells.csv",
+    crate::checkpoint::FILE_NAME,
+];
+
+/// Whether `name` (in a run directory's `vtk/` or `snapshots/`, per `sub`) is a file that
+/// `rbcflow run` writes there: `vtk/fluid_NNNNNN.vti`, `vtk/cells_NNNNNN.vtp`,
+/// `vtk/series.pvd`, `snapshots/t_<ms>ms.png`.
+fn run_writes_in(sub: &str, name: &str) -> bool {
+    let numbered = |prefix: &str, ext: &str| {
+        name.strip_prefix(prefix)
+            .and_then(|r| r.strip_suffix(ext))
+            .is_some_and(|k| !k.is_empty() && k.bytes().all(|b| b.is_ascii_digit()))
+    };
+    match sub {
+        "vtk" => name == "series.pvd" || numbered("fluid_", ".vti") || numbered("cells_", ".vtp"),
+        "snapshots" => name.starts_with("t_") && name.ends_with("ms.png"),
+        _ => false,
+    }
+}
+
+/// Remove `path` if it is there and is not a directory.
+fn remove_output(path: &Path) -> io::Result<()> {
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if m.is_dir() => Ok(()),
+        Ok(_) => std::fs::remove_file(path),
+        Err(e) if e.kind() == io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(e),
+    }
+}
+
+/// Remove from the run directory `dir` every file that `rbcflow run` writes there, so that a
+/// new run into it leaves nothing of an earlier one beside its own results: `summary.json`,
+/// `profiles.csv`, `cells.csv`, `checkpoint.bin`, the snapshots in `vtk/` (`fluid_*.vti`,
+/// `cells_*.vtp`, `series.pvd`) and `snapshots/` (`t_*ms.png`), and the `.tmp` files of an
+/// [`atomic_write`] of any of them cut short. `vtk/` and `snapshots/` go too once empty. Any
+/// other file (a user's notes, say) stays, and so does a directory that holds one. A `dir`
+/// that does not exist is already clear.
+pub fn clear_run_outputs(dir: &Path) -> io::Result<()> {
+    let with_tmp = |p: PathBuf| {
+        let mut t = p.as_os_str().to_owned();
+        t.push(".tmp");
+        [p, PathBuf::from(t)]
+    };
+    for name in RUN_FILES {
+        for p in with_tmp(dir.join(name)) {
+            remove_output(&p)?;
+        }
+    }
+    for sub in ["vtk", "snapshots"] {
+        let d = dir.join(sub);
+        let entries = match std::fs::read_dir(&d) {
+            Ok(e) => e,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    io::ErrorKind::NotFound | io::ErrorKind::NotADirectory
+                ) =>
+            {
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        for entry in entries {
+            let entry = entry?;
+            let name = entry.file_name();
+            let Some(name) = name.to_str() else { continue };
+            if run_writes_in(sub, name.strip_suffix(".tmp").unwrap_or(name)) {
+                remove_output(&entry.path())?;
+            }
+        }
+        if std::fs::read_dir(&d)?.next().is_none() {
+            std::fs::remove_dir(&d)?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every file a run writes goes, with the `.tmp` of one cut short; a user's files stay,
+    /// and so do the directories that hold them.
+    #[test]
+    fn clear_run_outputs_removes_what_a_run_writes_and_nothing_else() {
+        let dir = std::env::temp_dir().join(format!("rbcflow_clear_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let ours = [
+            "summary.json",
+            "summary.json.tmp",
+            "profiles.csv",
+            "profiles.csv.tmp",
+            "cells.csv",
+            "checkpoint.bin",
+            "checkpoint.bin.tmp",
+            "vtk/fluid_000000.vti",
+            "vtk/fluid_000001.vti.tmp",
+            "vtk/cells_000001.vtp",
+            "vtk/series.pvd",
+            "snapshots/t_000.1000ms.png",
+        ];
+        let theirs = [
+            "notes.txt",
+            "summary.json.bak",
+            "snapshots/mine.png",
+            "vtk2/x",
+        ];
+        for f in ours.iter().chain(&theirs) {
+            let p = dir.join(f);
+            std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+            std::fs::write(&p, b"x").unwrap();
+        }
+        clear_run_outputs(&dir).unwrap();
+        for f in ours {
+            assert!(!dir.join(f).exists(), "{f} is left");
+        }
+        for f in theirs {
+            assert!(dir.join(f).exists(), "{f} was removed");
+        }
+        assert!(!dir.join("vtk").exists(), "the emptied vtk/ is left");
+        // Clearing again, or a directory that does not exist, is no error.
+        clear_run_outputs(&dir).unwrap();
+        clear_run_outputs(&dir.join("none")).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

@@ -1,0 +1,145 @@
+//! `rbcflow sweep`: reruns, ensembles, refusals and `--collect`, end to end.
+
+mod common;
+
+use common::{rbcflow, stderr};
+
+use std::path::{Path, PathBuf};
+
+fn tmp(name: &str) -> PathBuf {
+    common::fresh_tmp("sweepfix", name)
+}
+
+fn write_case(dir: &Path, name: &str, text: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn shipped(name: &str) -> String {
+    std::fs::read_to_string(common::case_path(name)).unwrap()
+}
+
+/// Every file under `dir`, relative to it, sorted.
+fn files_under(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                todo.push(p);
+            } else {
+                out.push(p.strip_prefix(dir).unwrap().display().to_string());
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// A point that runs again (its case changed) keeps nothing of its earlier run: no old
+/// profiles, snapshots, checkpoint or cell table beside the new summary. Files the run does
+/// not write stay.
+#[test]
+fn a_rerun_point_keeps_no_file_of_its_earlier_run() {
+    let dir = tmp("rerun");
+    let inputs = dir.join("in");
+    let out = dir.join("out");
+    let text = shipped("poiseuille.ron");
+    let case = write_case(&inputs, "p.ron", &text);
+    let args = [
+        "sweep",
+        case.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--dx",
+        "1e-6",
+        "--until",
+        "2e-5",
+    ];
+    let o = rbcflow(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // What a longer earlier run would have left, and two files of the user's.
+    let point = out.join("p");
+    let old = [
+        "checkpoint.bin",
+        "cells.csv",
+        "profiles.csv.tmp",
+        "vtk/fluid_000009.vti",
+        "vtk/series.pvd",
+        "snapshots/t_000.3000ms.png",
+    ];
+    let mine = ["notes.txt", "vtk/mine.txt"];
+    for f in old.iter().chain(&mine) {
+        let p = point.join(f);
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, "earlier").unwrap();
+    }
+    std::fs::write(&case, text.replace("tau: 1.0", "tau: 0.9")).unwrap();
+    let o = rbcflow(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("rerunning 1 point(s) finished, but from another case"),
+        "{}",
+        stderr(&o)
+    );
+    let left = files_under(&point);
+    for f in old {
+        // Gone, or written anew by this run (vtk/series.pvd is).
+        let text = std::fs::read_to_string(point.join(f)).unwrap_or_default();
+        assert_ne!(text, "earlier", "{f} is the earlier run's: {left:?}");
+    }
+    for f in mine {
+        assert!(left.contains(&f.to_string()), "{f} was removed: {left:?}");
+    }
+    assert!(left.contains(&"summary.json".to_string()), "{left:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `clear_run_outputs` knows every file a run writes: after a run that writes every kind
+/// (profiles, VTK, pictures, a checkpoint, the cell table), only the user's file is left.
+#[test]
+fn clear_run_outputs_leaves_nothing_of_a_run_that_wrote_every_kind_of_file() {
+    let dir = tmp("every_output");
+    let text = shipped("single_cell_channel.ron")
+        .replace("stop: Time(end_s: 2.0e-3)", "stop: Time(end_s: 2.0e-5)")
+        .replace(
+            "output: (vtk_every_s: 2.5e-4)",
+            "output: (vtk_every_s: 1.0e-5, profile_times_s: [1.0e-5], \
+             snapshot_times_s: [1.0e-5])",
+        );
+    assert!(
+        text.contains("snapshot_times_s"),
+        "the shipped case changed"
+    );
+    let case = write_case(&dir.join("in"), "c.ron", &text);
+    let out = dir.join("out");
+    let o = common::run_case(
+        &case,
+        &out,
+        &["--dx", "0.5e-6", "--checkpoint-every", "1e-5"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let wrote = files_under(&out);
+    for f in [
+        "summary.json",
+        "profiles.csv",
+        "cells.csv",
+        "checkpoint.bin",
+        "vtk/series.pvd",
+        "vtk/fluid_000000.vti",
+        "vtk/cells_000000.vtp",
+    ] {
+        assert!(wrote.contains(&f.to_string()), "{f} not written: {wrote:?}");
+    }
+    assert!(
+        wrote.iter().any(|f| f.starts_with("snapshots/")),
+        "{wrote:?}"
+    );
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    rbcflow::output::clear_run_outputs(&out).unwrap();
+    assert_eq!(files_under(&out), ["notes.txt"], "wrote {wrote:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
