@@ -15,6 +15,8 @@
 //! The points are the cartesian product of the `vary` lists (fields: `dx_m`, `tau`,
 //! `collision`, `precision`, `kernel`, `until_s`, `boundary`, `k_b`), in that order, times the ensemble
 //! members. Command-line overrides apply to every point first; the spec's values then win.
+//! `kernel` and `k_b` set only the cells: a base case without cells is refused with either
+//! (its points would all be the same), as it is with an ensemble.
 //!
 //! Layout of a sweep directory `DIR`:
 //! - `DIR/cases/<point>.ron`: each point's self-contained case (overrides applied);
@@ -47,11 +49,34 @@ pub struct Vary {
     pub tau: Vec<f64>,
     pub collision: Vec<CollisionKind>,
     pub precision: Vec<Precision>,
+    /// IB kernel (cells only).
     pub kernel: Vec<Kernel>,
     pub until_s: Vec<f64>,
-    /// Membrane stiffness of every cell file (J/m).
+    /// Membrane stiffness of every cell file (J/m; cells only).
     pub k_b: Vec<f64>,
     pub boundary: Vec<crate::case::WallRule>,
+}
+
+impl Vary {
+    /// The non-empty axes that set only the cells (`kernel`, `k_b`): a base case without
+    /// cells is refused with them, as its points would all be the same.
+    pub fn cells_only_axes(&self) -> Vec<&'static str> {
+        let Vary {
+            dx_m: _,
+            tau: _,
+            collision: _,
+            precision: _,
+            kernel,
+            until_s: _,
+            k_b,
+            boundary: _,
+        } = self;
+        [("kernel", kernel.is_empty()), ("k_b", k_b.is_empty())]
+            .into_iter()
+            .filter(|(_, empty)| !empty)
+            .map(|(name, _)| name)
+            .collect()
+    }
 }
 
 /// Seeded perturbations of every point (cell cases only).
@@ -172,6 +197,19 @@ pub fn points(
         };
         let mut base = base;
         over.apply(&mut base);
+        // An axis that sets only the cells would give a cell-free case identical points.
+        if base.cells.is_none()
+            && let Some(axis) = vary.cells_only_axes().first()
+        {
+            return Err(spec_error(
+                &origin,
+                &format!("vary.{axis}"),
+                format!(
+                    "varies the cells, and the base case {} has none",
+                    base_path.display()
+                ),
+            ));
+        }
         // The cartesian product, one axis at a time.
         let mut combos: Vec<(Case, Vec<(String, String)>)> = vec![(base, vec![])];
         macro_rules! axis {
@@ -1017,6 +1055,61 @@ mod tests {
         let some = table.lines().find(|l| l.starts_with("some")).unwrap();
         assert!(some.contains("0.50 +-"), "{table}");
         assert!(some.contains("1 left out: did not complete"), "{table}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A cells-only axis over a base case without cells is refused, naming the axis; over a
+    /// cell case it makes points that differ.
+    #[test]
+    fn cells_only_axes_are_refused_on_a_case_without_cells() {
+        let dir = std::env::temp_dir().join(format!("rbcflow_cellaxes_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let root = env!("CARGO_MANIFEST_DIR");
+        let spec = |base: &str, vary: &str| {
+            let p = dir.join("s.ron");
+            std::fs::write(
+                &p,
+                format!("Sweep(base: \"{root}/cases/{base}\", vary: ({vary}))"),
+            )
+            .unwrap();
+            points(&[p], &Overrides::default(), None)
+        };
+        for (vary, axis) in [
+            ("kernel: [Cosine, Peskin4]", "vary.kernel"),
+            ("k_b: [3e-13, 3e-11]", "vary.k_b"),
+            (
+                "dx_m: [1e-6], kernel: [Cosine, Peskin4], k_b: [3e-13, 3e-11]",
+                "vary.kernel",
+            ),
+        ] {
+            let e = spec("poiseuille.ron", vary).unwrap_err();
+            assert_eq!(e.location, axis, "{e}");
+            assert!(e.message.contains("has none"), "{e}");
+            assert!(e.message.contains("poiseuille.ron"), "{e}");
+        }
+        assert_eq!(
+            spec("poiseuille.ron", "dx_m: [1e-6, 5e-7]").unwrap().len(),
+            2
+        );
+        let p = spec(
+            "single_cell_channel.ron",
+            "kernel: [Cosine, Peskin4], k_b: [3e-13, 3e-11]",
+        )
+        .unwrap();
+        assert_eq!(p.len(), 4);
+        let digests: std::collections::BTreeSet<String> = p
+            .iter()
+            .map(|p| {
+                let mut c = p.case.clone();
+                c.name.clear();
+                c.digest()
+            })
+            .collect();
+        assert_eq!(
+            digests.len(),
+            4,
+            "the points differ in more than their names"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

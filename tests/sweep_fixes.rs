@@ -143,3 +143,40 @@ fn clear_run_outputs_leaves_nothing_of_a_run_that_wrote_every_kind_of_file() {
     assert_eq!(files_under(&out), ["notes.txt"], "wrote {wrote:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `kernel` and `k_b` set only the cells: over a base case without cells they are refused
+/// with exit 2, naming the axis, and nothing is written.
+#[test]
+fn cells_only_axes_over_a_case_without_cells_exit_2() {
+    let dir = tmp("cell_axes");
+    std::fs::create_dir_all(&dir).unwrap();
+    let base = common::case_path("poiseuille.ron");
+    for (vary, axis) in [
+        (
+            "kernel: [Cosine, Peskin4], k_b: [3e-13, 3e-11]",
+            "vary.kernel",
+        ),
+        ("k_b: [3e-13, 3e-11]", "vary.k_b"),
+    ] {
+        let spec = write_case(
+            &dir,
+            "grid.ron",
+            &format!("Sweep(base: {:?}, vary: ({vary}))", base.to_str().unwrap()),
+        );
+        let emit = dir.join("emitted");
+        let o = rbcflow(&[
+            "sweep",
+            spec.to_str().unwrap(),
+            "--emit",
+            emit.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains(axis) && stderr(&o).contains("has none"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(!emit.exists());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
