@@ -77,7 +77,7 @@ struct SweepArgs {
     /// Write DIR/cases/*.ron and a SLURM job-array script DIR/sweep.slurm; run nothing.
     #[arg(long, value_name = "DIR")]
     emit: Option<PathBuf>,
-    /// Only tabulate what DIR holds (after a cluster run, say).
+    /// Only tabulate what DIR holds (after a cluster run, say), and exit as the sweep would.
     #[arg(long, value_name = "DIR")]
     collect: Option<PathBuf>,
     /// Points run at the same time.
@@ -855,6 +855,15 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
         Err(e) => return input_error(&e),
     };
     if let Some(dir) = &a.collect {
+        // Only a sweep directory that is there can be gathered; nothing is created.
+        if !dir.is_dir() {
+            let what = if dir.exists() {
+                "is not a directory"
+            } else {
+                "does not exist"
+            };
+            return usage_error(&format!("--collect {}: {what}", dir.display()));
+        }
         let codes = vec![None; points.len()];
         return match sweep::collect(&points, dir, &codes) {
             Ok(rows) => {
@@ -862,7 +871,7 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
                 if let Ok(Some(t)) = sweep::write_ensemble(&rows, dir) {
                     print!("{t}");
                 }
-                ExitCode::SUCCESS
+                sweep_exit(&rows, &codes)
             }
             Err(e) => {
                 eprintln!("error: writing {}/index.csv: {e}", dir.display());
@@ -938,11 +947,17 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
         "sweep       {} points, {} at a time, {} thread(s) each: {:.1} s wall",
         ran.ran, a.jobs, threads, ran.wall_s
     );
-    // The exit code covers every point in the table, run now or reused.
-    match sweep::outcome(&rows, &codes, EXIT_DIVERGED as i32) {
-        sweep::Outcome::Completed => ExitCode::SUCCESS,
-        sweep::Outcome::Diverged => ExitCode::from(EXIT_DIVERGED),
-        sweep::Outcome::Failed => ExitCode::from(1),
+    sweep_exit(&rows, &codes)
+}
+
+/// A sweep's exit code, run or `--collect`ed: it covers every point in the table, run now or
+/// reused (`codes`: the exit codes of the points run now).
+fn sweep_exit(rows: &[rbcflow::sweep::SweepRow], codes: &[Option<i32>]) -> ExitCode {
+    use rbcflow::sweep::{Outcome, outcome};
+    match outcome(rows, codes, EXIT_DIVERGED as i32) {
+        Outcome::Completed => ExitCode::SUCCESS,
+        Outcome::Diverged => ExitCode::from(EXIT_DIVERGED),
+        Outcome::Failed => ExitCode::from(1),
     }
 }
 

@@ -459,12 +459,13 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
     assert_eq!(summary_of("a"), a_summary, "a was not rerun");
     assert!(std::fs::read_to_string(&summary).unwrap().contains(ours));
 
-    // --collect does not run anything: a run of another case is tabulated as stale.
+    // --collect does not run anything: a run of another case is tabulated as stale, and
+    // fails the sweep's exit code as it would a sweep run.
     std::fs::write(&a, text.replace("tau: 1.0", "tau: 0.8")).unwrap();
     let mut collect = args.to_vec();
     collect[3] = "--collect";
     let o = rbcflow(&collect);
-    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let csv = std::fs::read_to_string(out.join("index.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().collect();
     assert!(rows[0].ends_with(",state_digest,source_digest"), "{csv}");
@@ -749,7 +750,8 @@ fn sweep_specs_expand_emit_a_job_array_and_collect() {
         "--collect",
         emit.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    // Three points are still missing: exit 1, as a sweep run would.
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let index = std::fs::read_to_string(emit.join("index.csv")).unwrap();
     let rows: Vec<&str> = index.lines().collect();
     assert!(

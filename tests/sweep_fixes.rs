@@ -180,3 +180,51 @@ fn cells_only_axes_over_a_case_without_cells_exit_2() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `--collect` exits as a sweep run from the same table would: 0 all completed, 3 some
+/// diverged, 1 any missing or stale; a directory that is not there is an error (exit 2)
+/// and is not created.
+#[test]
+fn collect_exits_as_the_sweep_would() {
+    let dir = tmp("collect_exit");
+    let case = write_case(&dir.join("in"), "p.ron", &shipped("poiseuille.ron"));
+    let out = dir.join("out");
+    let collect = || {
+        rbcflow(&[
+            "sweep",
+            case.to_str().unwrap(),
+            "--collect",
+            out.to_str().unwrap(),
+        ])
+    };
+    let o = collect();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("does not exist"), "{}", stderr(&o));
+    assert!(!out.exists(), "--collect created {}", out.display());
+    std::fs::write(&out, "a file").unwrap();
+    let o = collect();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    std::fs::remove_file(&out).unwrap();
+
+    std::fs::create_dir_all(out.join("p")).unwrap();
+    let o = collect();
+    assert_eq!(o.status.code(), Some(1), "missing: {}", stderr(&o));
+    let summary = out.join("p/summary.json");
+    for (text, code) in [
+        (r#"{"status": "completed", "reason": "end_time"}"#, 0),
+        (
+            r#"{"status": "diverged", "divergence": {"scheduled": true}}"#,
+            3,
+        ),
+        (r#"{"status": "interrupted"}"#, 1),
+        (
+            r#"{"status": "completed", "case_digest": "0123456789abcdef"}"#,
+            1,
+        ),
+    ] {
+        std::fs::write(&summary, text).unwrap();
+        let o = collect();
+        assert_eq!(o.status.code(), Some(code), "{text}: {}", stderr(&o));
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
