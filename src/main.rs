@@ -865,18 +865,9 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
             return usage_error(&format!("--collect {}: {what}", dir.display()));
         }
         let codes = vec![None; points.len()];
-        return match sweep::collect(&points, dir, &codes) {
-            Ok(rows) => {
-                print_sweep(&rows, dir);
-                if let Ok(Some(t)) = sweep::write_ensemble(&rows, dir) {
-                    print!("{t}");
-                }
-                sweep_exit(&rows, &codes)
-            }
-            Err(e) => {
-                eprintln!("error: writing {}/index.csv: {e}", dir.display());
-                ExitCode::from(1)
-            }
+        return match sweep_table(&points, dir, &codes) {
+            Ok(rows) => sweep_exit(&rows, &codes),
+            Err(code) => code,
         };
     }
     let exe = match std::env::current_exe() {
@@ -927,27 +918,35 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
         }
     };
     let codes = ran.codes;
-    let rows = match sweep::collect(&points, dir, &codes) {
+    let rows = match sweep_table(&points, dir, &codes) {
         Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: writing {}/index.csv: {e}", dir.display());
-            return ExitCode::from(1);
-        }
+        Err(code) => return code,
     };
-    print_sweep(&rows, dir);
-    match sweep::write_ensemble(&rows, dir) {
-        Ok(Some(t)) => print!("{t}"),
-        Ok(None) => {}
-        Err(e) => {
-            eprintln!("error: writing {}/ensemble.csv: {e}", dir.display());
-            return ExitCode::from(1);
-        }
-    }
     eprintln!(
         "sweep       {} points, {} at a time, {} thread(s) each: {:.1} s wall",
         ran.ran, a.jobs, threads, ran.wall_s
     );
     sweep_exit(&rows, &codes)
+}
+
+/// Write a sweep's tables into `dir` (index.csv, sweep.json, ensemble.csv) and print them;
+/// a file that cannot be written is an error, named, and exit code 1.
+fn sweep_table(
+    points: &[rbcflow::sweep::Point],
+    dir: &Path,
+    codes: &[Option<i32>],
+) -> Result<Vec<rbcflow::sweep::SweepRow>, ExitCode> {
+    use rbcflow::sweep;
+    let fail = |e: std::io::Error| {
+        eprintln!("error: writing {e}");
+        ExitCode::from(1)
+    };
+    let rows = sweep::collect(points, dir, codes).map_err(fail)?;
+    print_sweep(&rows, dir);
+    if let Some(t) = sweep::write_ensemble(&rows, dir).map_err(fail)? {
+        print!("{t}");
+    }
+    Ok(rows)
 }
 
 /// A sweep's exit code, run or `--collect`ed: it covers every point in the table, run now or

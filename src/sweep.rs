@@ -736,7 +736,8 @@ pub fn to_csv(rows: &[SweepRow]) -> String {
     t
 }
 
-/// Write `index.csv` and `sweep.json` for `points` from what `dir` holds now.
+/// Write `index.csv` and `sweep.json` for `points` from what `dir` holds now. An error names
+/// the file.
 pub fn collect(
     points: &[Point],
     dir: &Path,
@@ -747,18 +748,29 @@ pub fn collect(
         .zip(exit_codes)
         .map(|(p, e)| read_row(p, dir, *e))
         .collect();
-    std::fs::create_dir_all(dir)?;
-    crate::output::atomic_write(&dir.join("index.csv"), to_csv(&rows).as_bytes())?;
+    std::fs::create_dir_all(dir).map_err(|e| named(dir, e))?;
+    write_named(&dir.join("index.csv"), to_csv(&rows).as_bytes())?;
     let json = serde_json::to_string_pretty(&rows).map_err(std::io::Error::other)?;
-    crate::output::atomic_write(&dir.join("sweep.json"), json.as_bytes())?;
+    write_named(&dir.join("sweep.json"), json.as_bytes())?;
     Ok(rows)
+}
+
+/// `e`, its message led by the path it is about.
+fn named(path: &Path, e: std::io::Error) -> std::io::Error {
+    std::io::Error::new(e.kind(), format!("{}: {e}", path.display()))
+}
+
+/// [`crate::output::atomic_write`], its error naming the file.
+fn write_named(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    crate::output::atomic_write(path, bytes).map_err(|e| named(path, e))
 }
 
 /// `DIR/ensemble.csv`: per ensemble (points that differ only in `member`), the members, how
 /// many completed, the mean and standard deviation over the completed members of the upper,
 /// lower and pending counts, and how many members were left out of those because they did not
 /// complete (`left_out`). With no completed member the statistics are empty fields, never NaN.
-/// Returns the same as a text table; `None` when no point is an ensemble member.
+/// Returns the same as a text table; `None` when no point is an ensemble member. An error
+/// names the file.
 pub fn write_ensemble(rows: &[SweepRow], dir: &Path) -> std::io::Result<Option<String>> {
     let mut groups: std::collections::BTreeMap<String, Vec<&SweepRow>> = Default::default();
     for r in rows {
@@ -829,7 +841,7 @@ pub fn write_ensemble(rows: &[SweepRow], dir: &Path) -> std::io::Result<Option<S
         }
         table += "\n";
     }
-    crate::output::atomic_write(&dir.join("ensemble.csv"), csv.as_bytes())?;
+    write_named(&dir.join("ensemble.csv"), csv.as_bytes())?;
     Ok(Some(table))
 }
 

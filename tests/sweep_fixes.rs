@@ -228,3 +228,47 @@ fn collect_exits_as_the_sweep_would() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// An ensemble.csv that cannot be written fails `--collect` (and a sweep run), naming the
+/// file, with exit 1, and leaves no `ensemble.csv.tmp`.
+#[test]
+fn an_unwritable_ensemble_csv_fails_the_sweep_and_leaves_no_tmp() {
+    let dir = tmp("ensemble_unwritable");
+    let case = common::case_path("single_cell_channel.ron");
+    let out = dir.join("out");
+    let args = |mode: &'static str| {
+        vec![
+            "sweep".to_string(),
+            case.to_str().unwrap().into(),
+            "--ensemble".into(),
+            "2".into(),
+            "--dx".into(),
+            "0.5e-6".into(),
+            "--until".into(),
+            "1e-5".into(),
+            mode.into(),
+            out.to_str().unwrap().into(),
+        ]
+    };
+    let run = |mode| {
+        let a = args(mode);
+        rbcflow(&a.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let o = run("--out");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(run("--collect").status.success());
+    let ens = out.join("ensemble.csv");
+    std::fs::remove_file(&ens).unwrap();
+    std::fs::create_dir(&ens).unwrap();
+    for mode in ["--collect", "--out"] {
+        let o = run(mode);
+        assert_eq!(o.status.code(), Some(1), "{mode}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(&format!("error: writing {}", ens.display())),
+            "{mode}: {}",
+            stderr(&o)
+        );
+        assert!(!out.join("ensemble.csv.tmp").exists(), "{mode}: .tmp left");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

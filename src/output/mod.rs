@@ -11,13 +11,17 @@ pub mod vtk;
 use std::io;
 use std::path::{Path, PathBuf};
 
-/// Write `bytes` to `path` atomically: to `path.tmp`, then rename over `path`.
+/// Write `bytes` to `path` atomically: to `path.tmp`, then rename over `path`. When either
+/// fails, `path.tmp` is removed and `path` is as it was.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> io::Result<()> {
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
-    let tmp = std::path::PathBuf::from(tmp);
-    std::fs::write(&tmp, bytes)?;
-    std::fs::rename(&tmp, path)
+    let tmp = PathBuf::from(tmp);
+    let written = std::fs::write(&tmp, bytes).and_then(|()| std::fs::rename(&tmp, path));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
 }
 
 /// The files `rbcflow run` writes at the top of its output directory.
@@ -104,6 +108,26 @@ pub fn clear_run_outputs(dir: &Path) -> io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A write that cannot be renamed into place (a directory is in the way) fails and leaves
+    /// no `.tmp` behind.
+    #[test]
+    fn a_failed_atomic_write_leaves_no_temporary_file() {
+        let dir = std::env::temp_dir().join(format!("rbcflow_atomic_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let target = dir.join("ensemble.csv");
+        std::fs::create_dir_all(&target).unwrap();
+        assert!(atomic_write(&target, b"x").is_err());
+        assert!(!dir.join("ensemble.csv.tmp").exists(), "the .tmp is left");
+        assert!(target.is_dir());
+        // The write itself fails (no such directory): nothing is left either.
+        assert!(atomic_write(&dir.join("none/f.csv"), b"x").is_err());
+        // And one that works leaves only its file.
+        atomic_write(&dir.join("ok.csv"), b"y").unwrap();
+        assert_eq!(std::fs::read(dir.join("ok.csv")).unwrap(), b"y");
+        assert!(!dir.join("ok.csv.tmp").exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     /// Every file a run writes goes, with the `.tmp` of one cut short; a user's files stay,
     /// and so do the directories that hold them.
