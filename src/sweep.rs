@@ -2,7 +2,9 @@
 //! what they gave.
 //!
 //! A sweep is a list of *points*. Points come from case files given on the command line (one
-//! point each) or from a sweep spec, a RON file that names a base case and the values to vary:
+//! point each) or from a sweep spec, a RON file that names a base case and the values to vary
+//! (told from a case file by its top-level struct, `Sweep` rather than `Case`, after any RON
+//! comments and `#![enable(..)]` attributes):
 //!
 //! ```ron
 //! Sweep(
@@ -132,12 +134,63 @@ fn stem(path: &Path) -> String {
         .unwrap_or_else(|| "case".into())
 }
 
+/// The name of the top-level struct of a RON text (`Sweep` in `Sweep(base: ..)`), after
+/// whitespace, `//` and (nested) `/* */` comments and `#![..]` attributes;
+/// empty when it has none (`(base: ..)`) or the text ends first.
+fn top_level_name(text: &str) -> &str {
+    let mut s = text;
+    loop {
+        s = s.trim_start();
+        if let Some(rest) = s.strip_prefix("//") {
+            s = rest.find('\n').map_or("", |i| &rest[i + 1..]);
+        } else if s.starts_with("/*") {
+            // RON block comments nest.
+            let mut depth = 0usize;
+            let mut i = 0;
+            let b = s.as_bytes();
+            while i < b.len() {
+                if b[i..].starts_with(b"/*") {
+                    depth += 1;
+                    i += 2;
+                } else if b[i..].starts_with(b"*/") {
+                    depth -= 1;
+                    i += 2;
+                    if depth == 0 {
+                        break;
+                    }
+                } else {
+                    i += 1;
+                }
+            }
+            s = if depth == 0 { &s[i..] } else { "" };
+        } else if s.starts_with("#![") || s.starts_with("#[") {
+            // An attribute, `#![enable(implicit_some)]`: up to its closing bracket.
+            let mut depth = 0usize;
+            let end = s.char_indices().find_map(|(i, c)| match c {
+                '[' => {
+                    depth += 1;
+                    None
+                }
+                ']' => {
+                    depth -= 1;
+                    (depth == 0).then_some(i + 1)
+                }
+                _ => None,
+            });
+            s = end.map_or("", |i| &s[i..]);
+        } else {
+            break;
+        }
+    }
+    let end = s
+        .find(|c: char| !(c.is_alphanumeric() || c == '_'))
+        .unwrap_or(s.len());
+    &s[..end]
+}
+
+/// Whether a RON text is a sweep spec: its top-level struct is `Sweep` (a case's is `Case`).
 fn is_spec(text: &str) -> bool {
-    // Skip comments and blank lines; a spec's first item is `Sweep(`.
-    text.lines()
-        .map(str::trim)
-        .find(|l| !l.is_empty() && !l.starts_with("//"))
-        .is_some_and(|l| l.starts_with("Sweep"))
+    top_level_name(text) == "Sweep"
 }
 
 fn spec_error(origin: &str, location: &str, message: String) -> InputError {
@@ -1122,6 +1175,72 @@ mod tests {
             4,
             "the points differ in more than their names"
         );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A spec is told by its top-level struct's name, whatever RON comments and attributes
+    /// come before it.
+    #[test]
+    fn specs_after_comments_and_attributes_are_specs() {
+        let spec = "Sweep(base: \"b.ron\", vary: (dx_m: [1e-6]))";
+        for head in [
+            "",
+            "// a sweep\n\n",
+            "#![enable(implicit_some)]\n",
+            "#![enable(implicit_some, unwrap_newtypes)]\n// and a note\n",
+            "/* a block\n   comment */\n",
+            "/* nested /* block */ comment */ ",
+            "// one\n// two\n/* three */\n#![enable(implicit_some)]\n\n",
+            "  \t\r\n",
+        ] {
+            let text = format!("{head}{spec}");
+            assert!(is_spec(&text), "{text:?}");
+            assert_eq!(
+                parse_spec(&text, "t").map(|s| s.vary.dx_m).ok(),
+                Some(vec![1e-6]),
+                "{text:?}"
+            );
+            let case = format!("{head}Case(name: \"x\")");
+            assert!(!is_spec(&case), "{case:?}");
+        }
+        for not in [
+            "",
+            "// Sweep(",
+            "/* Sweep( */ Case(",
+            "/* unclosed Sweep(",
+            "#![enable(implicit_some)",
+            "Sweeping(base: \"b.ron\")",
+            "(base: \"b.ron\")",
+            "// no newline Sweep",
+        ] {
+            assert!(!is_spec(not), "{not:?}");
+        }
+    }
+
+    /// A spec file that opens with an attribute or a block comment expands into its points
+    /// (it was read as a case: "Expected struct `Case` but found `Sweep`").
+    #[test]
+    fn a_spec_with_an_attribute_or_block_comment_expands() {
+        let dir = std::env::temp_dir().join(format!("rbcflow_spechead_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let base = concat!(env!("CARGO_MANIFEST_DIR"), "/cases/poiseuille.ron");
+        for (k, head) in [
+            "#![enable(implicit_some)]\n",
+            "/* two\n   resolutions */\n",
+            "// two\n// resolutions\n",
+        ]
+        .iter()
+        .enumerate()
+        {
+            let spec = dir.join(format!("s{k}.ron"));
+            std::fs::write(
+                &spec,
+                format!("{head}Sweep(base: {base:?}, vary: (dx_m: [1e-6, 5e-7]))\n"),
+            )
+            .unwrap();
+            let p = points(&[spec], &Overrides::default(), None).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(p.len(), 2, "{head:?}");
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

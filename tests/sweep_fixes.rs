@@ -272,3 +272,34 @@ fn an_unwritable_ensemble_csv_fails_the_sweep_and_leaves_no_tmp() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A spec that opens with a RON attribute or a block comment is a spec, not a case.
+#[test]
+fn a_spec_opening_with_an_attribute_or_block_comment_is_a_spec() {
+    let dir = tmp("spec_head");
+    let base = common::case_path("poiseuille.ron");
+    for (k, head) in ["#![enable(implicit_some)]\n", "/* two\n   resolutions */\n"]
+        .iter()
+        .enumerate()
+    {
+        let spec = write_case(
+            &dir,
+            &format!("grid{k}.ron"),
+            &format!(
+                "{head}Sweep(base: {:?}, vary: (dx_m: [1e-6, 0.5e-6]))\n",
+                base.to_str().unwrap()
+            ),
+        );
+        let emit = dir.join(format!("emitted{k}"));
+        let o = rbcflow(&[
+            "sweep",
+            spec.to_str().unwrap(),
+            "--emit",
+            emit.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{head:?}: {}", stderr(&o));
+        let list = std::fs::read_to_string(emit.join("cases.txt")).unwrap();
+        assert_eq!(list.lines().count(), 2, "{list}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
