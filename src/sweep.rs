@@ -2,7 +2,9 @@
 //! what they gave.
 //!
 //! A sweep is a list of *points*. Points come from case files given on the command line (one
-//! point each) or from a sweep spec, a RON file that names a base case and the values to vary:
+//! point each) or from a sweep spec, a RON file that names a base case and the values to vary
+//! (told from a case file by its top-level struct, `Sweep` rather than `Case`, after any RON
+//! comments and `#![enable(..)]` attributes):
 //!
 //! ```ron
 //! Sweep(
@@ -15,6 +17,8 @@
 //! The points are the cartesian product of the `vary` lists (fields: `dx_m`, `tau`,
 //! `collision`, `precision`, `kernel`, `until_s`, `boundary`, `k_b`), in that order, times the ensemble
 //! members. Command-line overrides apply to every point first; the spec's values then win.
+//! `kernel` and `k_b` set only the cells: a base case without cells is refused with either
+//! (its points would all be the same), as it is with an ensemble.
 //!
 //! Layout of a sweep directory `DIR`:
 //! - `DIR/cases/<point>.ron`: each point's self-contained case (overrides applied);
@@ -47,11 +51,34 @@ pub struct Vary {
     pub tau: Vec<f64>,
     pub collision: Vec<CollisionKind>,
     pub precision: Vec<Precision>,
+    /// IB kernel (cells only).
     pub kernel: Vec<Kernel>,
     pub until_s: Vec<f64>,
-    /// Membrane stiffness of every cell file (J/m).
+    /// Membrane stiffness of every cell file (J/m; cells only).
     pub k_b: Vec<f64>,
     pub boundary: Vec<crate::case::WallRule>,
+}
+
+impl Vary {
+    /// The non-empty axes that set only the cells (`kernel`, `k_b`): a base case without
+    /// cells is refused with them, as its points would all be the same.
+    pub fn cells_only_axes(&self) -> Vec<&'static str> {
+        let Vary {
+            dx_m: _,
+            tau: _,
+            collision: _,
+            precision: _,
+            kernel,
+            until_s: _,
+            k_b,
+            boundary: _,
+        } = self;
+        [("kernel", kernel.is_empty()), ("k_b", k_b.is_empty())]
+            .into_iter()
+            .filter(|(_, empty)| !empty)
+            .map(|(name, _)| name)
+            .collect()
+    }
 }
 
 /// Seeded perturbations of every point (cell cases only).
@@ -94,7 +121,8 @@ impl Point {
     pub fn log_file(&self, dir: &Path) -> PathBuf {
         dir.join("logs").join(format!("{}.log", self.name))
     }
-    /// The summary the point's run writes (and a rerun deletes first).
+    /// The summary the point's run writes (a rerun deletes it, and the run's other files,
+    /// first).
     pub fn summary_file(&self, dir: &Path) -> PathBuf {
         self.out_dir(dir).join(crate::sim::SUMMARY_FILE)
     }
@@ -106,12 +134,63 @@ fn stem(path: &Path) -> String {
         .unwrap_or_else(|| "case".into())
 }
 
+/// The name of the top-level struct of a RON text (`Sweep` in `Sweep(base: ..)`), after
+/// whitespace, `//` and (nested) `/* */` comments and `#![..]` attributes;
+/// empty when it has none (`(base: ..)`) or the text ends first.
+fn top_level_name(text: &str) -> &str {
+    let mut s = text;
+    loop {
+        s = s.trim_start();
+        if let Some(rest) = s.strip_prefix("//") {
+            s = rest.find('\n').map_or("", |i| &rest[i + 1..]);
+        } else if s.starts_with("/*") {
+            // RON block comments nest.
+            let mut depth = 0usize;
+            let mut i = 0;
+            let b = s.as_bytes();
+            while i < b.len() {
+                if b[i..].starts_with(b"/*") {
+                    depth += 1;
+                    i += 2;
+                } else if b[i..].starts_with(b"*/") {
+                    depth -= 1;
+                    i += 2;
+                    if depth == 0 {
+                        break;
+                    }
+                } else {
+                    i += 1;
+                }
+            }
+            s = if depth == 0 { &s[i..] } else { "" };
+        } else if s.starts_with("#![") || s.starts_with("#[") {
+            // An attribute, `#![enable(implicit_some)]`: up to its closing bracket.
+            let mut depth = 0usize;
+            let end = s.char_indices().find_map(|(i, c)| match c {
+                '[' => {
+                    depth += 1;
+                    None
+                }
+                ']' => {
+                    depth -= 1;
+                    (depth == 0).then_some(i + 1)
+                }
+                _ => None,
+            });
+            s = end.map_or("", |i| &s[i..]);
+        } else {
+            break;
+        }
+    }
+    let end = s
+        .find(|c: char| !(c.is_alphanumeric() || c == '_'))
+        .unwrap_or(s.len());
+    &s[..end]
+}
+
+/// Whether a RON text is a sweep spec: its top-level struct is `Sweep` (a case's is `Case`).
 fn is_spec(text: &str) -> bool {
-    // Skip comments and blank lines; a spec's first item is `Sweep(`.
-    text.lines()
-        .map(str::trim)
-        .find(|l| !l.is_empty() && !l.starts_with("//"))
-        .is_some_and(|l| l.starts_with("Sweep"))
+    top_level_name(text) == "Sweep"
 }
 
 fn spec_error(origin: &str, location: &str, message: String) -> InputError {
@@ -171,6 +250,19 @@ pub fn points(
         };
         let mut base = base;
         over.apply(&mut base);
+        // An axis that sets only the cells would give a cell-free case identical points.
+        if base.cells.is_none()
+            && let Some(axis) = vary.cells_only_axes().first()
+        {
+            return Err(spec_error(
+                &origin,
+                &format!("vary.{axis}"),
+                format!(
+                    "varies the cells, and the base case {} has none",
+                    base_path.display()
+                ),
+            ));
+        }
         // The cartesian product, one axis at a time.
         let mut combos: Vec<(Case, Vec<(String, String)>)> = vec![(base, vec![])];
         macro_rules! axis {
@@ -387,8 +479,10 @@ pub struct Ran {
 /// Run the points of a sweep that need it ([`earlier`]; all of them with `force`), each as
 /// its own `rbcflow run` process into `DIR/<point>/`, `jobs` at a time, its standard error in
 /// `DIR/logs/<point>.log`. Says on standard error which points it reuses and why the others
-/// run, and reports each point as it ends. An earlier run's summary is deleted before its
-/// point runs again, so a rerun that dies cannot leave the old result in the table. A point
+/// run, and reports each point as it ends. An earlier run's files
+/// ([`crate::output::clear_run_outputs`]) are deleted before its point runs again, so a rerun
+/// that dies cannot leave the old result in the table, nor a rerun that writes less (it
+/// diverges sooner, say) leave the old profiles or snapshots beside its own. A point
 /// that fails does not stop the others; an I/O error of the sweep itself does (`Err`), with
 /// the points already started left to finish.
 pub fn run_points(points: &[Point], dir: &Path, plan: &RunPlan) -> Result<Ran, String> {
@@ -439,13 +533,15 @@ pub fn run_points(points: &[Point], dir: &Path, plan: &RunPlan) -> Result<Ran, S
                 Ok(f) => f,
                 Err(e) => return Err(format!("cannot create {}: {e}", p.log_file(dir).display())),
             };
-            // An earlier run's summary goes first: if this run dies before it writes its
-            // own, the table must not show the old one as this point's result.
-            let old = p.summary_file(dir);
-            if let Err(e) = std::fs::remove_file(&old)
-                && e.kind() != std::io::ErrorKind::NotFound
-            {
-                return Err(format!("cannot remove {}: {e}", old.display()));
+            // An earlier run's files go first: if this run dies before it writes its own
+            // summary, the table must not show the old one as this point's result, and
+            // profiles, snapshots or a checkpoint of the earlier run must not lie beside
+            // the new one's.
+            if let Err(e) = crate::output::clear_run_outputs(&p.out_dir(dir)) {
+                return Err(format!(
+                    "cannot remove the earlier run's files from {}: {e}",
+                    p.out_dir(dir).display()
+                ));
             }
             // --force: a half-written directory from an interrupted sweep is redone.
             let child = std::process::Command::new(plan.exe)
@@ -693,7 +789,8 @@ pub fn to_csv(rows: &[SweepRow]) -> String {
     t
 }
 
-/// Write `index.csv` and `sweep.json` for `points` from what `dir` holds now.
+/// Write `index.csv` and `sweep.json` for `points` from what `dir` holds now. An error names
+/// the file.
 pub fn collect(
     points: &[Point],
     dir: &Path,
@@ -704,16 +801,29 @@ pub fn collect(
         .zip(exit_codes)
         .map(|(p, e)| read_row(p, dir, *e))
         .collect();
-    std::fs::create_dir_all(dir)?;
-    crate::output::atomic_write(&dir.join("index.csv"), to_csv(&rows).as_bytes())?;
+    std::fs::create_dir_all(dir).map_err(|e| named(dir, e))?;
+    write_named(&dir.join("index.csv"), to_csv(&rows).as_bytes())?;
     let json = serde_json::to_string_pretty(&rows).map_err(std::io::Error::other)?;
-    crate::output::atomic_write(&dir.join("sweep.json"), json.as_bytes())?;
+    write_named(&dir.join("sweep.json"), json.as_bytes())?;
     Ok(rows)
 }
 
+/// `e`, its message led by the path it is about.
+fn named(path: &Path, e: std::io::Error) -> std::io::Error {
+    std::io::Error::new(e.kind(), format!("{}: {e}", path.display()))
+}
+
+/// [`crate::output::atomic_write`], its error naming the file.
+fn write_named(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    crate::output::atomic_write(path, bytes).map_err(|e| named(path, e))
+}
+
 /// `DIR/ensemble.csv`: per ensemble (points that differ only in `member`), the members, how
-/// many completed, and the mean and standard deviation of the upper, lower and pending counts.
-/// Returns the same as a text table; `None` when no point is an ensemble member.
+/// many completed, the mean and standard deviation over the completed members of the upper,
+/// lower and pending counts, and how many members were left out of those because they did not
+/// complete (`left_out`). With no completed member the statistics are empty fields, never NaN.
+/// Returns the same as a text table; `None` when no point is an ensemble member. An error
+/// names the file.
 pub fn write_ensemble(rows: &[SweepRow], dir: &Path) -> std::io::Result<Option<String>> {
     let mut groups: std::collections::BTreeMap<String, Vec<&SweepRow>> = Default::default();
     for r in rows {
@@ -729,9 +839,10 @@ pub fn write_ensemble(rows: &[SweepRow], dir: &Path) -> std::io::Result<Option<S
     if groups.is_empty() {
         return Ok(None);
     }
-    let stats = |v: &[f64]| -> (f64, f64) {
+    // Mean and sample standard deviation; none of an empty list.
+    let stats = |v: &[f64]| -> Option<(f64, f64)> {
         if v.is_empty() {
-            return (f64::NAN, f64::NAN);
+            return None;
         }
         let m = v.iter().sum::<f64>() / v.len() as f64;
         let var = if v.len() > 1 {
@@ -739,10 +850,10 @@ pub fn write_ensemble(rows: &[SweepRow], dir: &Path) -> std::io::Result<Option<S
         } else {
             0.0
         };
-        (m, var.sqrt())
+        Some((m, var.sqrt()))
     };
     let mut csv = String::from(
-        "case,members,completed,upper_mean,upper_sd,lower_mean,lower_sd,pending_mean\n",
+        "case,members,completed,upper_mean,upper_sd,lower_mean,lower_sd,pending_mean,left_out\n",
     );
     let mut table = format!(
         "{:<28} {:>7} {:>9} {:>13} {:>13} {:>8}\n",
@@ -750,30 +861,40 @@ pub fn write_ensemble(rows: &[SweepRow], dir: &Path) -> std::io::Result<Option<S
     );
     for (base, rs) in &groups {
         let done: Vec<&&SweepRow> = rs.iter().filter(|r| r.status == "completed").collect();
+        let left_out = rs.len() - done.len();
         let vals = |f: fn(&SweepRow) -> Option<u64>| -> Vec<f64> {
             done.iter().filter_map(|r| f(r).map(|x| x as f64)).collect()
         };
-        let (um, us) = stats(&vals(|r| r.upper));
-        let (lm, ls) = stats(&vals(|r| r.lower));
-        let (pm, _) = stats(&vals(|r| r.pending));
-        csv += &format!(
-            "{base},{},{},{um},{us},{lm},{ls},{pm}\n",
-            rs.len(),
-            done.len()
+        let (up, lo, pe) = (
+            stats(&vals(|r| r.upper)),
+            stats(&vals(|r| r.lower)),
+            stats(&vals(|r| r.pending)),
         );
-        table += &format!(
-            "{:<28} {:>7} {:>9} {:>6.2} +- {:<4.2} {:>6.2} +- {:<4.2} {:>8.2}\n",
-            base,
+        let field = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
+        csv += &format!(
+            "{base},{},{},{},{},{},{},{},{left_out}\n",
             rs.len(),
             done.len(),
-            um,
-            us,
-            lm,
-            ls,
-            pm
+            field(up.map(|s| s.0)),
+            field(up.map(|s| s.1)),
+            field(lo.map(|s| s.0)),
+            field(lo.map(|s| s.1)),
+            field(pe.map(|s| s.0)),
         );
+        table += &format!("{:<28} {:>7} {:>9} ", base, rs.len(), done.len());
+        table += &match (up, lo, pe) {
+            (Some((um, us)), Some((lm, ls)), Some((pm, _))) => {
+                format!("{um:>6.2} +- {us:<4.2} {lm:>6.2} +- {ls:<4.2} {pm:>8.2}")
+            }
+            _ if done.is_empty() => format!("{:<38}", "no completed member"),
+            _ => format!("{:<38}", "no counts in the completed members"),
+        };
+        if left_out > 0 {
+            table += &format!("  ({left_out} left out: did not complete)");
+        }
+        table += "\n";
     }
-    crate::output::atomic_write(&dir.join("ensemble.csv"), csv.as_bytes())?;
+    write_named(&dir.join("ensemble.csv"), csv.as_bytes())?;
     Ok(Some(table))
 }
 
@@ -960,5 +1081,166 @@ mod tests {
             csv.lines().next().unwrap().split(',').count(),
             csv.lines().nth(1).unwrap().split(',').count()
         );
+    }
+
+    /// An ensemble with no completed member gets empty fields in ensemble.csv, not NaN, and
+    /// "no completed member" in the table; both say how many members were left out.
+    #[test]
+    fn an_ensemble_without_a_completed_member_has_no_nan() {
+        let dir = std::env::temp_dir().join(format!("rbcflow_ens_nan_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let member = |base: &str, k: u32, status: &str, counts: Option<(u64, u64, u64)>| SweepRow {
+            case: format!("{base}_e{k}"),
+            params: vec![("member".into(), k.to_string())],
+            status: status.into(),
+            upper: counts.map(|c| c.0),
+            lower: counts.map(|c| c.1),
+            pending: counts.map(|c| c.2),
+            ..Default::default()
+        };
+        let rows = [
+            member("none", 1, "missing", None),
+            member("none", 2, "diverged", Some((0, 0, 1))),
+            member("some", 1, "completed", Some((1, 0, 0))),
+            member("some", 2, "completed", Some((0, 1, 0))),
+            member("some", 3, "interrupted", None),
+        ];
+        let table = write_ensemble(&rows, &dir).unwrap().unwrap();
+        let csv = std::fs::read_to_string(dir.join("ensemble.csv")).unwrap();
+        assert!(!csv.to_lowercase().contains("nan"), "{csv}");
+        assert!(!table.to_lowercase().contains("nan"), "{table}");
+        let lines: Vec<&str> = csv.lines().collect();
+        assert!(lines[0].ends_with(",pending_mean,left_out"), "{csv}");
+        assert_eq!(lines[1], "none,2,0,,,,,,2", "{csv}");
+        assert!(lines[2].starts_with("some,3,2,0.5,"), "{csv}");
+        assert!(lines[2].ends_with(",0,1"), "{csv}");
+        let none = table.lines().find(|l| l.starts_with("none")).unwrap();
+        assert!(none.contains("no completed member"), "{table}");
+        assert!(none.contains("2 left out: did not complete"), "{table}");
+        let some = table.lines().find(|l| l.starts_with("some")).unwrap();
+        assert!(some.contains("0.50 +-"), "{table}");
+        assert!(some.contains("1 left out: did not complete"), "{table}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A cells-only axis over a base case without cells is refused, naming the axis; over a
+    /// cell case it makes points that differ.
+    #[test]
+    fn cells_only_axes_are_refused_on_a_case_without_cells() {
+        let dir = std::env::temp_dir().join(format!("rbcflow_cellaxes_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let root = env!("CARGO_MANIFEST_DIR");
+        let spec = |base: &str, vary: &str| {
+            let p = dir.join("s.ron");
+            std::fs::write(
+                &p,
+                format!("Sweep(base: \"{root}/cases/{base}\", vary: ({vary}))"),
+            )
+            .unwrap();
+            points(&[p], &Overrides::default(), None)
+        };
+        for (vary, axis) in [
+            ("kernel: [Cosine, Peskin4]", "vary.kernel"),
+            ("k_b: [3e-13, 3e-11]", "vary.k_b"),
+            (
+                "dx_m: [1e-6], kernel: [Cosine, Peskin4], k_b: [3e-13, 3e-11]",
+                "vary.kernel",
+            ),
+        ] {
+            let e = spec("poiseuille.ron", vary).unwrap_err();
+            assert_eq!(e.location, axis, "{e}");
+            assert!(e.message.contains("has none"), "{e}");
+            assert!(e.message.contains("poiseuille.ron"), "{e}");
+        }
+        assert_eq!(
+            spec("poiseuille.ron", "dx_m: [1e-6, 5e-7]").unwrap().len(),
+            2
+        );
+        let p = spec(
+            "single_cell_channel.ron",
+            "kernel: [Cosine, Peskin4], k_b: [3e-13, 3e-11]",
+        )
+        .unwrap();
+        assert_eq!(p.len(), 4);
+        let digests: std::collections::BTreeSet<String> = p
+            .iter()
+            .map(|p| {
+                let mut c = p.case.clone();
+                c.name.clear();
+                c.digest()
+            })
+            .collect();
+        assert_eq!(
+            digests.len(),
+            4,
+            "the points differ in more than their names"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A spec is told by its top-level struct's name, whatever RON comments and attributes
+    /// come before it.
+    #[test]
+    fn specs_after_comments_and_attributes_are_specs() {
+        let spec = "Sweep(base: \"b.ron\", vary: (dx_m: [1e-6]))";
+        for head in [
+            "",
+            "// a sweep\n\n",
+            "#![enable(implicit_some)]\n",
+            "#![enable(implicit_some, unwrap_newtypes)]\n// and a note\n",
+            "/* a block\n   comment */\n",
+            "/* nested /* block */ comment */ ",
+            "// one\n// two\n/* three */\n#![enable(implicit_some)]\n\n",
+            "  \t\r\n",
+        ] {
+            let text = format!("{head}{spec}");
+            assert!(is_spec(&text), "{text:?}");
+            assert_eq!(
+                parse_spec(&text, "t").map(|s| s.vary.dx_m).ok(),
+                Some(vec![1e-6]),
+                "{text:?}"
+            );
+            let case = format!("{head}Case(name: \"x\")");
+            assert!(!is_spec(&case), "{case:?}");
+        }
+        for not in [
+            "",
+            "// Sweep(",
+            "/* Sweep( */ Case(",
+            "/* unclosed Sweep(",
+            "#![enable(implicit_some)",
+            "Sweeping(base: \"b.ron\")",
+            "(base: \"b.ron\")",
+            "// no newline Sweep",
+        ] {
+            assert!(!is_spec(not), "{not:?}");
+        }
+    }
+
+    /// A spec file that opens with an attribute or a block comment expands into its points
+    /// (it was read as a case: "Expected struct `Case` but found `Sweep`").
+    #[test]
+    fn a_spec_with_an_attribute_or_block_comment_expands() {
+        let dir = std::env::temp_dir().join(format!("rbcflow_spechead_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let base = concat!(env!("CARGO_MANIFEST_DIR"), "/cases/poiseuille.ron");
+        for (k, head) in [
+            "#![enable(implicit_some)]\n",
+            "/* two\n   resolutions */\n",
+            "// two\n// resolutions\n",
+        ]
+        .iter()
+        .enumerate()
+        {
+            let spec = dir.join(format!("s{k}.ron"));
+            std::fs::write(
+                &spec,
+                format!("{head}Sweep(base: {base:?}, vary: (dx_m: [1e-6, 5e-7]))\n"),
+            )
+            .unwrap();
+            let p = points(&[spec], &Overrides::default(), None).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(p.len(), 2, "{head:?}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
