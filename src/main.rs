@@ -597,7 +597,8 @@ fn cmd_info(a: InfoArgs) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-/// An output directory is usable if it does not exist, is empty, or `force` is given.
+/// An output directory is usable if it does not exist, is empty, or `force` is given; with
+/// `force`, an earlier run's files in it are removed first.
 fn prepare_out_dir(dir: &Path, force: bool) -> Result<(), String> {
     if dir.exists() {
         if !dir.is_dir() {
@@ -612,6 +613,16 @@ fn prepare_out_dir(dir: &Path, force: bool) -> Result<(), String> {
                 "{} is not empty; pass --force to write into it",
                 dir.display()
             ));
+        }
+        // An earlier run's files would sit beside this run's (a checkpoint that `resume`
+        // would take for this run's, pictures of another case): they go, other files stay.
+        if non_empty {
+            rbcflow::output::clear_run_outputs(dir).map_err(|e| {
+                format!(
+                    "cannot clear the earlier run's files in {}: {e}",
+                    dir.display()
+                )
+            })?;
         }
     }
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))

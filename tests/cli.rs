@@ -161,6 +161,12 @@ fn a_non_empty_output_directory_needs_force() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
     assert!(!out.join("summary.json").exists());
+    // An earlier run's files, which this Poiseuille run does not write: with --force they go
+    // (a checkpoint left there would have `resume` continue the other run), the user's stay.
+    std::fs::write(out.join("checkpoint.bin"), "an earlier run's").unwrap();
+    std::fs::write(out.join("cells.csv"), "an earlier run's").unwrap();
+    std::fs::create_dir_all(out.join("snapshots")).unwrap();
+    std::fs::write(out.join("snapshots/t_000.5000ms.png"), "an earlier run's").unwrap();
     let mut with_force = args.to_vec();
     with_force.push("--force");
     let o = rbcflow(&with_force);
@@ -170,6 +176,12 @@ fn a_non_empty_output_directory_needs_force() {
         std::fs::read_to_string(out.join("keep.txt")).unwrap(),
         "precious"
     );
+    for f in ["checkpoint.bin", "cells.csv", "snapshots"] {
+        assert!(
+            !out.join(f).exists(),
+            "{f} of the earlier run is still there"
+        );
+    }
 }
 
 #[test]
