@@ -643,7 +643,8 @@ fn a_lattice_too_big_for_memory_is_refused() {
         "1e-9",
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("lattice.dx_m"), "{}", stderr(&o));
+    // The dx came from the command line, so the message names the flag that set it.
+    assert!(stderr(&o).contains("--dx: "), "{}", stderr(&o));
     assert!(stderr(&o).contains("GiB"), "{}", stderr(&o));
     assert!(!out.exists());
     // The default lattice (14 MiB) against a 1 MiB limit.
@@ -658,6 +659,8 @@ fn a_lattice_too_big_for_memory_is_refused() {
         "{}",
         stderr(&o)
     );
+    // The file's own dx: the message names its field.
+    assert!(stderr(&o).contains("lattice.dx_m"), "{}", stderr(&o));
 }
 
 /// `compare` sets two runs side by side; a run compared with itself differs by nothing.
