@@ -790,9 +790,9 @@ fn cmd_resume(a: ResumeArgs) -> ExitCode {
             "--until {t:e} s is before the checkpoint's time ({ck_time_s:.6e} s): a resume only goes forward"
         ));
     }
-    // A checkpoint older than the directory's outputs (a run that went on without writing
-    // one at its end, as builds before this one did when resumed without
-    // --checkpoint-every): going on from it replaces what was written after it.
+    // A checkpoint older than the directory's outputs (a run that diverged after it, or one
+    // resumed without --checkpoint-every by a build before this one, which wrote no end
+    // checkpoint): going on from it replaces what was written after it.
     let summary_time_s = std::fs::read_to_string(a.dir.join(sim::SUMMARY_FILE))
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())

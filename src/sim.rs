@@ -524,6 +524,17 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             let r = &ck.run;
             profiles = ProfileCsv::resume(&profiles_path, r.profiles_text.clone())?;
             vtk = VtkSeries::resume(&opts.out_dir, r.vtk_entries.clone(), r.vtk_snapshots)?;
+            // The pictures of steps past the checkpoint, which this run draws again if it
+            // gets there.
+            for &s in snapshot_steps.iter().filter(|&&s| s > ck.step) {
+                let p = opts
+                    .out_dir
+                    .join("snapshots")
+                    .join(picture_name(s as f64 * dt, picture_decimals));
+                if p.exists() {
+                    std::fs::remove_file(p)?;
+                }
+            }
             cfl = observe::CflAccumulator::from_samples(r.cfl_samples.clone());
             monitor = SteadyMonitor::from_state(r.monitor_prev.clone());
             residual = r.residual;
@@ -581,8 +592,18 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         )
     };
 
+    // A run resumed at a monitor step where its goal was met (its checkpoint at a steady-state
+    // stop, or an interruption at that very step) ends there, as the straight run did.
+    let mut resumed = opts.resume.is_some();
     loop {
         let now = sim.steps();
+        if std::mem::take(&mut resumed)
+            && now.is_multiple_of(monitor_every)
+            && let Some(r) = goal_reached(goal, residual, sim.cells())
+        {
+            reason = r.into();
+            break;
+        }
         if now >= end_step {
             // Resumed at (or past) the end: nothing left to do.
             reason = match goal {
@@ -632,11 +653,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
                 if let (Some(cells), Some(sec)) = (sim.cells(), &cfl_section) {
                     cfl.sample(t, cells, sec);
                 }
-                done = match goal {
-                    Goal::EndTime => false,
-                    Goal::Steady(tol) => residual.is_some_and(|r| r < tol),
-                    Goal::AllCellsPassed => sim.cells().is_some_and(|c| c.all_passed()),
-                };
+                done = goal_reached(goal, residual, sim.cells()).is_some();
             }
             if is_profile || is_vtk || is_snapshot {
                 // check() above has just computed the moments of this step.
@@ -693,11 +710,9 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             at as f64 * fluid_nodes / wall / 1e6,
         ));
         if done {
-            reason = match goal {
-                Goal::Steady(_) => "steady_state".into(),
-                Goal::AllCellsPassed => "all_cells_passed".into(),
-                Goal::EndTime => "end_time".into(),
-            };
+            reason = goal_reached(goal, residual, sim.cells())
+                .expect("done")
+                .into();
             break;
         }
         if at >= end_step {
@@ -727,14 +742,8 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             cfl.sample(t, cells, sec);
         }
         // A goal this sample reaches names the stop, as a monitor step's would.
-        match goal {
-            Goal::Steady(tol) if residual.is_some_and(|r| r < tol) => {
-                reason = "steady_state".into()
-            }
-            Goal::AllCellsPassed if sim.cells().is_some_and(|c| c.all_passed()) => {
-                reason = "all_cells_passed".into()
-            }
-            _ => {}
+        if let Some(r) = goal_reached(goal, residual, sim.cells()) {
+            reason = r.into();
         }
     }
     let wall_s = wall_before + start.elapsed().as_secs_f64();
@@ -833,6 +842,22 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     };
     write_summary(&opts.out_dir, &summary)?;
     Ok(summary)
+}
+
+/// The stop reason of `goal` if the state (the steady monitor's last `residual`, the cells)
+/// meets it at a monitor step; `None` for a fixed end time or a goal not met.
+fn goal_reached(
+    goal: Goal,
+    residual: Option<f64>,
+    cells: Option<&CellSystem>,
+) -> Option<&'static str> {
+    match goal {
+        Goal::EndTime => None,
+        Goal::Steady(tol) => residual.is_some_and(|r| r < tol).then_some("steady_state"),
+        Goal::AllCellsPassed => cells
+            .is_some_and(|c| c.all_passed())
+            .then_some("all_cells_passed"),
+    }
 }
 
 /// A snapshot's file name, `t_<time in ms>ms.png`, the time with `decimals` decimals.

@@ -132,6 +132,58 @@ fn a_resumed_run_resumes_again_from_its_own_end() {
     }
 }
 
+/// A run that stopped at its steady state, checkpointed there, resumed: it is done, and the
+/// resume says so without a step more (before, it stepped on to the next monitor sample).
+#[test]
+fn a_run_resumed_where_its_goal_was_met_stays_there() {
+    let out = tmp("steady_again");
+    let case = common::case_path("poiseuille.ron");
+    let o = common::run_case(&case, &out, &["--dx", "1e-6", "--checkpoint-every", "1e-3"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let a = summary(&out);
+    assert_eq!(a["reason"], "steady_state");
+    let profiles = std::fs::read_to_string(out.join("profiles.csv")).unwrap();
+    let o = rbcflow(&["resume", out.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let b = summary(&out);
+    for k in ["reason", "steps", "state_digest", "steady_residual_per_s"] {
+        assert_eq!(a[k], b[k], "{k}");
+    }
+    assert_eq!(
+        std::fs::read_to_string(out.join("profiles.csv")).unwrap(),
+        profiles
+    );
+}
+
+/// A picture drawn after the last checkpoint (at 3.5e-4 s, before this run diverges at about
+/// 4.1e-4 s) is gone once a resume from that checkpoint (3e-4 s) stops short of it.
+#[test]
+fn a_resume_removes_the_pictures_past_its_checkpoint() {
+    let dir = tmp("pictures");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(common::case_path("single_cell_channel.ron"))
+        .unwrap()
+        .replace("output: (", "output: (snapshot_times_s: [3.5e-4], ");
+    let case = dir.join("pictures.ron");
+    std::fs::write(&case, text).unwrap();
+    let out = dir.join("out");
+    let args = [
+        "--dx",
+        "0.5e-6",
+        "--until",
+        "1e-3",
+        "--checkpoint-every",
+        "1.5e-4",
+    ];
+    let o = common::run_case(&case, &out, &args);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let picture = out.join("snapshots/t_000.3500ms.png");
+    assert!(picture.exists(), "the first leg drew it before diverging");
+    let o = resume(&out, "3.2e-4", &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!picture.exists());
+}
+
 /// A resumed run that diverges leaves what a straight run that diverges leaves: the first
 /// leg's end-of-run profile and snapshot, written after its checkpoint, are gone. The paper's
 /// membrane (k_b = 3e-13 J/m) over-stretches in this channel at about 0.4 ms.
