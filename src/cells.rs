@@ -288,8 +288,9 @@ pub struct CellSystem {
     pub box_length_m: f64,
     pub x0_m: f64,
     pub station: BranchStation,
-    /// The cells placed off their spot on their file's line (README, "Placement"): the cell
-    /// and how far it was moved `(along x, along y)` in m, to clear a wall or another cell.
+    /// The cells placed away from their spot on their file's line, `first_x_m + k gap_m` on
+    /// `y_m` (README, "Placement"): the cell and how far it is from there `(along x, along
+    /// y)` in m, x the shortest way round the periodic box.
     pub placement_moves_m: Vec<(usize, [f64; 2])>,
     /// Whether every cell's `stencils` match its current positions.
     stencils_fresh: bool,
@@ -547,8 +548,13 @@ impl CellSystem {
                             .iter()
                             .all(|c| !closer_than(&pos, &c.pos, clearance.max(g.dx_m), l));
                         if wall_ok && cells_ok {
-                            if tried > 0.0 || dy != 0.0 {
-                                placement_moves_m.push((id, [tried, dy * 1e-6]));
+                            // From its spot: `first_x_m + k gap_m` (a file's later cells
+                            // carry an earlier one's push along x), the shortest way round.
+                            let nominal = f.first_x_m + k as f64 * f.gap_m;
+                            let mx = (cx - nominal + 0.5 * l).rem_euclid(l) - 0.5 * l;
+                            let my = dy * 1e-6;
+                            if mx.abs() > 1e-3 * g.dx_m || my != 0.0 {
+                                placement_moves_m.push((id, [mx, my]));
                             }
                             placed = Some(pos);
                             break 'scan;

@@ -534,8 +534,8 @@ fn describe(scene: &Scene, est: &Estimate) -> String {
         );
         if !c.placement_moves_m.is_empty() {
             s += &format!(
-                "placement   {} of {} cells moved off their file's line to clear a wall or another \
-                 cell, by up to {:.2} um (README, \"Placement\")\n",
+                "placement   {} of {} cells moved from their spot on their file's line to clear a \
+                 wall or another cell, by up to {:.2} um (README, \"Placement\")\n",
                 c.placement_moves_m.len(),
                 c.cells.len(),
                 largest_move_m(c) * 1e6

@@ -144,22 +144,33 @@ fn cells_overlapping_walls_are_refused() {
 
 /// A cell within reach of the scan's offsets is moved, and the move is recorded (the listing
 /// of `run` and `info` reports it): 0.5 um off the wall, it goes 4 um up; on the centreline,
-/// nothing moves.
+/// nothing moves; cells 1 um apart along x are pushed along x (and tried up and down), and the
+/// third carries the second's push, so both count as moved from their spots.
 #[test]
 fn a_moved_cell_is_recorded() {
-    let placed = |y_m: f64| {
+    let placed = |y_m: f64, count: usize, gap_m: f64| {
         let mut case = common::case("single_cell_channel.ron");
         case.lattice.dx_m = 0.5e-6;
-        case.cells.as_mut().unwrap().files[0].y_m = y_m;
+        let f = &mut case.cells.as_mut().unwrap().files[0];
+        (f.y_m, f.count, f.gap_m) = (y_m, count, gap_m);
         let scene = Scene::new(case, "moved.ron").unwrap();
         scene.cells.unwrap().placement_moves_m
     };
-    assert!(placed(20e-6).is_empty());
-    let moves = placed(10.5e-6);
+    assert!(placed(20e-6, 1, 3.75e-6).is_empty());
+    assert!(placed(20e-6, 3, 3.75e-6).is_empty());
+    let moves = placed(10.5e-6, 1, 3.75e-6);
     assert_eq!(moves.len(), 1, "{moves:?}");
     let (id, [mx, my]) = moves[0];
     assert_eq!((id, mx), (0, 0.0));
     assert!(my > 3e-6 && my <= 5e-6, "{my}");
+    let moves = placed(20e-6, 3, 1e-6);
+    let ids: Vec<usize> = moves.iter().map(|m| m.0).collect();
+    assert_eq!(ids, [1, 2], "{moves:?}");
+    assert!(moves.iter().all(|m| m.1[0] > 1e-6), "{moves:?}");
+    assert!(
+        moves[1].1[0] > moves[0].1[0],
+        "the third carries the second's push"
+    );
 }
 
 /// Run `f` on the hct44 case (symmetric, 44 cells, dx 0.5 um) in a pool of `threads`.
