@@ -270,13 +270,18 @@ impl Overrides {
         Ok(())
     }
 
-    /// `e`, found in a case these overrides changed, blamed on the flag that set the field it
-    /// names: the value came from the command line, not from the file.
-    pub fn blame(&self, e: InputError) -> InputError {
+    /// `e`, found in `case` (which these overrides changed), blamed on the flag that set the
+    /// field it names, where the field still holds the flag's value (a sweep's axis may have
+    /// set it since): the value came from the command line, not from the file.
+    pub fn blame(&self, e: InputError, case: &Case) -> InputError {
+        let end_s = match case.stop {
+            StopSpec::Time { end_s } => Some(end_s),
+            _ => None,
+        };
         let flag = match e.location.as_str() {
-            "lattice.dx_m" if self.dx_m.is_some() => "--dx",
-            "lattice.tau" if self.tau.is_some() => "--tau",
-            "stop.end_s" if self.until_s.is_some() => "--until",
+            "lattice.dx_m" if self.dx_m == Some(case.lattice.dx_m) => "--dx",
+            "lattice.tau" if self.tau == Some(case.lattice.tau) => "--tau",
+            "stop.end_s" if self.until_s.is_some() && self.until_s == end_s => "--until",
             _ => return e,
         };
         InputError {
@@ -577,12 +582,14 @@ impl Scene {
                 ));
             }
             // The name is a column of profiles.csv, which `compare` matches stations by.
+            // compare trims the fields it reads: no blanks at either end either.
             let bad = |c: char| c == ',' || c == '"' || c.is_control();
-            if s.name.is_empty() || s.name.chars().any(bad) {
+            if s.name.trim().is_empty() || s.name.trim() != s.name || s.name.chars().any(bad) {
                 return Err(err(
                     &format!("observe.stations[{k}].name"),
                     format!(
-                        "{:?}: a station needs a name without commas, quotes or line breaks",
+                        "{:?}: a station needs a name without commas, quotes, line breaks or \
+                         blanks at either end",
                         s.name
                     ),
                 ));
@@ -681,7 +688,7 @@ impl Scene {
         let mut case = Case::load(path)?;
         overrides.check(&case)?;
         overrides.apply(&mut case);
-        Scene::new(case, &path.display().to_string()).map_err(|e| overrides.blame(e))
+        Scene::new(case.clone(), &path.display().to_string()).map_err(|e| overrides.blame(e, &case))
     }
 
     pub fn grid(&self) -> Grid {

@@ -108,7 +108,7 @@ struct SweepArgs {
 #[derive(Args)]
 struct ShapeArgs {
     /// Reduced area s* = s_e / (pi r0^2), in (0.05, 1].
-    #[arg(long, value_name = "S")]
+    #[arg(long, allow_negative_numbers = true, value_name = "S")]
     reduced_area: f64,
     /// Membrane nodes.
     #[arg(long, default_value_t = 76)]
@@ -597,8 +597,7 @@ fn cmd_info(a: InfoArgs) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-/// An output directory is usable if it does not exist, is empty, or `force` is given; with
-/// `force`, an earlier run's files in it are removed first.
+/// An output directory is usable if it does not exist, is empty, or `force` is given.
 fn prepare_out_dir(dir: &Path, force: bool) -> Result<(), String> {
     if dir.exists() {
         if !dir.is_dir() {
@@ -613,16 +612,6 @@ fn prepare_out_dir(dir: &Path, force: bool) -> Result<(), String> {
                 "{} is not empty; pass --force to write into it",
                 dir.display()
             ));
-        }
-        // An earlier run's files would sit beside this run's (a checkpoint that `resume`
-        // would take for this run's, pictures of another case): they go, other files stay.
-        if non_empty {
-            rbcflow::output::clear_run_outputs(dir).map_err(|e| {
-                format!(
-                    "cannot clear the earlier run's files in {}: {e}",
-                    dir.display()
-                )
-            })?;
         }
     }
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))
@@ -660,6 +649,18 @@ fn cmd_run(a: RunArgs) -> ExitCode {
     };
     if let Err(e) = prepare_out_dir(&a.out, a.force) {
         return usage_error(&e);
+    }
+    // An earlier run's files would sit beside this run's (a checkpoint that `resume` would
+    // take for this run's, pictures of another case): they go, other files stay. Failing
+    // to remove them is an output error (exit 1), not bad input.
+    if a.force
+        && let Err(e) = rbcflow::output::clear_run_outputs(&a.out)
+    {
+        eprintln!(
+            "error: cannot clear the earlier run's files in {}: {e}",
+            a.out.display()
+        );
+        return ExitCode::from(1);
     }
     let opts = RunOptions {
         out_dir: a.out.clone(),

@@ -122,7 +122,9 @@ pub struct ProfileRow {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Divergence {
     pub reason: String,
-    /// Node position (m) where it was found, when it is a lattice node.
+    /// Where it was found (m): the lattice node, or for a cell check the membrane node, the
+    /// middle of the spring or the node inside another cell (the cell's place when the fluid
+    /// failed too; the reason names the cell first).
     pub at_m: Option<(f64, f64)>,
 }
 

@@ -385,7 +385,7 @@ impl<T: Storage> Simulation<T> {
             // cells first, and keep where the fluid failed.
             (Some(f), Some(c)) => Some(Divergence {
                 reason: format!("{}; the fluid too: {}", c.reason, f.reason),
-                at_m: f.at_m,
+                at_m: c.at_m.map(|p| (p[0], p[1])).or(f.at_m),
             }),
         }
     }

@@ -249,6 +249,7 @@ pub fn points(
             )
         };
         let mut base = base;
+        over.check(&base)?;
         over.apply(&mut base);
         // An axis that sets only the cells would give a cell-free case identical points.
         if base.cells.is_none()
@@ -364,7 +365,8 @@ pub fn points(
                     p.push(("member".into(), k.to_string()));
                 }
                 c.name = n.clone();
-                Scene::new(c.clone(), &format!("{origin} (point {n})"))?;
+                Scene::new(c.clone(), &format!("{origin} (point {n})"))
+                    .map_err(|e| over.blame(e, &c))?;
                 out.push(Point {
                     name: n,
                     case: c,

@@ -223,6 +223,11 @@ fn bad_input_is_refused_before_anything_is_written() {
             "observe.stations[0].name",
         ),
         (
+            "station_blank.ron",
+            poiseuille_text().replace("name: \"parent\"", "name: \" parent\""),
+            "observe.stations[0].name",
+        ),
+        (
             "station_twice.ron",
             poiseuille_text().replace(
                 "stations: [(name: \"parent\", x_m: 0.5e-6)]",
@@ -274,6 +279,22 @@ fn bad_input_is_refused_before_anything_is_written() {
         assert!(
             e.contains("command line") && e.contains(&format!("{flag}: ")),
             "{flag}: {e}"
+        );
+        assert!(!out.exists());
+        // A sweep of the same case with the same flag says the same.
+        let o = rbcflow(&[
+            "sweep",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            flag,
+            value,
+        ]);
+        assert_eq!(o.status.code(), Some(2), "sweep {flag}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(&format!("{flag}: ")),
+            "sweep {flag}: {}",
+            stderr(&o)
         );
         assert!(!out.exists());
     }

@@ -32,18 +32,27 @@ const RUN_FILES: [&str; 4] = [
     crate::checkpoint::FILE_NAME,
 ];
 
+/// The number `N` of a VTK snapshot file a run writes, `fluid_N.vti` or `cells_N.vtp`.
+pub(crate) fn vtk_snapshot_number(name: &str) -> Option<usize> {
+    [("fluid_", ".vti"), ("cells_", ".vtp")]
+        .iter()
+        .find_map(|(p, e)| name.strip_prefix(p)?.strip_suffix(e))
+        .filter(|k| !k.is_empty() && k.bytes().all(|b| b.is_ascii_digit()))
+        .and_then(|k| k.parse().ok())
+}
+
 /// Whether `name` (in a run directory's `vtk/` or `snapshots/`, per `sub`) is a file that
 /// `rbcflow run` writes there: `vtk/fluid_NNNNNN.vti`, `vtk/cells_NNNNNN.vtp`,
-/// `vtk/series.pvd`, `snapshots/t_<ms>ms.png`.
+/// `vtk/series.pvd`, `snapshots/t_<digits>.<digits>ms.png`.
 fn run_writes_in(sub: &str, name: &str) -> bool {
-    let numbered = |prefix: &str, ext: &str| {
-        name.strip_prefix(prefix)
-            .and_then(|r| r.strip_suffix(ext))
-            .is_some_and(|k| !k.is_empty() && k.bytes().all(|b| b.is_ascii_digit()))
-    };
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
     match sub {
-        "vtk" => name == "series.pvd" || numbered("fluid_", ".vti") || numbered("cells_", ".vtp"),
-        "snapshots" => name.starts_with("t_") && name.ends_with("ms.png"),
+        "vtk" => name == "series.pvd" || vtk_snapshot_number(name).is_some(),
+        "snapshots" => name
+            .strip_prefix("t_")
+            .and_then(|r| r.strip_suffix("ms.png"))
+            .and_then(|ms| ms.split_once('.'))
+            .is_some_and(|(a, b)| digits(a) && digits(b)),
         _ => false,
     }
 }
@@ -153,6 +162,7 @@ mod tests {
             "notes.txt",
             "summary.json.bak",
             "snapshots/mine.png",
+            "snapshots/t_atoms.png",
             "vtk2/x",
         ];
         for f in ours.iter().chain(&theirs) {
@@ -168,6 +178,13 @@ mod tests {
             assert!(dir.join(f).exists(), "{f} was removed");
         }
         assert!(!dir.join("vtk").exists(), "the emptied vtk/ is left");
+        // Names a run would not write, though they look alike.
+        for name in ["fluid_notes.vti", "cells_.vtp", "fluid_1.vtp"] {
+            assert!(!run_writes_in("vtk", name), "{name}");
+        }
+        for name in ["t_.5ms.png", "t_1.ms.png", "t_1.5xms.png"] {
+            assert!(!run_writes_in("snapshots", name), "{name}");
+        }
         // Clearing again, or a directory that does not exist, is no error.
         clear_run_outputs(&dir).unwrap();
         clear_run_outputs(&dir.join("none")).unwrap();

@@ -152,13 +152,7 @@ impl VtkSeries {
         for e in std::fs::read_dir(&s.dir)? {
             let name = e?.file_name();
             let Some(name) = name.to_str() else { continue };
-            let number = ["fluid_", "cells_"]
-                .iter()
-                .find_map(|p| name.strip_prefix(p))
-                .and_then(|r| r.strip_suffix(".vti").or_else(|| r.strip_suffix(".vtp")))
-                .filter(|n| n.len() == 6)
-                .and_then(|n| n.parse::<usize>().ok());
-            if number.is_some_and(|k| k >= snapshots) {
+            if super::vtk_snapshot_number(name).is_some_and(|k| k >= snapshots) {
                 std::fs::remove_file(s.dir.join(name))?;
             }
         }
