@@ -502,6 +502,19 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     let cfl_section =
         observe::StraightSection::find(&scene.geometry, scene.case.observe.flux.parent_x_m);
     let mut sim = Simulation::<T>::new(scene);
+    // One monitor sample at time `t`, from the moments just computed: the steady-state
+    // residual, the cells' shapes and a sample of the cell-free layer.
+    let monitor_sample = |sim: &mut Simulation<T>,
+                          monitor: &mut SteadyMonitor,
+                          cfl: &mut observe::CflAccumulator,
+                          residual: &mut Option<f64>,
+                          t: f64| {
+        *residual = monitor.update(sim.last_moments(), t).or(*residual);
+        sim.observe_shapes();
+        if let (Some(cells), Some(sec)) = (sim.cells(), &cfl_section) {
+            cfl.sample(t, cells, sec);
+        }
+    };
     let profiles_path = opts.out_dir.join("profiles.csv");
     let (mut profiles, mut vtk, mut cfl, mut monitor, mut residual, wall_before);
     let (mut last_vtk_step, mut last_profile_step);
@@ -646,13 +659,8 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
                 divergence = Some((d, at, t, true));
                 break;
             }
-            let m = sim.last_moments();
             if is_monitor {
-                residual = monitor.update(m, t).or(residual);
-                sim.observe_shapes();
-                if let (Some(cells), Some(sec)) = (sim.cells(), &cfl_section) {
-                    cfl.sample(t, cells, sec);
-                }
+                monitor_sample(&mut sim, &mut monitor, &mut cfl, &mut residual, t);
                 done = goal_reached(goal, residual, sim.cells()).is_some();
             }
             if is_profile || is_vtk || is_snapshot {
@@ -736,11 +744,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         // (A run resumed at its end takes it again, as the straight run to this end did.)
         let t = sim.time_s();
         sim.update_moments();
-        residual = monitor.update(sim.last_moments(), t).or(residual);
-        sim.observe_shapes();
-        if let (Some(cells), Some(sec)) = (sim.cells(), &cfl_section) {
-            cfl.sample(t, cells, sec);
-        }
+        monitor_sample(&mut sim, &mut monitor, &mut cfl, &mut residual, t);
         // A goal this sample reaches names the stop, as a monitor step's would.
         if let Some(r) = goal_reached(goal, residual, sim.cells()) {
             reason = r.into();
