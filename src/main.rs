@@ -968,7 +968,15 @@ fn cmd_sweep(a: SweepArgs) -> ExitCode {
         return ExitCode::from(1);
     }
     if a.emit.is_some() {
-        let (script, list) = sweep::slurm_script(&exe, &points, dir, threads);
+        // Absolute paths, so the script runs from wherever `sbatch` is called.
+        let abs = match std::fs::canonicalize(dir) {
+            Ok(d) => d,
+            Err(e) => {
+                eprintln!("error: resolving {}: {e}", dir.display());
+                return ExitCode::from(1);
+            }
+        };
+        let (script, list) = sweep::slurm_script(&exe, &points, &abs, threads);
         for (name, text) in [("sweep.slurm", script), ("cases.txt", list)] {
             if let Err(e) = rbcflow::output::atomic_write(&dir.join(name), text.as_bytes()) {
                 eprintln!("error: writing {}/{name}: {e}", dir.display());

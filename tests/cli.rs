@@ -792,18 +792,21 @@ fn sweep_specs_expand_emit_a_job_array_and_collect() {
         ),
     )
     .unwrap();
+    // Emitted into a relative directory, then run from elsewhere: the script and its list
+    // hold absolute paths.
     let emit = dir.join("emitted");
-    let o = rbcflow(&[
-        "sweep",
-        spec.to_str().unwrap(),
-        "--emit",
-        emit.to_str().unwrap(),
-    ]);
+    let o = Command::new(env!("CARGO_BIN_EXE_rbcflow"))
+        .current_dir(&dir)
+        .args(["sweep", spec.to_str().unwrap(), "--emit", "emitted"])
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let list = std::fs::read_to_string(emit.join("cases.txt")).unwrap();
     assert_eq!(list.lines().count(), 4, "{list}");
+    assert!(list.lines().all(|l| l.starts_with('/')), "{list}");
     // Run array task 3 as the scheduler would.
     let st = Command::new("bash")
+        .current_dir("/")
         .arg(emit.join("sweep.slurm"))
         .env("SLURM_ARRAY_TASK_ID", "3")
         .status()
