@@ -342,8 +342,9 @@ impl Case {
         // implicit_some: optional fields are written as plain values (`vtk_every_s: 1e-4`).
         let options = ron::Options::default()
             .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+        // A byte-order mark (some Windows editors write one) is not RON; skip it.
         options
-            .from_str(text)
+            .from_str(text.strip_prefix('\u{feff}').unwrap_or(text))
             .map_err(|e: ron::error::SpannedError| InputError {
                 origin: origin.into(),
                 location: format!("line {}, column {}", e.span.start.line, e.span.start.col),
@@ -845,6 +846,14 @@ pub struct Estimate {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_case_after_a_byte_order_mark_parses_as_without() {
+        let text = include_str!("../cases/poiseuille.ron");
+        let plain = Case::parse(text, "p").unwrap();
+        let marked = Case::parse(&format!("\u{feff}{text}"), "p").unwrap();
+        assert_eq!(plain.digest(), marked.digest());
+    }
 
     #[test]
     fn the_wall_time_estimate_follows_the_kernel_and_the_cells() {

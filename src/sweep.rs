@@ -138,7 +138,7 @@ fn stem(path: &Path) -> String {
 /// whitespace, `//` and (nested) `/* */` comments and `#![..]` attributes;
 /// empty when it has none (`(base: ..)`) or the text ends first.
 fn top_level_name(text: &str) -> &str {
-    let mut s = text;
+    let mut s = text.strip_prefix('\u{feff}').unwrap_or(text);
     loop {
         s = s.trim_start();
         if let Some(rest) = s.strip_prefix("//") {
@@ -206,7 +206,7 @@ pub fn parse_spec(text: &str, origin: &str) -> Result<SweepSpec, InputError> {
     let options =
         ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
     options
-        .from_str(text)
+        .from_str(text.strip_prefix('\u{feff}').unwrap_or(text))
         .map_err(|e: ron::error::SpannedError| {
             spec_error(
                 origin,
@@ -950,6 +950,9 @@ mod tests {
     #[test]
     fn specs_are_told_from_cases_and_quoting_is_safe() {
         assert!(is_spec("// a sweep\n\nSweep(base: \"x.ron\")"));
+        // A byte-order mark first, as some editors write.
+        assert!(is_spec("\u{feff}Sweep(base: \"x.ron\")"));
+        assert!(parse_spec("\u{feff}Sweep(base: \"b.ron\")", "t").is_ok());
         assert!(!is_spec("Case(name: \"x\")"));
         assert_eq!(sh_quote("a b'c"), r"'a b'\''c'");
         assert_eq!(sh_quote("--dx"), "--dx");
