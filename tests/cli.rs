@@ -2,20 +2,13 @@
 
 mod common;
 
-use common::{rbcflow, stderr};
+use common::{rbcflow, stderr, write_case};
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn tmp(name: &str) -> PathBuf {
     common::fresh_tmp("cli", name)
-}
-
-fn write_case(dir: &Path, name: &str, text: &str) -> PathBuf {
-    std::fs::create_dir_all(dir).unwrap();
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
 }
 
 fn poiseuille_text() -> String {

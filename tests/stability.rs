@@ -26,10 +26,7 @@ fn replace_once(text: &str, old: &str, new: &str) -> String {
 }
 
 fn write_case(dir: &Path, text: &str) -> PathBuf {
-    std::fs::create_dir_all(dir).unwrap();
-    let p = dir.join("case.ron");
-    std::fs::write(&p, text).unwrap();
-    p
+    common::write_case(dir, "case.ron", text)
 }
 
 /// `rbcflow run CASE --out OUT --quiet --threads 1 EXTRA...`.

@@ -2,19 +2,12 @@
 
 mod common;
 
-use common::{rbcflow, stderr};
+use common::{rbcflow, stderr, write_case};
 
 use std::path::{Path, PathBuf};
 
 fn tmp(name: &str) -> PathBuf {
     common::fresh_tmp("sweepfix", name)
-}
-
-fn write_case(dir: &Path, name: &str, text: &str) -> PathBuf {
-    std::fs::create_dir_all(dir).unwrap();
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
 }
 
 fn shipped(name: &str) -> String {

@@ -120,6 +120,14 @@ pub fn stderr(o: &Output) -> String {
 }
 
 /// A fresh (removed) temporary path for test `tag`/`name` of this process.
+/// Write `text` to `dir/name` (creating `dir`) and return the path.
+pub fn write_case(dir: &Path, name: &str, text: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
 pub fn fresh_tmp(tag: &str, name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("rbcflow_{tag}_{}_{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
