@@ -148,7 +148,15 @@ impl VtkSeries {
         let mut s = Self::new(out_dir)?;
         s.entries = entries;
         s.snapshots = snapshots;
-        s.write_pvd()?;
+        if s.entries.is_empty() {
+            // A straight run has written no collection before its first snapshot.
+            let pvd = s.dir.join("series.pvd");
+            if pvd.exists() {
+                std::fs::remove_file(pvd)?;
+            }
+        } else {
+            s.write_pvd()?;
+        }
         for e in std::fs::read_dir(&s.dir)? {
             let name = e?.file_name();
             let Some(name) = name.to_str() else { continue };
