@@ -341,6 +341,8 @@ mod tests {
             "sym_s0.7_h5",
         )
         .unwrap();
+        // The study's reference run is at tau = 1 (the shipped case runs at 3).
+        case.lattice.tau = 1.0;
         let scene = Scene::new(case.clone(), "sym_s0.7_h5").unwrap();
         let e = expected(&scene).expect("measured");
         assert!(e.exact && e.error == Some(0.0));

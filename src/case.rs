@@ -123,6 +123,9 @@ pub enum StopSpec {
     /// Stop when every cell has made its first passage through the branch station, or at
     /// `max_time_s`.
     AllCellsPassed { max_time_s: f64 },
+    /// Stop when every cell has travelled one box length (its transit velocity, the paper's
+    /// Fig. 5, is then known), or at `max_time_s`.
+    AllCellsTransited { max_time_s: f64 },
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -143,7 +146,7 @@ impl Default for MonitorSpec {
         MonitorSpec {
             interval_s: 1e-5,
             max_mach: 0.3,
-            max_stretch: 3.0,
+            max_stretch: 10.0,
         }
     }
 }
@@ -459,12 +462,14 @@ impl Scene {
                 positive("stop.tolerance_per_s", tolerance_per_s)?;
                 positive("stop.max_time_s", max_time_s)?;
             }
-            StopSpec::AllCellsPassed { max_time_s } => {
+            StopSpec::AllCellsPassed { max_time_s }
+            | StopSpec::AllCellsTransited { max_time_s } => {
                 positive("stop.max_time_s", max_time_s)?;
                 if case.cells.as_ref().is_none_or(|c| c.files.is_empty()) {
                     return Err(err(
                         "stop",
-                        "AllCellsPassed needs cells (a `cells` section with at least one file)"
+                        "AllCellsPassed and AllCellsTransited need cells (a `cells` section \
+                         with at least one file)"
                             .into(),
                     ));
                 }
@@ -509,10 +514,27 @@ impl Scene {
                     "must be finite and >= 0".into(),
                 ));
             }
+            if let Some(r) = &cells.reference {
+                let count: usize = cells.files.iter().map(|f| f.count).sum();
+                if r.upper + r.lower != count {
+                    return Err(err(
+                        "cells.reference",
+                        format!(
+                            "upper + lower is {}, but the case has {count} cells",
+                            r.upper + r.lower
+                        ),
+                    ));
+                }
+            }
             for (k, f) in cells.files.iter().enumerate() {
                 let at = |field: &str| format!("cells.files[{k}].{field}");
                 positive(&at("gap_m"), f.gap_m)?;
-                positive(&at("k_b"), f.k_b)?;
+                if let Some((part, v)) = f.k_b.invalid() {
+                    return Err(err(
+                        &at(&format!("k_b{part}")),
+                        format!("must be a finite number > 0, got {v}"),
+                    ));
+                }
                 positive(&at("radius_m"), f.radius_m)?;
                 if f.radius_m < 2.0 * dx {
                     return Err(err(
@@ -696,6 +718,36 @@ impl Scene {
         self.geometry.grid
     }
 
+    /// Every file's membrane constant per unit depth and its capillary numbers, at the mean
+    /// shear rate of plane Poiseuille flow across the channel at the parent flux station
+    /// ([`crate::stiffness::mean_poiseuille_shear_rate`]). Empty for a case without cells.
+    pub fn stiffness(&self) -> Vec<crate::stiffness::FileStiffness> {
+        use crate::stiffness::{FileStiffness, capillary_numbers, mean_poiseuille_shear_rate};
+        let Some(cells) = &self.case.cells else {
+            return vec![];
+        };
+        let mu = self.case.fluid.viscosity_pa_s;
+        let width = self.geometry.width_at_m(self.case.observe.flux.parent_x_m);
+        let rate = mean_poiseuille_shear_rate(self.case.drive.pressure_gradient_pa_m, width, mu);
+        cells
+            .files
+            .iter()
+            .enumerate()
+            .map(|(file, f)| FileStiffness {
+                file,
+                k_b_j_m: f.k_b.j_per_m(),
+                given_as: f.k_b.source(),
+                capillary_numbers: capillary_numbers(
+                    f.k_b.j_per_m(),
+                    mu,
+                    rate,
+                    f.radius_m,
+                    f.nodes,
+                ),
+            })
+            .collect()
+    }
+
     /// Estimates made before running.
     pub fn estimate(&self) -> Estimate {
         let w = self.geometry.widest_cross_section_m();
@@ -707,7 +759,8 @@ impl Scene {
         let u_lat = self.units.velocity_to_lat(u_max_m_s);
         let end_s = match self.case.stop {
             StopSpec::Time { end_s } => end_s,
-            StopSpec::AllCellsPassed { max_time_s } => max_time_s,
+            StopSpec::AllCellsPassed { max_time_s }
+            | StopSpec::AllCellsTransited { max_time_s } => max_time_s,
             StopSpec::SteadyState {
                 tolerance_per_s,
                 max_time_s,

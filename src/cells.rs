@@ -5,19 +5,7 @@
 //! module owns what is specific to many cells in a box: where they start, how they push each
 //! other and the walls apart, and what is recorded about each.
 //!
-//! # Contact model
-//!
-//! The paper is silent on contact; without one, immersed-boundary cells overlap each other and
-//! cross walls. Every membrane node feels a short-range repulsion from every node of *another*
-//! cell and from the wall:
-//!
-//! `F(r) = k_c ((r_c / r) - 1)^2` for `r < r_c`, zero beyond,
-//!
-//! directed away from the other node (or along the wall normal), with `r` the node distance (or
-//! the signed wall distance from [`WallDistance`]) and `r` floored at `r_c / 10` so the force
-//! stays finite. Force and slope vanish at `r_c`, and the force grows as `1/r^2` inside, so a
-//! node is stopped before it reaches the other surface. `k_c` is in N/m (force per unit depth,
-//! like every node force), `r_c` in m; both are case parameters (`cells.contact`).
+//! Contact (the repulsion between membranes and from the walls) lives in [`crate::contact`].
 //!
 //! # Placement
 //!
@@ -31,9 +19,12 @@
 //! (`cells.perturb`) then shifts every cell by a uniform random offset of at most
 //! `max_shift_m` in x and y. Files are placed in order.
 
+pub use crate::contact::ContactSpec;
+use crate::contact::{Contact, ContactScratch, Sample, boxes_within, sample_membrane, wrap_dx};
 use crate::geometry::{Geometry, WallDistance};
 use crate::ib::{self, Kernel};
 use crate::membrane::{self, MembraneParams};
+use crate::stiffness::Stiffness;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
@@ -60,8 +51,10 @@ pub struct CellFile {
     pub y_m: f64,
     /// s* = s_e / (pi r0^2).
     pub reduced_area: f64,
-    /// Bending constant k_b (J/m, per unit depth); k_l = k_b and k_s = 1e4 k_b.
-    pub k_b: f64,
+    /// Bending constant k_b: a number in J/m (per unit depth), or the paper's energy with the
+    /// depth that converts it (`Slab(energy_j, depth_m)`, see [`crate::stiffness`]); k_l = k_b
+    /// and k_s = 1e4 k_b.
+    pub k_b: Stiffness,
     #[serde(default = "default_nodes")]
     pub nodes: usize,
     /// Radius of the circle the membrane is built from.
@@ -69,6 +62,12 @@ pub struct CellFile {
     pub radius_m: f64,
     #[serde(default)]
     pub orientation: Orientation,
+    /// If neighbours `gap_m` apart would come within the contact range of each other (the
+    /// paper's 3.75 um gap for its s* = 0.9 cell, 4.02 um thick), place them at the smallest
+    /// gap that clears it instead, to 0.01 um, and report it ([`CellSystem::widened_gaps`]).
+    /// The file keeps its line; only the spacing along it grows.
+    #[serde(default)]
+    pub widen_gap: bool,
 }
 
 fn default_first_x() -> f64 {
@@ -79,27 +78,6 @@ fn default_nodes() -> usize {
 }
 fn default_radius() -> f64 {
     2.8e-6
-}
-
-/// Contact repulsion (see the module docs).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ContactSpec {
-    pub enabled: bool,
-    /// Range r_c (m).
-    pub range_m: f64,
-    /// Strength k_c (N/m).
-    pub strength_n_m: f64,
-}
-
-impl Default for ContactSpec {
-    fn default() -> Self {
-        ContactSpec {
-            enabled: true,
-            range_m: 0.5e-6,
-            strength_n_m: 1.0e-5,
-        }
-    }
 }
 
 /// Seeded random shift of every initial position.
@@ -121,13 +99,61 @@ pub struct CellsSpec {
     pub files: Vec<CellFile>,
     #[serde(default)]
     pub perturb: PerturbSpec,
+    /// A published partition to set the run's beside (`run` prints both; `summary.json`
+    /// carries it): the shipped paper cases give Tables 2-3's.
+    #[serde(default)]
+    pub reference: Option<ReferencePartition>,
 }
+
+/// Cells counted in each daughter branch by someone else, and who.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferencePartition {
+    pub source: String,
+    pub upper: usize,
+    pub lower: usize,
+}
+
+/// A widened gap is a whole multiple of this (m): 0.01 um.
+const GAP_STEP_M: f64 = 1e-8;
 
 /// Vertical offsets (um) tried, in this order, at each candidate x before the scan moves on.
 const PLACEMENT_Y_OFFSETS_UM: [f64; 21] = [
     0.0, 0.5, -0.5, 1.0, -1.0, 1.5, -1.5, 2.0, -2.0, 2.5, -2.5, 3.0, -3.0, 3.5, -3.5, 4.0, -4.0,
     4.5, -4.5, 5.0, -5.0,
 ];
+
+/// A file whose gap [`CellFile::widen_gap`] widened.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct WidenedGap {
+    pub file: usize,
+    pub asked_m: f64,
+    pub used_m: f64,
+    /// The cell's extent along the file (x), which the gap must exceed by the clearance.
+    pub cell_extent_m: f64,
+}
+
+/// The smallest centre-to-centre distance in x, in whole multiples of `step` (m), at which two
+/// copies of the node set `template` come no closer than `clearance` (they lie side by side
+/// along x; the periodic box plays no part).
+fn smallest_clear_gap(template: &[[f64; 2]], clearance: f64, step: f64) -> f64 {
+    let b = bbox(template);
+    let apart = |s: f64| {
+        !template.iter().any(|p| {
+            template.iter().any(|q| {
+                let (dx, dy) = (q[0] + s - p[0], q[1] - p[1]);
+                dx * dx + dy * dy < clearance * clearance
+            })
+        })
+    };
+    // From the extent alone the two certainly clear at `width + clearance`; walk down from
+    // there while they still do.
+    let mut s = ((b[2] - b[0] + clearance) / step).ceil() * step;
+    while s - step > 0.0 && apart(s - step) {
+        s -= step;
+    }
+    s
+}
 
 /// Which daughter branch a cell took.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -161,6 +187,8 @@ pub struct Cell {
     pub max_deformation: f64,
     /// Largest |s - s_e| / s_e seen.
     pub area_drift_max_rel: f64,
+    /// Largest spring length over its rest length seen (at the monitor's samples).
+    pub max_stretch: f64,
     /// Number of branch stations crossed so far.
     crossings: i64,
     /// Centroid of `pos` (m), kept from the last move so that a crossing's time can be
@@ -189,6 +217,7 @@ impl Cell {
             transit_s: self.transit_s,
             max_deformation: self.max_deformation,
             area_drift_max_rel: self.area_drift_max_rel,
+            max_stretch: self.max_stretch,
             crossings: self.crossings,
         }
     }
@@ -218,6 +247,7 @@ impl Cell {
         self.transit_s = s.transit_s;
         self.max_deformation = s.max_deformation;
         self.area_drift_max_rel = s.area_drift_max_rel;
+        self.max_stretch = s.max_stretch;
         self.crossings = s.crossings;
         self.centroid_m = self.centroid();
         Ok(())
@@ -228,6 +258,21 @@ impl Cell {
     }
     pub fn area_drift_rel(&self) -> f64 {
         (membrane::area(&self.pos) - self.params.area_eq_m2) / self.params.area_eq_m2
+    }
+
+    /// The longest spring now, over its rest length, and its index.
+    pub fn stretch(&self) -> (f64, usize) {
+        let n = self.pos.len();
+        let mut worst = (0.0, 0);
+        for i in 0..n {
+            let (a, b) = (self.pos[i], self.pos[(i + 1) % n]);
+            let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            // NaN compares false: a non-finite spring is the wall check's to report.
+            if len > worst.0 {
+                worst = (len, i);
+            }
+        }
+        (worst.0 / self.params.l0_m, worst.1)
     }
 }
 
@@ -292,15 +337,17 @@ pub struct CellSystem {
     /// `y_m` (README, "Placement"): the cell and how far it is from there `(along x, along
     /// y)` in m, x the shortest way round the periodic box.
     pub placement_moves_m: Vec<(usize, [f64; 2])>,
+    /// The files whose gap was widened (`widen_gap`): the file, the gap asked for and the
+    /// gap used (m).
+    pub widened_gaps: Vec<WidenedGap>,
     /// Whether every cell's `stencils` match its current positions.
     stencils_fresh: bool,
-    /// Bounding boxes and a copy of every cell's nodes, for contact (scratch, reused every
-    /// step): cell `k`'s nodes are `all_pos[starts[k]..starts[k + 1]]`.
+    /// Every cell's bounding box and the points where contact samples its membrane
+    /// ([`crate::contact::sample_membrane`]), for contact (scratch, reused every step).
     boxes: Vec<[f64; 4]>,
-    all_pos: Vec<[f64; 2]>,
-    starts: Vec<usize>,
-    /// Whether `boxes` and `all_pos` match the cells' positions: the move writes them, in
-    /// parallel, so that the next spread needs no serial copy.
+    samples: Vec<Vec<Sample>>,
+    /// Whether `boxes` and `samples` match the cells' positions: the move writes them, in
+    /// parallel, so that the next spread needs no serial pass.
     snapshot_fresh: bool,
     /// Whether the phases of the step are timed, and the seconds spent adding the patches.
     timing: bool,
@@ -382,45 +429,6 @@ impl Lcg {
     }
 }
 
-/// Minimal-image difference in x for a periodic box of length `l`.
-#[inline]
-fn wrap_dx(dx: f64, l: f64) -> f64 {
-    dx - l * crate::numeric::round(dx / l)
-}
-
-/// The contact force magnitude at distance `r`.
-#[inline]
-fn repulsion(c: &ContactSpec, r: f64) -> f64 {
-    if r >= c.range_m {
-        return 0.0;
-    }
-    let r = r.max(0.1 * c.range_m);
-    let s = c.range_m / r - 1.0;
-    c.strength_n_m * s * s
-}
-
-/// The wall's push on a node at distance `d` (m) with distance gradient `n`, if within range
-/// (and nothing for a NaN distance or a zero gradient).
-#[inline]
-fn wall_push(c: &ContactSpec, d: f64, n: [f64; 2]) -> Option<[f64; 2]> {
-    let nn = (n[0] * n[0] + n[1] * n[1]).sqrt();
-    (d < c.range_m && nn > 0.0).then(|| {
-        let f = repulsion(c, d);
-        [f * n[0] / nn, f * n[1] / nn]
-    })
-}
-
-/// Another cell's node's push on a node `(dx, dy)` (m) away from it, if within range.
-#[inline]
-fn pair_push(c: &ContactSpec, dx: f64, dy: f64) -> Option<[f64; 2]> {
-    let r2 = dx * dx + dy * dy;
-    (r2 < c.range_m * c.range_m).then(|| {
-        let r = r2.sqrt().max(1e-30);
-        let f = repulsion(c, r);
-        [f * dx / r, f * dy / r]
-    })
-}
-
 /// Axis-aligned bounding box (x unwrapped) of a node set.
 fn bbox(pos: &[[f64; 2]]) -> [f64; 4] {
     let mut b = [
@@ -436,21 +444,6 @@ fn bbox(pos: &[[f64; 2]]) -> [f64; 4] {
         b[3] = b[3].max(p[1]);
     }
     b
-}
-
-/// Whether bounding boxes `a` and `b` come within `r` of each other, taking the periodic image
-/// of `a` nearest to `b`; returns the x shift that moves `a` to that image.
-#[inline]
-fn boxes_within(a: [f64; 4], b: [f64; 4], r: f64, l: f64) -> Option<f64> {
-    // y first: it needs no image, and it sets most pairs apart.
-    if a[1] > b[3] + r || b[1] > a[3] + r {
-        return None;
-    }
-    let ca = 0.5 * (a[0] + a[2]);
-    let cb = 0.5 * (b[0] + b[2]);
-    let shift = wrap_dx(ca - cb, l) - (ca - cb);
-    let apart = a[0] + shift > b[2] + r || b[0] > a[2] + shift + r;
-    (!apart).then_some(shift)
 }
 
 /// Whether two node sets come closer than `r` (minimal image in x).
@@ -518,6 +511,7 @@ impl CellSystem {
         };
         let mut cells: Vec<Cell> = Vec::new();
         let mut placement_moves_m = Vec::new();
+        let mut widened_gaps = Vec::new();
         for (fi, f) in spec.files.iter().enumerate() {
             let shape = shapes.get(f.nodes, f.radius_m, f.reduced_area).clone();
             if !shape.converged {
@@ -531,7 +525,22 @@ impl CellSystem {
                 // rotate by +90 degrees: (x, y) -> (-y, x)
                 Orientation::Upright => shape.nodes.iter().map(|p| [-p[1], p[0]]).collect(),
             };
-            let params = MembraneParams::paper(f.k_b, f.reduced_area, f.radius_m, f.nodes);
+            let params =
+                MembraneParams::paper(f.k_b.j_per_m(), f.reduced_area, f.radius_m, f.nodes);
+            let mut gap = f.gap_m;
+            if f.widen_gap {
+                let clear = smallest_clear_gap(&template, clearance.max(g.dx_m), GAP_STEP_M);
+                if clear > gap {
+                    let b = bbox(&template);
+                    widened_gaps.push(WidenedGap {
+                        file: fi,
+                        asked_m: gap,
+                        used_m: clear,
+                        cell_extent_m: b[2] - b[0],
+                    });
+                    gap = clear;
+                }
+            }
             let mut x = f.first_x_m;
             for k in 0..f.count {
                 let id = cells.len();
@@ -550,7 +559,7 @@ impl CellSystem {
                         if wall_ok && cells_ok {
                             // From its spot: `first_x_m + k gap_m` (a file's later cells
                             // carry an earlier one's push along x), the shortest way round.
-                            let nominal = f.first_x_m + k as f64 * f.gap_m;
+                            let nominal = f.first_x_m + k as f64 * gap;
                             let mx = (cx - nominal + 0.5 * l).rem_euclid(l) - 0.5 * l;
                             let my = dy * 1e-6;
                             if mx.abs() > 1e-3 * g.dx_m || my != 0.0 {
@@ -569,7 +578,7 @@ impl CellSystem {
                         f.y_m
                     ));
                 };
-                x += f.gap_m;
+                x += gap;
                 let n = pos.len();
                 let c0 = membrane::centroid(&pos);
                 cells.push(Cell {
@@ -586,6 +595,7 @@ impl CellSystem {
                     transit_s: None,
                     max_deformation: 0.0,
                     area_drift_max_rel: 0.0,
+                    max_stretch: 0.0,
                     crossings: 0,
                     centroid_m: c0,
                     stencils: Vec::new(),
@@ -618,17 +628,18 @@ impl CellSystem {
             x0_m: g.origin_m.0,
             station,
             placement_moves_m,
+            widened_gaps,
             stencils_fresh: false,
             snapshot_fresh: false,
             boxes: vec![],
-            all_pos: vec![],
-            starts: vec![],
+            samples: vec![],
             timing: false,
             add_s: 0.0,
         };
         for c in &mut sys.cells {
             c.crossings = sys_crossings(c.centroid()[0], station.x_m, l);
         }
+
         if let Some(e) = sys.check_walls().or_else(|| sys.check_overlap()) {
             return Err(format!("initial placement: {}", e.reason));
         }
@@ -652,8 +663,8 @@ impl CellSystem {
         self.snapshot_fresh = false;
     }
 
-    /// Copy every cell's nodes and bounding box for [`Contact`] (nothing if contact is off,
-    /// or if the last move already did).
+    /// Sample every cell's membrane and take its bounding box for [`Contact`] (nothing if
+    /// contact is off, or if the last move already did).
     fn snapshot_for_contact(&mut self) {
         let fresh = std::mem::replace(&mut self.snapshot_fresh, false);
         if !self.contact.enabled {
@@ -661,23 +672,20 @@ impl CellSystem {
         }
         if fresh {
             // Left by the move; positions changed since then without `positions_changed` would
-            // make contact read stale nodes.
-            debug_assert!(self.cells.iter().enumerate().all(|(k, c)| {
-                let copy = &self.all_pos[self.starts[k]..self.starts[k + 1]];
-                copy.iter().zip(&c.pos).all(|(a, b)| {
-                    a[0].to_bits() == b[0].to_bits() && a[1].to_bits() == b[1].to_bits()
-                }) && copy.len() == c.pos.len()
+            // make contact read stale points.
+            debug_assert!(self.cells.iter().zip(&self.samples).all(|(c, s)| {
+                let mut again = Vec::new();
+                sample_membrane(&c.pos, c.params.l0_m, &mut again);
+                again == *s
             }));
             return;
         }
-        let slots = snapshot_slots(
-            &self.cells,
-            &mut self.starts,
-            &mut self.all_pos,
+        for (c, (s, b)) in self.cells.iter().zip(snapshot_slots(
+            self.cells.len(),
+            &mut self.samples,
             &mut self.boxes,
-        );
-        for (c, (nodes, b)) in self.cells.iter().zip(slots) {
-            nodes.copy_from_slice(&c.pos);
+        )) {
+            sample_membrane(&c.pos, c.params.l0_m, s);
             *b = bbox(&c.pos);
         }
     }
@@ -705,8 +713,7 @@ impl CellSystem {
             wall: &self.wall,
             box_length_m: self.box_length_m,
             boxes: &self.boxes,
-            pos: &self.all_pos,
-            starts: &self.starts,
+            samples: &self.samples,
         });
         let (kernel, on) = (self.kernel, self.timing);
         for_each_cell(&mut self.cells, parallel, |ci, c| {
@@ -729,7 +736,7 @@ impl CellSystem {
                 });
                 if let Some(contact) = &contact {
                     timed(on, t_contact, || {
-                        contact.gather(ci, extra, near);
+                        contact.gather(ci, c.pos.len(), extra, near);
                         for (f, e) in c.force.iter_mut().zip(extra.iter()) {
                             f[0] += e[0];
                             f[1] += e[1];
@@ -807,16 +814,12 @@ impl CellSystem {
         let fresh = self.stencils_fresh;
         self.stencils_fresh = false;
         let on = self.timing;
-        // Each cell also copies its new nodes and box for the next step's contact, while they
-        // are in its core's cache: the snapshot costs no serial pass.
-        let snapshot = self.contact.enabled.then(|| {
-            snapshot_slots(
-                &self.cells,
-                &mut self.starts,
-                &mut self.all_pos,
-                &mut self.boxes,
-            )
-        });
+        // Each cell also samples its new nodes and takes its box for the next step's contact,
+        // while they are in its core's cache: the snapshot costs no serial pass.
+        let snapshot = self
+            .contact
+            .enabled
+            .then(|| snapshot_slots(self.cells.len(), &mut self.samples, &mut self.boxes));
         self.snapshot_fresh = snapshot.is_some();
         let slots: Vec<_> = match snapshot {
             Some(v) => v.into_iter().map(Some).collect(),
@@ -834,8 +837,8 @@ impl CellSystem {
                 p[0] += dt_s * v[0];
                 p[1] += dt_s * v[1];
             }
-            if let Some((nodes, b)) = slot {
-                nodes.copy_from_slice(&c.pos);
+            if let Some((samples, b)) = slot {
+                sample_membrane(&c.pos, c.params.l0_m, samples);
                 *b = bbox(&c.pos);
             }
             let before = c.centroid_m;
@@ -884,9 +887,11 @@ impl CellSystem {
         });
     }
 
-    /// Update the shape observables (deformation, area drift); run when observers are due.
+    /// Update the shape observables (deformation, area drift, stretch); run when observers
+    /// are due.
     pub fn observe_shapes(&mut self) {
         for c in &mut self.cells {
+            c.max_stretch = c.max_stretch.max(c.stretch().0);
             let (len, thick) = membrane::length_thickness(&c.pos);
             if thick > 0.0 {
                 c.max_deformation = c.max_deformation.max(len / thick);
@@ -945,24 +950,23 @@ impl CellSystem {
         None
     }
 
-    /// A spring stretched beyond `factor` times its rest length (placed at its middle).
+    /// A spring stretched beyond `factor` times its rest length (placed at its middle): the
+    /// Hookean membrane is past the range it models (`monitor.max_stretch`). Not a blow-up.
     pub fn check_stretch(&self, factor: f64) -> Option<CellFault> {
         for c in &self.cells {
-            let n = c.pos.len();
-            for i in 0..n {
+            let (stretch, i) = c.stretch();
+            if stretch > factor {
+                let n = c.pos.len();
                 let (a, b) = (c.pos[i], c.pos[(i + 1) % n]);
-                let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-                if len > factor * c.params.l0_m {
-                    let mid = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
-                    return Some(CellFault {
-                        reason: format!(
-                            "cell {} spring {i} over-stretched: {:.2} x its rest length",
-                            c.id,
-                            len / c.params.l0_m
-                        ),
-                        at_m: mid.iter().all(|v| v.is_finite()).then(|| self.in_box(mid)),
-                    });
-                }
+                let mid = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+                return Some(CellFault {
+                    reason: format!(
+                        "cell {} spring {i} stretched to {stretch:.2} rest lengths, beyond \
+                         monitor.max_stretch = {factor}",
+                        c.id,
+                    ),
+                    at_m: mid.iter().all(|v| v.is_finite()).then(|| self.in_box(mid)),
+                });
             }
         }
         None
@@ -1008,42 +1012,23 @@ pub struct CellFault {
 }
 
 /// A worker's scratch for one cell's forces: the membrane's, the contact forces, and the
-/// other cell's nodes near it.
-type Scratch = (membrane::ForceScratch, Vec<[f64; 2]>, Vec<[f64; 2]>);
+/// contact's own.
+type Scratch = (membrane::ForceScratch, Vec<[f64; 2]>, ContactScratch);
 
 /// Below this many membrane nodes, per-cell work runs serially: a rayon dispatch costs more
 /// than it saves. The result is the same either way.
 const PARALLEL_NODES: usize = 2048;
 
-/// Every cell's slice of the contact snapshot's nodes (`all_pos`, laid out by `starts`, which
-/// are rebuilt if the cells' node counts no longer match them) and its bounding box, in cell
-/// order, for the caller to fill.
+/// Every cell's slot in the contact snapshot (its membrane's points and its bounding box), in
+/// cell order, for the caller to fill.
 fn snapshot_slots<'a>(
-    cells: &[Cell],
-    starts: &mut Vec<usize>,
-    all_pos: &'a mut Vec<[f64; 2]>,
+    cells: usize,
+    samples: &'a mut Vec<Vec<Sample>>,
     boxes: &'a mut Vec<[f64; 4]>,
-) -> Vec<(&'a mut [[f64; 2]], &'a mut [f64; 4])> {
-    let counts = cells.iter().map(|c| c.pos.len());
-    if starts.len() != cells.len() + 1
-        || starts.windows(2).zip(counts).any(|(w, n)| w[1] - w[0] != n)
-    {
-        starts.clear();
-        starts.push(0);
-        for c in cells {
-            starts.push(starts.last().copied().unwrap_or(0) + c.pos.len());
-        }
-    }
-    all_pos.resize(*starts.last().unwrap_or(&0), [0.0; 2]);
-    boxes.resize(cells.len(), [0.0; 4]);
-    let mut rest = &mut all_pos[..];
-    let mut slots = Vec::with_capacity(cells.len());
-    for (w, b) in starts.windows(2).zip(boxes.iter_mut()) {
-        let (here, tail) = std::mem::take(&mut rest).split_at_mut(w[1] - w[0]);
-        slots.push((here, b));
-        rest = tail;
-    }
-    slots
+) -> Vec<(&'a mut Vec<Sample>, &'a mut [f64; 4])> {
+    samples.resize_with(cells, Vec::new);
+    boxes.resize(cells, [0.0; 4]);
+    samples.iter_mut().zip(boxes.iter_mut()).collect()
 }
 
 /// `f(index, cell)` for every cell, in parallel or not.
@@ -1077,99 +1062,6 @@ fn for_each_cell_with<X: Send>(
     }
 }
 
-/// What the contact forces of one cell read: every cell's positions (copied before the pass
-/// that writes the forces) and bounding boxes, and the walls.
-struct Contact<'a> {
-    spec: ContactSpec,
-    wall: &'a WallDistance,
-    box_length_m: f64,
-    boxes: &'a [[f64; 4]],
-    /// Every cell's nodes, cell after cell: cell `k`'s are `pos[starts[k]..starts[k + 1]]`.
-    pos: &'a [[f64; 2]],
-    starts: &'a [usize],
-}
-
-impl Contact<'_> {
-    fn nodes(&self, k: usize) -> &[[f64; 2]] {
-        &self.pos[self.starts[k]..self.starts[k + 1]]
-    }
-
-    /// The wall and cell-cell repulsion on each node of cell `ci`, into `out` (N/m): the
-    /// walls first, then the other cells in order.
-    /// `near` is scratch.
-    fn gather(&self, ci: usize, out: &mut Vec<[f64; 2]>, near: &mut Vec<[f64; 2]>) {
-        let contact = &self.spec;
-        let (wall, l, boxes) = (self.wall, self.box_length_m, self.boxes);
-        let pos = self.nodes(ci);
-        out.clear();
-        out.resize(pos.len(), [0.0; 2]);
-        let rc = contact.range_m;
-        let me = boxes[ci];
-        // A cell whose bounding box lies in blocks of the lattice with no point in range of
-        // the walls feels none (most cells, away from the walls). Otherwise every node is
-        // looked up; where it is surely out of range, `at_if_closer` reads one flag.
-        // (Skipping a whole cell by the distance at its centre cannot work here: the distance
-        // field saturates a few spacings beyond the range, short of any cell's radius plus
-        // the range.)
-        if wall.any_near_in(me) {
-            for (k, p) in pos.iter().enumerate() {
-                let Some((d, n)) = wall.at_if_closer(p[0], p[1]) else {
-                    continue; // at least rc from the walls: no force
-                };
-                if let Some(push) = wall_push(contact, d, n) {
-                    out[k][0] += push[0];
-                    out[k][1] += push[1];
-                }
-            }
-        }
-        for (oj, &ob) in boxes.iter().enumerate() {
-            if oj == ci {
-                continue;
-            }
-            let Some(shift) = boxes_within(me, ob, rc, l) else {
-                continue;
-            };
-            let mut other = self.nodes(oj);
-            // When both cells and the range fit in half the box, the image `shift` that brings
-            // the boxes together is every in-range pair's minimal image, and no per-pair wrap
-            // is needed.
-            let one_image = (me[2] - me[0]) + (ob[2] - ob[0]) + 2.0 * rc < 0.5 * l;
-            if one_image {
-                // Only the other cell's nodes near this cell's box (its image) can push any of
-                // its nodes; kept in order, so each node sums the same pushes in the same
-                // order. (A margin of two ranges leaves rounding no say.)
-                let m = 2.0 * rc;
-                near.clear();
-                near.extend(other.iter().filter(|q| {
-                    q[1] >= me[1] - m
-                        && q[1] <= me[3] + m
-                        && q[0] >= me[0] + shift - m
-                        && q[0] <= me[2] + shift + m
-                }));
-                other = &near[..];
-            }
-            for (k, p) in pos.iter().enumerate() {
-                // Only nodes within range of the other cell's box can feel it.
-                let px = p[0] + shift;
-                if px < ob[0] - rc || px > ob[2] + rc || p[1] < ob[1] - rc || p[1] > ob[3] + rc {
-                    continue;
-                }
-                for q in other {
-                    let dx = if one_image {
-                        px - q[0]
-                    } else {
-                        wrap_dx(p[0] - q[0], l)
-                    };
-                    if let Some(push) = pair_push(contact, dx, p[1] - q[1]) {
-                        out[k][0] += push[0];
-                        out[k][1] += push[1];
-                    }
-                }
-            }
-        }
-    }
-}
-
 /// Number of branch stations `x_b + k L` at or left of `x` (k >= 0 counted from x_b).
 fn sys_crossings(x: f64, xb: f64, l: f64) -> i64 {
     (((x - xb) / l).floor() as i64).saturating_add(1)
@@ -1180,20 +1072,31 @@ mod tests {
     use super::*;
     use crate::case::{Case, Scene};
 
-    /// The contact forces of every cell with nothing skipped: every node looked up in the
-    /// wall distance, every other cell's every node visited. It takes each pair's periodic
-    /// image and the force formulas as [`Contact::gather`] does (so it checks the skipping,
-    /// not those).
+    /// The contact forces of every cell with nothing skipped: every point of the membrane
+    /// looked up in the wall distance, every other cell's every point visited. It samples the
+    /// membranes and takes each pair's periodic image and the force formulas as
+    /// [`Contact::gather`] does (so it checks the skipping, not those).
     fn contact_by_brute_force(sys: &CellSystem, ci: usize) -> Vec<[f64; 2]> {
+        use crate::contact::{Sample, pair_push, sample_membrane, wall_push};
         let (spec, l) = (&sys.contact, sys.box_length_m);
         let rc = spec.range_m;
         let pos = &sys.cells[ci].pos;
-        let mut out = vec![[0.0; 2]; pos.len()];
-        for (k, p) in pos.iter().enumerate() {
-            let (d, n) = sys.wall.at(p[0], p[1]);
-            if let Some(push) = wall_push(spec, d, n) {
-                out[k][0] += push[0];
-                out[k][1] += push[1];
+        let n = pos.len();
+        let mut out = vec![[0.0; 2]; n];
+        let add = |out: &mut Vec<[f64; 2]>, a: &Sample, f: [f64; 2]| {
+            out[a.node][0] += (1.0 - a.t) * f[0];
+            out[a.node][1] += (1.0 - a.t) * f[1];
+            if a.t != 0.0 {
+                out[(a.node + 1) % n][0] += a.t * f[0];
+                out[(a.node + 1) % n][1] += a.t * f[1];
+            }
+        };
+        let (mut mine, mut theirs) = (Vec::new(), Vec::new());
+        sample_membrane(pos, sys.cells[ci].params.l0_m, &mut mine);
+        for a in &mine {
+            let (d, nrm) = sys.wall.at(a.p[0], a.p[1]);
+            if let Some(push) = wall_push(spec, d, nrm) {
+                add(&mut out, a, [a.w * push[0], a.w * push[1]]);
             }
         }
         let me = bbox(pos);
@@ -1201,20 +1104,21 @@ mod tests {
             if oj == ci {
                 continue;
             }
+            sample_membrane(&other.pos, other.params.l0_m, &mut theirs);
             let ob = bbox(&other.pos);
             let (ca, cb) = (0.5 * (me[0] + me[2]), 0.5 * (ob[0] + ob[2]));
             let shift = wrap_dx(ca - cb, l) - (ca - cb);
             let one_image = (me[2] - me[0]) + (ob[2] - ob[0]) + 2.0 * rc < 0.5 * l;
-            for (k, p) in pos.iter().enumerate() {
-                for q in &other.pos {
+            for a in &mine {
+                for b in &theirs {
                     let dx = if one_image {
-                        p[0] + shift - q[0]
+                        a.p[0] + shift - b.p[0]
                     } else {
-                        wrap_dx(p[0] - q[0], l)
+                        wrap_dx(a.p[0] - b.p[0], l)
                     };
-                    if let Some(push) = pair_push(spec, dx, p[1] - q[1]) {
-                        out[k][0] += push[0];
-                        out[k][1] += push[1];
+                    if let Some(push) = pair_push(spec, dx, a.p[1] - b.p[1]) {
+                        let w = a.w * b.w;
+                        add(&mut out, a, [w * push[0], w * push[1]]);
                     }
                 }
             }
@@ -1240,8 +1144,9 @@ mod tests {
         let (ux, uy) = (vec![1e-3; n], vec![-2e-4; n]);
         let matches = |sys: &CellSystem| {
             sys.cells.iter().enumerate().all(|(k, c)| {
-                sys.all_pos[sys.starts[k]..sys.starts[k + 1]] == c.pos[..]
-                    && sys.boxes[k] == bbox(&c.pos)
+                let mut want = Vec::new();
+                sample_membrane(&c.pos, c.params.l0_m, &mut want);
+                sys.samples[k] == want && sys.boxes[k] == bbox(&c.pos)
             })
         };
         sys.forces_and_spread(&g, 1.0, &mut rows);
@@ -1318,13 +1223,12 @@ mod tests {
             wall: &sys.wall,
             box_length_m: sys.box_length_m,
             boxes: &sys.boxes,
-            pos: &sys.all_pos,
-            starts: &sys.starts,
+            samples: &sys.samples,
         };
         let (mut in_range, mut total) = (0, 0);
-        let (mut got, mut near) = (Vec::new(), Vec::new());
+        let (mut got, mut scratch) = (Vec::new(), ContactScratch::default());
         for ci in 0..sys.cells.len() {
-            contact.gather(ci, &mut got, &mut near);
+            contact.gather(ci, sys.cells[ci].pos.len(), &mut got, &mut scratch);
             let want = contact_by_brute_force(sys, ci);
             assert_eq!(got.len(), want.len());
             for (k, (g, w)) in got.iter().zip(&want).enumerate() {

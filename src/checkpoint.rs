@@ -23,8 +23,9 @@
 use serde::{Deserialize, Serialize};
 
 pub const MAGIC: &[u8; 8] = b"RBCFCKPT";
-/// Bump when the payload layout changes (2: `LoopState::source_digest`).
-pub const FORMAT_VERSION: u32 = 2;
+/// Bump when the payload layout changes (2: `LoopState::source_digest`; 3:
+/// `CellState::max_stretch`).
+pub const FORMAT_VERSION: u32 = 3;
 const HEADER: usize = 28;
 
 /// The checkpoint's file name inside a run directory.
@@ -51,6 +52,7 @@ pub struct CellState {
     pub transit_s: Option<f64>,
     pub max_deformation: f64,
     pub area_drift_max_rel: f64,
+    pub max_stretch: f64,
     pub crossings: i64,
 }
 

@@ -180,6 +180,13 @@ impl Geometry {
         runs[runs.len() / 2] as f64 * self.grid.dx_m
     }
 
+    /// The longest vertical run of fluid in the column nearest `x_m` (m): the channel's width
+    /// there.
+    pub fn width_at_m(&self, x_m: f64) -> f64 {
+        let i = self.grid.column_nearest(x_m);
+        self.column_runs()[i] as f64 * self.grid.dx_m
+    }
+
     /// Per column, the length (in nodes) of its longest vertical run of fluid.
     fn column_runs(&self) -> Vec<usize> {
         (0..self.grid.nx)

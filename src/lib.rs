@@ -11,6 +11,7 @@ pub mod case;
 pub mod cells;
 pub mod checkpoint;
 pub mod compare;
+pub mod contact;
 pub mod fnv;
 pub mod geometry;
 pub mod ib;
@@ -20,6 +21,7 @@ pub mod numeric;
 pub mod observe;
 pub mod output;
 pub mod sim;
+pub mod stiffness;
 pub mod sweep;
 pub mod units;
 

@@ -12,6 +12,9 @@ use std::process::ExitCode;
 const EXIT_INPUT: u8 = 2;
 /// Exit code for a run that went unstable.
 const EXIT_DIVERGED: u8 = 3;
+/// Exit code for a run stopped because a membrane spring went past `monitor.max_stretch`: the
+/// membrane left the range its model holds in, though nothing blew up.
+const EXIT_OVER_STRETCHED: u8 = 4;
 /// Exit code for a run stopped by SIGINT or SIGTERM (128 + SIGINT, the shell's convention).
 const EXIT_INTERRUPTED: u8 = 130;
 
@@ -475,6 +478,9 @@ fn describe(scene: &Scene, est: &Estimate) -> String {
             "when every cell has passed x = {:e} m, at most t = {max_time_s:e} s",
             scene.case.observe.flux.branch_x_m
         ),
+        StopSpec::AllCellsTransited { max_time_s } => {
+            format!("when every cell has travelled one box length, at most t = {max_time_s:e} s")
+        }
         StopSpec::SteadyState {
             tolerance_per_s,
             max_time_s,
@@ -532,6 +538,33 @@ fn describe(scene: &Scene, est: &Estimate) -> String {
             c.kernel.name(),
             100.0 * c.cell_area_m2() / scene.geometry.fluid_area_m2()
         );
+        for (f, st) in c_files(scene).iter().zip(scene.stiffness()) {
+            let ca = st.capillary_numbers;
+            s += &format!(
+                "membrane    file {}: k_l = k_b = {:.3e} J/m ({}), capillary number {:.3} \
+                 (stretching) and {:.3} (bending) at {:.0} /s, the parent channel's mean shear rate\n",
+                st.file,
+                st.k_b_j_m,
+                if f.k_b.source().ends_with("J/m") {
+                    "given per unit depth".to_string()
+                } else {
+                    f.k_b.source()
+                },
+                ca.stretching,
+                ca.bending,
+                ca.shear_rate_per_s
+            );
+        }
+        for w in &c.widened_gaps {
+            s += &format!(
+                "gap         file {}: widened from {:.2} to {:.2} um, the smallest at which \
+                 neighbours ({:.2} um across the file) clear the contact range; the cells stay on their line\n",
+                w.file,
+                w.asked_m * 1e6,
+                w.used_m * 1e6,
+                w.cell_extent_m * 1e6
+            );
+        }
         if !c.placement_moves_m.is_empty() {
             s += &format!(
                 "placement   {} of {} cells moved from their spot on their file's line to clear a \
@@ -547,6 +580,11 @@ fn describe(scene: &Scene, est: &Estimate) -> String {
         s += &format!("warning     {w}\n");
     }
     s
+}
+
+/// The case's files of cells (none for a cell-free case).
+fn c_files(scene: &Scene) -> &[rbcflow::cells::CellFile] {
+    scene.case.cells.as_ref().map_or(&[], |c| &c.files[..])
 }
 
 /// The longest of the placement's moves (m), 0 when none was moved.
@@ -582,6 +620,10 @@ fn cmd_info(a: InfoArgs) -> ExitCode {
                 "hematocrit": c.cell_area_m2() / scene.geometry.fluid_area_m2(),
                 "moved_at_placement": c.placement_moves_m.len(),
                 "largest_placement_move_m": largest_move_m(c),
+                "widened_gaps": c.widened_gaps,
+                "stiffness": scene.stiffness(),
+                "max_stretch_limit": scene.case.monitor.max_stretch,
+                "reference": scene.case.cells.as_ref().and_then(|s| s.reference.clone()),
             })),
             "estimate": est,
             "expected_error": rbcflow::accuracy::expected(&scene),
@@ -885,7 +927,20 @@ fn report_result(
                     );
                     return ExitCode::from(EXIT_DIVERGED);
                 }
-                _ => {
+                Status::OverStretched => {
+                    eprintln!(
+                        "stopped: at step {} (t = {:.6e} s) {}: the Hookean springs are past the \
+                         range they model (README, \"The stretch guard\"). Nothing blew up: the \
+                         flow and the cells at this time are written to {}",
+                        s.steps,
+                        s.time_s,
+                        s.reason,
+                        out.display()
+                    );
+                    print_partition(&s);
+                    return ExitCode::from(EXIT_OVER_STRETCHED);
+                }
+                Status::Completed => {
                     if !quiet {
                         eprintln!(
                             "done        {} ({}), t = {:.4e} s, {} steps in {:.1} s ({:.1} MLUPS fluid)",
@@ -906,11 +961,41 @@ fn report_result(
                             );
                         }
                     }
+                    print_partition(&s);
                 }
             }
             ExitCode::SUCCESS
         }
     }
+}
+
+/// The cells' branch counts, beside the case's reference partition if it gives one (printed
+/// even with `--quiet`: it is the run's result).
+fn print_partition(s: &rbcflow::output::summary::Summary) {
+    let Some(c) = &s.cells else {
+        return;
+    };
+    let mut line = format!(
+        "partition   upper {}, lower {}{}",
+        c.upper,
+        c.lower,
+        if c.pending > 0 {
+            format!(", {} not through yet", c.pending)
+        } else {
+            String::new()
+        }
+    );
+    if let Some(r) = &c.reference {
+        let same = r.upper == c.upper && r.lower == c.lower;
+        line += &format!(
+            "; {}: upper {}, lower {} ({})",
+            r.source,
+            r.upper,
+            r.lower,
+            if same { "the same" } else { "different" }
+        );
+    }
+    eprintln!("{line}");
 }
 
 fn cmd_sweep(a: SweepArgs) -> ExitCode {
@@ -1040,9 +1125,14 @@ fn sweep_table(
 /// reused (`codes`: the exit codes of the points run now).
 fn sweep_exit(rows: &[rbcflow::sweep::SweepRow], codes: &[Option<i32>]) -> ExitCode {
     use rbcflow::sweep::{Outcome, outcome};
-    match outcome(rows, codes, EXIT_DIVERGED as i32) {
+    match outcome(
+        rows,
+        codes,
+        &[EXIT_DIVERGED as i32, EXIT_OVER_STRETCHED as i32],
+    ) {
         Outcome::Completed => ExitCode::SUCCESS,
         Outcome::Diverged => ExitCode::from(EXIT_DIVERGED),
+        Outcome::OverStretched => ExitCode::from(EXIT_OVER_STRETCHED),
         Outcome::Failed => ExitCode::from(1),
     }
 }

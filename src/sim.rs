@@ -363,18 +363,14 @@ impl<T: Storage> Simulation<T> {
     }
 
     /// Stability checks on the current state: the fluid (NaN, density, Mach) and the cells
-    /// (non-finite or in-wall nodes, overlapping cells, over-stretched springs). Recomputes
-    /// the moments.
+    /// (non-finite or in-wall nodes, overlapping cells). Recomputes the moments.
     pub fn check(&mut self) -> Option<Divergence> {
         self.update_moments();
         let max_mach = self.scene.case.monitor.max_mach;
         let fluid = observe::check_stability(&self.moments, &self.scene.geometry, max_mach);
-        let cell = self.cells().and_then(|cells| {
-            cells
-                .check_walls()
-                .or_else(|| cells.check_stretch(self.scene.case.monitor.max_stretch))
-                .or_else(|| cells.check_overlap())
-        });
+        let cell = self
+            .cells()
+            .and_then(|cells| cells.check_walls().or_else(|| cells.check_overlap()));
         match (fluid, cell) {
             (f, None) => f,
             (None, Some(c)) => Some(Divergence {
@@ -388,6 +384,18 @@ impl<T: Storage> Simulation<T> {
                 at_m: c.at_m.map(|p| (p[0], p[1])).or(f.at_m),
             }),
         }
+    }
+
+    /// A spring stretched beyond `monitor.max_stretch` rest lengths: the membrane has left the
+    /// range its Hookean springs model, though nothing has blown up. Checked after
+    /// [`Simulation::check`], whose failures come first.
+    pub fn over_stretched(&self) -> Option<Divergence> {
+        let cells = self.cells()?;
+        let f = cells.check_stretch(self.scene.case.monitor.max_stretch)?;
+        Some(Divergence {
+            reason: f.reason,
+            at_m: f.at_m.map(|p| (p[0], p[1])),
+        })
     }
 
     pub fn mass(&self) -> f64 {
@@ -467,6 +475,7 @@ enum Goal {
     EndTime,
     Steady(f64),
     AllCellsPassed,
+    AllCellsTransited,
 }
 
 fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> {
@@ -484,6 +493,9 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         ),
         StopSpec::AllCellsPassed { max_time_s } => {
             (units.steps_for(max_time_s).max(1), Goal::AllCellsPassed)
+        }
+        StopSpec::AllCellsTransited { max_time_s } => {
+            (units.steps_for(max_time_s).max(1), Goal::AllCellsTransited)
         }
     };
     let profile_steps = steps_at(&scene.case.output.profile_times_s, dt);
@@ -575,7 +587,8 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     let start = Instant::now();
     let mut status = Status::Completed;
     let mut reason: String;
-    // The divergence, its step and time, and whether one of the case's own checks found it.
+    // The divergence (or the over-stretched spring), its step and time, and whether one of the
+    // case's own checks found it.
     let mut divergence: Option<(Divergence, u64, f64, bool)> = None;
     let interrupted = || {
         opts.interrupt
@@ -653,8 +666,8 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         let mut done = false;
         if is_monitor || is_last || is_profile || is_vtk || is_snapshot {
             let t = sim.time_s();
-            if let Some(d) = sim.check() {
-                status = Status::Diverged;
+            if let Some((d, st)) = stop_check(&mut sim) {
+                status = st;
                 reason = d.reason.clone();
                 divergence = Some((d, at, t, true));
                 break;
@@ -685,9 +698,9 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             // divergence found here is found at a step that only this run's checkpoints or
             // its interruption chose: a run without them finds it later, or not at all.
             if !(is_monitor || is_last || is_profile || is_vtk || is_snapshot)
-                && let Some(d) = sim.check()
+                && let Some((d, st)) = stop_check(&mut sim)
             {
-                status = Status::Diverged;
+                status = st;
                 reason = d.reason.clone();
                 divergence = Some((d, at, sim.time_s(), false));
                 break;
@@ -790,7 +803,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         let rows = crate::output::cells::rows(c);
         let cfl_m = cfl.mean_over_second_half(time_s);
         (
-            crate::output::cells::summarize(c, &rows, &scene.geometry, cfl_m),
+            crate::output::cells::summarize(c, &rows, scene, cfl_m),
             rows,
         )
     });
@@ -835,6 +848,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             x_m: d.at_m.map(|p| p.0),
             y_m: d.at_m.map(|p| p.1),
         }),
+        max_stretch_limit: sim.cells().map(|_| sim.scene.case.monitor.max_stretch),
         flow_ratio: ratios.flow_ratio,
         separation_efficiency: ratios.separation_efficiency,
         separation_efficiency_passed: ratios.separation_efficiency_passed,
@@ -846,6 +860,14 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     };
     write_summary(&opts.out_dir, &summary)?;
     Ok(summary)
+}
+
+/// What stops a run at a check: a blow-up ([`Simulation::check`]: [`Status::Diverged`]), else
+/// a spring past the guard ([`Simulation::over_stretched`]: [`Status::OverStretched`]).
+fn stop_check<T: Storage>(sim: &mut Simulation<T>) -> Option<(Divergence, Status)> {
+    sim.check()
+        .map(|d| (d, Status::Diverged))
+        .or_else(|| sim.over_stretched().map(|d| (d, Status::OverStretched)))
 }
 
 /// The stop reason of `goal` if the state (the steady monitor's last `residual`, the cells)
@@ -861,6 +883,9 @@ fn goal_reached(
         Goal::AllCellsPassed => cells
             .is_some_and(|c| c.all_passed())
             .then_some("all_cells_passed"),
+        Goal::AllCellsTransited => cells
+            .is_some_and(|c| c.cells.iter().all(|c| c.transit_s.is_some()))
+            .then_some("all_cells_transited"),
     }
 }
 

@@ -310,7 +310,7 @@ pub fn points(
             short(*v),
             |c, v| if let Some(cells) = c.cells.as_mut() {
                 for f in &mut cells.files {
-                    f.k_b = *v;
+                    f.k_b = crate::stiffness::Stiffness::PerDepth(*v);
                 }
             }
         );
@@ -422,7 +422,7 @@ pub enum Earlier {
 
 /// The statuses of a finished run: its point needs no rerun, and its row counts towards the
 /// sweep's [`outcome`].
-const FINISHED: [&str; 2] = ["completed", "diverged"];
+const FINISHED: [&str; 3] = ["completed", "diverged", "over_stretched"];
 
 /// Whether a summary is of a finished run that a sweep may reuse: completed, or diverged at
 /// one of the case's own checks (`divergence.scheduled`). A divergence found by the extra
@@ -432,7 +432,7 @@ const FINISHED: [&str; 2] = ["completed", "diverged"];
 fn finished(v: &serde_json::Value) -> bool {
     match v["status"].as_str() {
         Some("completed") => true,
-        Some("diverged") => v["divergence"]["scheduled"] == true,
+        Some("diverged" | "over_stretched") => v["divergence"]["scheduled"] == true,
         _ => false,
     }
 }
@@ -593,16 +593,18 @@ pub fn run_points(points: &[Point], dir: &Path, plan: &RunPlan) -> Result<Ran, S
 /// it: [`Outcome::Failed`] when any point has no result, was interrupted or stale, or exited
 /// with a code other than 0 and `diverged_code`; else [`Outcome::Diverged`] when any
 /// diverged; else [`Outcome::Completed`].
-pub fn outcome(rows: &[SweepRow], codes: &[Option<i32>], diverged_code: i32) -> Outcome {
+pub fn outcome(rows: &[SweepRow], codes: &[Option<i32>], stop_codes: &[i32]) -> Outcome {
     let failed = codes
         .iter()
         .flatten()
-        .any(|&c| c != 0 && c != diverged_code)
+        .any(|&c| c != 0 && !stop_codes.contains(&c))
         || rows.iter().any(|r| !FINISHED.contains(&r.status.as_str()));
     if failed {
         Outcome::Failed
     } else if rows.iter().any(|r| r.status == "diverged") {
         Outcome::Diverged
+    } else if rows.iter().any(|r| r.status == "over_stretched") {
+        Outcome::OverStretched
     } else {
         Outcome::Completed
     }
@@ -613,6 +615,8 @@ pub fn outcome(rows: &[SweepRow], codes: &[Option<i32>], diverged_code: i32) -> 
 pub enum Outcome {
     Completed,
     Diverged,
+    /// None diverged, but some stopped at the stretch guard.
+    OverStretched,
     Failed,
 }
 
@@ -998,7 +1002,10 @@ mod tests {
         let c = &p[0].case;
         assert_eq!(c.lattice.boundary, crate::case::WallRule::Bouzidi);
         assert_eq!(c.cells.as_ref().unwrap().kernel, Kernel::Peskin4);
-        assert_eq!(c.cells.as_ref().unwrap().files[0].k_b, 3e-11);
+        assert_eq!(
+            c.cells.as_ref().unwrap().files[0].k_b,
+            crate::stiffness::Stiffness::PerDepth(3e-11)
+        );
     }
 
     /// Only a divergence that one of the case's own checks found is reused: not one found on
@@ -1030,20 +1037,31 @@ mod tests {
         };
         let rows = |st: &[&str]| st.iter().map(|s| row(s)).collect::<Vec<_>>();
         let none = [None, None];
+        let stops = [3, 4];
         let all = rows(&["completed", "completed"]);
-        assert_eq!(outcome(&all, &none, 3), Outcome::Completed);
+        assert_eq!(outcome(&all, &none, &stops), Outcome::Completed);
         let div = rows(&["completed", "diverged"]);
-        assert_eq!(outcome(&div, &none, 3), Outcome::Diverged);
-        assert_eq!(outcome(&div, &[None, Some(3)], 3), Outcome::Diverged);
+        assert_eq!(outcome(&div, &none, &stops), Outcome::Diverged);
+        assert_eq!(outcome(&div, &[None, Some(3)], &stops), Outcome::Diverged);
+        // A stretch stop is a result too, and a divergence beside it names the sweep's exit.
+        let stretched = rows(&["over_stretched", "completed"]);
+        assert_eq!(
+            outcome(&stretched, &[Some(4), None], &stops),
+            Outcome::OverStretched
+        );
+        assert_eq!(
+            outcome(&rows(&["over_stretched", "diverged"]), &none, &stops),
+            Outcome::Diverged
+        );
         for bad in ["missing", "interrupted", "stale"] {
             assert_eq!(
-                outcome(&rows(&["diverged", bad]), &none, 3),
+                outcome(&rows(&["diverged", bad]), &none, &stops),
                 Outcome::Failed,
                 "{bad}"
             );
         }
         // A completed summary from a run that then exited with an error code.
-        assert_eq!(outcome(&all, &[Some(0), Some(1)], 3), Outcome::Failed);
+        assert_eq!(outcome(&all, &[Some(0), Some(1)], &stops), Outcome::Failed);
     }
 
     /// A diverged run's summary has zero fluxes; its row has no flow ratio, and index.csv

@@ -1,7 +1,7 @@
 //! `cells.csv` (one row per cell) and the `cells` object of `summary.json`.
 
+use crate::case::Scene;
 use crate::cells::{Branch, CellSystem};
-use crate::geometry::Geometry;
 use crate::observe::Fluxes;
 use crate::output::summary::CellsSummary;
 use std::io;
@@ -23,6 +23,8 @@ pub struct CellRow {
     pub area_drift_rel: f64,
     pub area_drift_max_rel: f64,
     pub perimeter_change_rel: f64,
+    /// Largest spring length over rest length, at the monitor's samples and at the end.
+    pub max_stretch: f64,
 }
 
 pub fn rows(cells: &CellSystem) -> Vec<CellRow> {
@@ -44,12 +46,13 @@ pub fn rows(cells: &CellSystem) -> Vec<CellRow> {
                 area_drift_rel: c.area_drift_rel(),
                 area_drift_max_rel: c.area_drift_max_rel.max(c.area_drift_rel().abs()),
                 perimeter_change_rel: per / c.perimeter0_m - 1.0,
+                max_stretch: c.max_stretch.max(c.stretch().0),
             }
         })
         .collect()
 }
 
-pub const CELLS_HEADER: &str = "cell_id,reduced_area,k_b_j_m,start_x_m,start_y_m,branch,first_passage_s,passages_s,transit_velocity_m_s,max_deformation,area_drift_rel,area_drift_max_rel,perimeter_change_rel";
+pub const CELLS_HEADER: &str = "cell_id,reduced_area,k_b_j_m,start_x_m,start_y_m,branch,first_passage_s,passages_s,transit_velocity_m_s,max_deformation,area_drift_rel,area_drift_max_rel,perimeter_change_rel,max_stretch";
 
 pub fn write_csv(path: &Path, rows: &[CellRow]) -> io::Result<()> {
     let mut s = format!("{CELLS_HEADER}\n");
@@ -62,7 +65,7 @@ pub fn write_csv(path: &Path, rows: &[CellRow]) -> io::Result<()> {
         };
         let passages: Vec<String> = r.passages_s.iter().map(|t| format!("{t:e}")).collect();
         s.push_str(&format!(
-            "{},{},{:e},{:e},{:e},{},{},{},{},{},{:e},{:e},{:e}\n",
+            "{},{},{:e},{:e},{:e},{},{},{},{},{},{:e},{:e},{:e},{}\n",
             r.id,
             r.reduced_area,
             r.k_b,
@@ -76,6 +79,7 @@ pub fn write_csv(path: &Path, rows: &[CellRow]) -> io::Result<()> {
             r.area_drift_rel,
             r.area_drift_max_rel,
             r.perimeter_change_rel,
+            r.max_stretch,
         ));
     }
     super::atomic_write(path, s.as_bytes())
@@ -84,9 +88,10 @@ pub fn write_csv(path: &Path, rows: &[CellRow]) -> io::Result<()> {
 pub fn summarize(
     cells: &CellSystem,
     rows: &[CellRow],
-    geometry: &Geometry,
+    scene: &Scene,
     cfl_thickness_m: Option<f64>,
 ) -> CellsSummary {
+    let geometry = &scene.geometry;
     let upper = rows
         .iter()
         .filter(|r| r.branch == Some(Branch::Upper))
@@ -104,9 +109,12 @@ pub fn summarize(
         pending: rows.len() - upper - lower,
         hematocrit: cells.cell_area_m2() / geometry.fluid_area_m2(),
         area_drift_max_rel: rows.iter().fold(0.0, |m, r| m.max(r.area_drift_max_rel)),
+        max_stretch: rows.iter().fold(0.0, |m, r| m.max(r.max_stretch)),
         mean_transit_velocity_m_s: (!transits.is_empty())
             .then(|| transits.iter().sum::<f64>() / transits.len() as f64),
         cfl_thickness_m,
+        stiffness: scene.stiffness(),
+        reference: scene.case.cells.as_ref().and_then(|c| c.reference.clone()),
     }
 }
 
@@ -152,8 +160,11 @@ mod tests {
             pending,
             hematocrit: 0.03,
             area_drift_max_rel: 0.0,
+            max_stretch: 1.0,
             mean_transit_velocity_m_s: None,
             cfl_thickness_m: None,
+            stiffness: vec![],
+            reference: None,
         }
     }
 

@@ -4,10 +4,15 @@ use crate::observe::Fluxes;
 use serde::Serialize;
 
 #[derive(Clone, Copy, Debug, Serialize, PartialEq, Eq)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "snake_case")]
 pub enum Status {
     Completed,
+    /// Blew up: a non-finite value, a non-positive density, Mach above the limit, a membrane
+    /// node in a wall or two cells overlapping.
     Diverged,
+    /// A membrane spring went past `monitor.max_stretch` rest lengths: outside the range the
+    /// Hookean membrane models. Nothing blew up; the flow at the stop is measured.
+    OverStretched,
     Interrupted,
 }
 
@@ -54,9 +59,13 @@ pub struct Summary {
     pub mass_drift_rel: Option<f64>,
     /// Last relative velocity change per unit time (1/s), when it was measured.
     pub steady_residual_per_s: Option<f64>,
-    /// Where and when a divergence was detected.
+    /// Where and when a divergence (or, for `over_stretched`, the spring past the guard) was
+    /// detected.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub divergence: Option<DivergenceSummary>,
+    /// The guard `monitor.max_stretch` (rest lengths) the run had; cell runs only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_stretch_limit: Option<f64>,
     /// Parent flux over the smaller branch's flux (the paper's flow ratio); cell runs only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub flow_ratio: Option<f64>,
@@ -94,10 +103,19 @@ pub struct CellsSummary {
     /// Cell area over fluid area (the paper's 2D hematocrit).
     pub hematocrit: f64,
     pub area_drift_max_rel: f64,
+    /// The largest spring length over its rest length any cell reached (at the monitor's
+    /// samples and at the end).
+    pub max_stretch: f64,
     /// Mean over the cells that completed a transit of one box length.
     pub mean_transit_velocity_m_s: Option<f64>,
     /// Cell-free layer in the straight parent channel (see README), second half of the run.
     pub cfl_thickness_m: Option<f64>,
+    /// Each file's membrane constant per unit depth, how the case gave it, and its capillary
+    /// numbers in the parent channel.
+    pub stiffness: Vec<crate::stiffness::FileStiffness>,
+    /// The case's reference partition (`cells.reference`), if it gives one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference: Option<crate::cells::ReferencePartition>,
 }
 
 #[derive(Clone, Debug, Serialize)]
