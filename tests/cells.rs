@@ -58,14 +58,14 @@ fn penalty_pressure_appears_in_the_fluid() {
     );
 }
 
-/// The single-cell channel case at dx = 0.5 um with a stiffer membrane (see the README's
-/// "Membrane stiffness": at the paper's k_b = 3e-13 J/m the Hookean membrane is torn apart by
-/// the channel shear).
+/// The single-cell channel case at dx = 0.5 um and tau = 1, with the membrane constant `k_b`
+/// (J/m; the case's is 3e-11, the paper's 3e-13 "N m" over a 1 cm depth).
 fn single_cell(k_b: f64, y_m: f64) -> Simulation<f64> {
     let mut case = common::case("single_cell_channel.ron");
     case.lattice.dx_m = 0.5e-6;
+    case.lattice.tau = 1.0;
     let cells = case.cells.as_mut().unwrap();
-    cells.files[0].k_b = k_b;
+    cells.files[0].k_b = rbcflow::stiffness::Stiffness::PerDepth(k_b);
     cells.files[0].y_m = y_m;
     Simulation::new(Scene::new(case, "single_cell_channel").unwrap())
 }
@@ -258,25 +258,33 @@ fn hematocrit_series_matches_the_paper() {
     }
 }
 
-/// The all-or-nothing entries of the paper's tables, at the CI resolution dx = 0.5 um and with
-/// the 100-fold stiffer membrane (k_b = 3e-11 J/m) that keeps cells intact (README, "Membrane
-/// stiffness"): symmetric h_off = 5 um sends all 8 cells up (paper 8/0); asymmetric h_off = 0
-/// sends all 8 into the bigger lower branch (paper 0/8).
+/// The all-or-nothing entries of the paper's tables (every cell into one branch), as shipped
+/// (the paper's k_b read over a 1 cm depth, 3e-11 J/m; cells on their lines; the seeded
+/// 0.05 um shift) but on the CI lattice: dx = 0.5 um with tau = 1, whose time step (3.5e-8 s)
+/// is near the shipped one (4.3e-8 s at dx = 0.25 um, tau = 3; tau = 3 at dx = 0.5 um is past
+/// the membrane's stability limit, validation/cell_time_step.md). Seven of the eleven entries
+/// give the paper's counts at this dx; the other four (symmetric h_off = 2.5 um: 7/1 for every
+/// s*; asymmetric s* = 0.481, h_off = 2.5 um: 1/7) are left to the shipped lattice
+/// (validation/REPORT.md, "Tables 2 and 3").
 fn partition(case_name: &str) -> (usize, usize) {
     let mut case = common::case(case_name);
     case.lattice.dx_m = 0.5e-6;
+    case.lattice.tau = 1.0;
     case.output = Default::default();
-    for f in &mut case.cells.as_mut().unwrap().files {
-        f.k_b = 3e-11;
-    }
+    let want = case.cells.as_ref().unwrap().reference.clone().unwrap();
     let mut sim = Simulation::<f64>::new(Scene::new(case, case_name).unwrap());
+    assert!(
+        sim.cells().unwrap().placement_moves_m.is_empty(),
+        "{case_name}: every cell on its line"
+    );
     let dt = sim.scene().units.dt_s;
     let mut t = 0.0;
     while !sim.cells().unwrap().all_passed() {
         sim.advance((1e-5 / dt) as u64);
         t += 1e-5;
         assert!(sim.check().is_none(), "{case_name}: {:?}", sim.check());
-        assert!(t < 8e-3, "{case_name}: not all cells passed by 8 ms");
+        assert!(sim.over_stretched().is_none(), "{case_name}");
+        assert!(t < 15e-3, "{case_name}: not all cells passed by 15 ms");
     }
     let c = sim.cells().unwrap();
     let up = c
@@ -284,17 +292,52 @@ fn partition(case_name: &str) -> (usize, usize) {
         .iter()
         .filter(|c| c.first_branch == Some(rbcflow::cells::Branch::Upper))
         .count();
-    (up, c.cells.len() - up)
+    let got = (up, c.cells.len() - up);
+    assert_eq!(
+        got,
+        (want.upper, want.lower),
+        "{case_name} against {}",
+        want.source
+    );
+    got
 }
 
 #[test]
-fn symmetric_h5_sends_every_cell_up() {
+fn symmetric_h5_sends_every_cell_up_s0481() {
     assert_eq!(partition("paper/sym_s0.481_h5.ron"), (8, 0));
 }
 
 #[test]
-fn asymmetric_h0_sends_every_cell_into_the_bigger_branch() {
+fn symmetric_h5_sends_every_cell_up_s07() {
+    assert_eq!(partition("paper/sym_s0.7_h5.ron"), (8, 0));
+}
+
+#[test]
+fn symmetric_h5_sends_every_cell_up_s09() {
+    assert_eq!(partition("paper/sym_s0.9_h5.ron"), (8, 0));
+}
+
+#[test]
+fn asymmetric_h0_sends_every_cell_into_the_bigger_branch_s0481() {
     assert_eq!(partition("paper/asym_s0.481_h0.ron"), (0, 8));
+}
+
+#[test]
+fn asymmetric_h0_sends_every_cell_into_the_bigger_branch_s07() {
+    assert_eq!(partition("paper/asym_s0.7_h0.ron"), (0, 8));
+}
+
+#[test]
+fn asymmetric_h0_sends_every_cell_into_the_bigger_branch_s09() {
+    assert_eq!(partition("paper/asym_s0.9_h0.ron"), (0, 8));
+}
+
+/// The s* = 0.9 cells 2.5 um above the axis of the asymmetric bifurcation crowd at the
+/// diverging apex (the run takes 8.4 ms, the longest of these) and all go into the bigger
+/// branch, as in the paper.
+#[test]
+fn asymmetric_h25_sends_every_swollen_cell_into_the_bigger_branch() {
+    assert_eq!(partition("paper/asym_s0.9_h2.5.ron"), (0, 8));
 }
 
 /// Both kernels run the rows no cell reaches through the cell-free path and write no velocity
@@ -314,6 +357,7 @@ fn same_on_both_streaming_kernels<T: rbcflow::lattice::Storage>() {
         "paper/sym_s0.7_h5.ron",
         rbcflow::case::Overrides {
             dx_m: Some(0.5e-6),
+            tau: Some(1.0),
             ..Default::default()
         },
     );

@@ -20,12 +20,43 @@ fn resume(dir: &Path, until: &str, extra: &[&str]) -> Output {
     rbcflow(&args)
 }
 
-/// One cell in the straight channel at dx = 0.5 um: cells, contact and IB all take part.
+/// One cell in the straight channel at dx = 0.5 um and tau = 1: cells, contact and IB all
+/// take part.
 fn run(out: &Path, until: &str, threads: &str, extra: &[&str]) -> Output {
-    let case = common::case_path("single_cell_channel.ron");
-    let mut args = vec!["--dx", "0.5e-6", "--until", until, "--threads", threads];
+    run_text(out, &shipped_cell(), until, threads, extra)
+}
+
+fn shipped_cell() -> String {
+    std::fs::read_to_string(common::case_path("single_cell_channel.ron")).unwrap()
+}
+
+/// The same with the case `text`, written beside `out`.
+fn run_text(out: &Path, text: &str, until: &str, threads: &str, extra: &[&str]) -> Output {
+    let case = common::write_case(&out.with_extension("case"), "single_cell_channel.ron", text);
+    let mut args = vec![
+        "--dx",
+        "0.5e-6",
+        "--tau",
+        "1",
+        "--until",
+        until,
+        "--threads",
+        threads,
+    ];
     args.extend_from_slice(extra);
     common::run_case(&case, out, &args)
+}
+
+/// The single cell with the literal reading of the paper's constant (3e-13 J/m, a 1 m depth)
+/// and the stretch guard at 3 rest lengths: the channel's shear draws a spring past it at about
+/// 4.1e-4 s, and the run stops there (exit 4, `over_stretched`).
+fn over_stretching_cell() -> String {
+    shipped_cell()
+        .replace("depth_m: 1.0e-2", "depth_m: 1.0")
+        .replace(
+            "    observe: (",
+            "    monitor: (max_stretch: 3.0),\n    observe: (",
+        )
 }
 
 #[test]
@@ -155,28 +186,16 @@ fn a_run_resumed_where_its_goal_was_met_stays_there() {
     );
 }
 
-/// A picture drawn after the last checkpoint (at 3.5e-4 s, before this run diverges at about
-/// 4.1e-4 s) is gone once a resume from that checkpoint (3e-4 s) stops short of it.
+/// A picture drawn after the last checkpoint (at 3.5e-4 s, before this run stops at the
+/// stretch guard at about 4.1e-4 s, which writes no checkpoint) is gone once a resume from that
+/// checkpoint (3e-4 s) stops short of it.
 #[test]
 fn a_resume_removes_the_pictures_past_its_checkpoint() {
-    let dir = tmp("pictures");
-    std::fs::create_dir_all(&dir).unwrap();
-    let text = std::fs::read_to_string(common::case_path("single_cell_channel.ron"))
-        .unwrap()
-        .replace("output: (", "output: (snapshot_times_s: [3.5e-4], ");
-    let case = dir.join("pictures.ron");
-    std::fs::write(&case, text).unwrap();
-    let out = dir.join("out");
-    let args = [
-        "--dx",
-        "0.5e-6",
-        "--until",
-        "1e-3",
-        "--checkpoint-every",
-        "1.5e-4",
-    ];
-    let o = common::run_case(&case, &out, &args);
-    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let out = tmp("pictures");
+    let text = over_stretching_cell().replace("output: (", "output: (snapshot_times_s: [3.5e-4], ");
+    let o = run_text(&out, &text, "1e-3", "1", &["--checkpoint-every", "1.5e-4"]);
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
+    assert_eq!(summary(&out)["status"], "over_stretched");
     let picture = out.join("snapshots/t_000.3500ms.png");
     assert!(picture.exists(), "the first leg drew it before diverging");
     let o = resume(&out, "3.2e-4", &[]);
@@ -185,17 +204,52 @@ fn a_resume_removes_the_pictures_past_its_checkpoint() {
 }
 
 /// A resumed run that diverges leaves what a straight run that diverges leaves: the first
-/// leg's end-of-run profile and snapshot, written after its checkpoint, are gone. The paper's
-/// membrane (k_b = 3e-13 J/m) over-stretches in this channel at about 0.4 ms.
+/// leg's end-of-run profile and snapshot, written after its checkpoint, are gone. A membrane of
+/// 1.5e-9 J/m is too stiff for this step: it passes the check at 1e-5 s and has blown up by the
+/// next, at 2e-5 s (validation/stability.md maps where this step holds).
 #[test]
 fn a_resumed_run_that_diverges_leaves_the_straight_runs_files() {
-    let (straight, split) = (tmp("div_straight"), tmp("div_split"));
-    let o = run(&straight, "1e-3", "1", &[]);
-    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
-    let o = run(&split, "3e-4", "1", &["--checkpoint-every", "1e-4"]);
+    resumed_stop_leaves_the_straight_runs_files(
+        "div",
+        &shipped_cell().replace(
+            "k_b: Slab(energy_j: 3.0e-13, depth_m: 1.0e-2)",
+            "k_b: 1.5e-9",
+        ),
+        ("1e-5", "5e-6", "1e-4"),
+        3,
+    );
+}
+
+/// The same for a run stopped by the stretch guard (which is not a divergence: the flow and
+/// the cells at the stop are written, as at any end).
+#[test]
+fn a_resumed_run_stopped_by_the_stretch_guard_leaves_the_straight_runs_files() {
+    resumed_stop_leaves_the_straight_runs_files(
+        "stretch",
+        &over_stretching_cell(),
+        ("3e-4", "1e-4", "1e-3"),
+        4,
+    );
+}
+
+/// `text` run straight to `end`, and split at `first` (checkpoints every `every`) then resumed
+/// to `end`: both stop with `code`, in the same state, with the same files.
+fn resumed_stop_leaves_the_straight_runs_files(
+    tag: &str,
+    text: &str,
+    (first, every, end): (&str, &str, &str),
+    code: i32,
+) {
+    let (straight, split) = (
+        tmp(&format!("{tag}_straight")),
+        tmp(&format!("{tag}_split")),
+    );
+    let o = run_text(&straight, text, end, "1", &[]);
+    assert_eq!(o.status.code(), Some(code), "{}", stderr(&o));
+    let o = run_text(&split, text, first, "1", &["--checkpoint-every", every]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let o = resume(&split, "1e-3", &[]);
-    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let o = resume(&split, end, &[]);
+    assert_eq!(o.status.code(), Some(code), "{}", stderr(&o));
     let (a, b) = (summary(&straight), summary(&split));
     for k in ["state_digest", "steps", "reason"] {
         assert_eq!(a[k], b[k], "{k}");

@@ -368,7 +368,7 @@ fn a_membrane_too_stiff_for_the_step_stops_cleanly_and_quickly() {
     let o = run_with_deadline(
         &case,
         &out,
-        &["--dx", "0.5e-6", "--until", "1e-4"],
+        &["--dx", "0.5e-6", "--tau", "1", "--until", "1e-4"],
         Duration::from_secs(60),
     );
     let s = assert_stopped_cleanly(&o, &out);
@@ -386,7 +386,7 @@ fn a_membrane_too_stiff_for_the_step_stops_cleanly_and_quickly() {
 }
 
 /// A flat cell started two lattice spacings (the cosine kernel's reach) above the wall, with
-/// contact on, at the tests' stiffness (k_b = 3e-11 J/m): it must hold, stay out of the wall
+/// contact on, at the shipped stiffness (k_b = 3e-11 J/m): it must hold, stay out of the wall
 /// and keep its area.
 #[test]
 fn a_cell_two_spacings_from_the_wall_holds() {
@@ -398,10 +398,18 @@ fn a_cell_two_spacings_from_the_wall_holds() {
         "y_m: 16.0e-6",
         &format!("y_m: {y:e}"),
     );
-    let text = replace_once(&text, "k_b: 3.0e-13)", "k_b: 3.0e-11, orientation: Flat)");
+    let text = replace_once(
+        &text,
+        "k_b: Slab(energy_j: 3.0e-13, depth_m: 1.0e-2))",
+        "k_b: 3.0e-11, orientation: Flat)",
+    );
     let case = write_case(&dir, &text);
     let out = dir.join("out");
-    let o = run(&case, &out, &["--dx", "0.5e-6", "--until", "1e-4"]);
+    let o = run(
+        &case,
+        &out,
+        &["--dx", "0.5e-6", "--tau", "1", "--until", "1e-4"],
+    );
     let s = assert_held(&o, &out);
     let drift = s["cells"]["area_drift_max_rel"].as_f64().unwrap();
     assert!(drift < 1e-2, "area drift {drift}");
@@ -451,7 +459,7 @@ fn single_cell_case(dir: &Path, k_b: &str) -> PathBuf {
         dir,
         &replace_once(
             &shipped("single_cell_channel.ron"),
-            "k_b: 3.0e-13",
+            "k_b: Slab(energy_j: 3.0e-13, depth_m: 1.0e-2)",
             &format!("k_b: {k_b}"),
         ),
     )
