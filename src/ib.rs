@@ -730,14 +730,14 @@ impl BodyForce for PatchForce<'_> {
             return task.run(&self.uniform);
         }
         thread_local! {
-            static ROW: RefCell<(Vec<f64>, Vec<f64>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+            static ROW: RefCell<RowBuffer> = const { RefCell::new((Vec::new(), Vec::new(), Vec::new())) };
         }
         ROW.with(|buf| {
             // A task that asked for a row inside another row's would find the buffer taken:
             // it gets its own.
             let mut mine = buf.try_borrow_mut().ok();
-            let mut spare = (Vec::new(), Vec::new());
-            let (rx, ry) = match mine.as_deref_mut() {
+            let mut spare = (Vec::new(), Vec::new(), Vec::new());
+            let (rx, ry, cols) = match mine.as_deref_mut() {
                 Some(b) => b,
                 None => &mut spare,
             };
@@ -747,6 +747,7 @@ impl BodyForce for PatchForce<'_> {
                 r.resize(self.nx, 0.0);
             }
             add_row(j, self.patches.iter().copied(), rx, ry);
+            row_columns(j, self.patches.iter().copied(), self.nx, cols);
             if let (Some(clock), Some(t0)) = (self.clock, t0) {
                 clock[j].store(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
             }
@@ -756,9 +757,45 @@ impl BodyForce for PatchForce<'_> {
                 fy: ry,
                 base: j * self.nx,
                 rows: None,
+                cols: Some(cols),
             })
         })
     }
+}
+
+/// A worker's one-row force buffer: the x and y force of the row, and the column runs the
+/// patches cover ([`row_columns`]).
+type RowBuffer = (Vec<f64>, Vec<f64>, Vec<std::ops::Range<usize>>);
+
+/// The columns of row `j` (of a lattice `nx` wide) that `patches` cover, as sorted, disjoint
+/// runs, into `out`: where the row's force has a field and the interpolation reads velocities
+/// (each patch is the rectangle its cell's kernel stencils cover).
+fn row_columns<'p>(
+    j: usize,
+    patches: impl Iterator<Item = &'p Patch>,
+    nx: usize,
+    out: &mut Vec<std::ops::Range<usize>>,
+) {
+    out.clear();
+    for p in patches.filter(|p| p.rows().contains(&j)) {
+        let i = p.i0.rem_euclid(nx as i64) as usize;
+        let first = (nx - i).min(p.width);
+        out.push(i..i + first);
+        if p.width > first {
+            out.push(0..(p.width - first).min(nx));
+        }
+    }
+    out.sort_unstable_by_key(|r| r.start);
+    let mut merged = 0;
+    for k in 0..out.len() {
+        if merged > 0 && out[k].start <= out[merged - 1].end {
+            out[merged - 1].end = out[merged - 1].end.max(out[k].end);
+        } else {
+            out[merged] = out[k].clone();
+            merged += 1;
+        }
+    }
+    out.truncate(merged);
 }
 
 /// `dx[k] += src[k][0]` and `dy[k] += src[k][1]`.
@@ -1408,6 +1445,42 @@ mod tests {
             assert_eq!(bits(&force.with_row(j, task)), expect(j), "{what}: row {j}");
             let direct: Vec<_> = (0..g.nx).map(|i| force.at(j * g.nx + i)).collect();
             assert_eq!(bits(&direct), expect(j), "{what}: at() in row {j}");
+        }
+        // The column runs a covered row hands the kernels are exactly the columns its patches
+        // cover, sorted and apart, and the field is zero outside them.
+        struct Cols;
+        impl RowTask for Cols {
+            type Out = Option<Vec<std::ops::Range<usize>>>;
+            fn run<F: BodyForce>(self, force: &F) -> Self::Out {
+                force.field().and_then(|f| f.cols.map(|c| c.to_vec()))
+            }
+        }
+        for j in (0..g.ny).filter(|&j| rows[j]) {
+            let runs = force
+                .with_row(j, Cols)
+                .expect("a covered row gives its columns");
+            assert!(
+                runs.windows(2).all(|w| w[0].end < w[1].start)
+                    && runs.iter().all(|r| r.start < r.end),
+                "{what}: row {j}: {runs:?}"
+            );
+            let mut want = vec![false; g.nx];
+            for p in patches.iter().filter(|p| p.rows().contains(&j)) {
+                for k in 0..p.width {
+                    want[(p.i0 + k as i64).rem_euclid(g.nx as i64) as usize] = true;
+                }
+            }
+            let got: Vec<bool> = (0..g.nx)
+                .map(|i| runs.iter().any(|r| r.contains(&i)))
+                .collect();
+            assert_eq!(got, want, "{what}: row {j}'s column runs");
+            for i in (0..g.nx).filter(|&i| !got[i]) {
+                let idx = j * g.nx + i;
+                assert!(
+                    fx[idx] == 0.0 && fy[idx] == 0.0,
+                    "{what}: field outside the runs"
+                );
+            }
         }
         // A row asked for inside another row's task gets a buffer of its own.
         let bare = rows.iter().filter(|&&r| !r).count();

@@ -541,8 +541,8 @@ fn describe(scene: &Scene, est: &Estimate) -> String {
         for (f, st) in c_files(scene).iter().zip(scene.stiffness()) {
             let ca = st.capillary_numbers;
             s += &format!(
-                "membrane    file {}: k_l = k_b = {:.3e} J/m ({}), capillary number {:.3} \
-                 (stretching) and {:.3} (bending) at {:.0} /s, the parent channel's mean shear rate\n",
+                "membrane    file {}: k_l = k_b = {:.3e} J/m ({}), capillary number {} \
+                 (stretching) and {} (bending) at {:.0} /s, the parent channel's mean shear rate\n",
                 st.file,
                 st.k_b_j_m,
                 if f.k_b.source().ends_with("J/m") {
@@ -550,8 +550,8 @@ fn describe(scene: &Scene, est: &Estimate) -> String {
                 } else {
                     f.k_b.source()
                 },
-                ca.stretching,
-                ca.bending,
+                three_figures(ca.stretching),
+                three_figures(ca.bending),
                 ca.shear_rate_per_s
             );
         }
@@ -580,6 +580,15 @@ fn describe(scene: &Scene, est: &Estimate) -> String {
         s += &format!("warning     {w}\n");
     }
     s
+}
+
+/// `x` to three significant figures, without an exponent for everyday sizes.
+fn three_figures(x: f64) -> String {
+    if !(x.is_finite() && (1e-3..1e6).contains(&x)) {
+        return format!("{x:.3e}");
+    }
+    let decimals = (2 - x.log10().floor() as i32).max(0) as usize;
+    format!("{x:.decimals$}")
 }
 
 /// The case's files of cells (none for a cell-free case).

@@ -432,6 +432,7 @@ fn moments_read_the_patches_as_the_field_they_sum_to() {
             fy: &fy,
             base: 0,
             rows: None,
+            cols: None,
         };
         let mut expect = Moments::zeros(n);
         sim.fluid().moments(&field, &mut expect);

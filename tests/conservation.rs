@@ -238,6 +238,7 @@ fn streamed_band<T: Storage>(
                 fy: &fy,
                 base: 0,
                 rows: flags,
+                cols: None,
             };
             let mut vel = VelocityField::new(&mut ux, &mut uy);
             if let Some(rows) = flags {

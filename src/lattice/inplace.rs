@@ -242,7 +242,39 @@ fn run<T: Storage, A: Arith<T>, C: super::Collision, F: BodyForce, V: VelocitySi
         let at = start - f.base;
         let g0 = (f.uniform.fx, f.uniform.fy);
         let (fx, fy) = (&f.fx[at..at + len], &f.fy[at..at + len]);
-        field_run::<T, A, C>(r, coll, g0, fx, fy, vx, vy);
+        let Some(cols) = f.cols else {
+            field_run::<T, A, C>(r, coll, g0, fx, fy, vx, vy);
+            return;
+        };
+        // Only the columns the field covers take the field path: the rest of the run feels
+        // the uniform force alone, and nobody reads its velocity.
+        let mut r = r;
+        let mut from = 0;
+        for c in cols {
+            let (a, b) = (c.start.max(at) - at, c.end.min(at + len).saturating_sub(at));
+            if a >= b {
+                continue;
+            }
+            if a > from {
+                let seg = r.each_mut().map(|s| &mut s[from..a]);
+                uniform_run::<T, A, C>(seg, coll, g0.0, g0.1);
+            }
+            let seg = r.each_mut().map(|s| &mut s[a..b]);
+            field_run::<T, A, C>(
+                seg,
+                coll,
+                g0,
+                &fx[a..b],
+                &fy[a..b],
+                &mut vx[a..b],
+                &mut vy[a..b],
+            );
+            from = b;
+        }
+        if from < len {
+            let seg = r.each_mut().map(|s| &mut s[from..len]);
+            uniform_run::<T, A, C>(seg, coll, g0.0, g0.1);
+        }
         return;
     }
     general_run(r, start, coll, force, vel);

@@ -75,6 +75,11 @@ pub struct FieldForce<'a> {
     /// One flag per row, false where the field is zero along the whole row (the rows no cell
     /// reaches), so the row feels the uniform force alone; `None`: any row may hold a field.
     pub rows: Option<&'a [bool]>,
+    /// For a one-row field: the runs of its entries (sorted, disjoint ranges of `fx` indices)
+    /// outside which the field is zero and no node's velocity is wanted, so a kernel may update
+    /// those nodes under the uniform force alone and write no velocity for them (the same
+    /// bits: the field path adds the zero); `None`: the field may be anywhere.
+    pub cols: Option<&'a [std::ops::Range<usize>]>,
 }
 
 impl BodyForce for FieldForce<'_> {
