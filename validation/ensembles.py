@@ -1,124 +1,116 @@
 #!/usr/bin/env python3
-"""Seeded ensembles for the Table 2-3 entries decided by symmetry breaking or near-ties.
+"""Every entry of Tables 2 and 3 as a distribution: an 8-member seeded ensemble per entry.
 
-    cargo build --release
-    python3 validation/ensembles.py [--members 8] [--perturb 0.05e-6] [--jobs 2] [--dx 0.5e-6]
-                                    [--tau 1]
-                                    [--cases sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5]
+    cargo build --release && python3 validation/ensembles.py [--members 8] [--jobs 2]
+        [--only NAME,...]
 
-A single run of a chaotic case proves nothing: for each listed paper case this runs
-`rbcflow sweep --ensemble N --perturb M` (every member's cells shifted by a seeded random
-offset of at most M), at the settings of validation/paper_tables_stretch6_*.md (dx = 0.5 um,
-k_b = 3e-11 J/m, springs allowed to 6 rest lengths, at most 8 ms), and reports the distribution
-of the branch counts next to the paper's. Writes validation/ensembles.md and ensembles.csv
-(ensembles_dx0.25.md and .csv for --dx 0.25e-6, ensembles_dx0.25_tau3.md for --tau 3 too,
-and so on).
+Member k is the shipped case with the seeded shift of seed k (every cell moved by at most
+0.05 um in x and y, a fifth of a lattice spacing): member 1 is the shipped case itself. Beside
+each distribution stand the paper's count and the count of the exact start (the paper's spots
+to the bit, from validation/paper_tables_exact.csv: run `paper_tables.py --exact` first).
+Writes validation/ensembles.md and ensembles.csv (one row per member).
 """
 import argparse
 import collections
 import csv
-import json
 import os
-import subprocess
-import sys
+import time
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-EXE = os.environ.get("RBCFLOW", os.path.join(ROOT, "target", "release", "rbcflow"))
-OUT = os.path.join(ROOT, "out", "ensembles")
+import common as C
+
+
+def first(c):
+    """The first-branch count of 'u/l ...', or None."""
+    try:
+        return int(c.split("/")[0])
+    except ValueError:
+        return None
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--members", type=int, default=8)
-    ap.add_argument("--perturb", type=float, default=0.05e-6)
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--cases", default="sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5")
-    ap.add_argument("--dx", default="0.5e-6")
-    ap.add_argument("--k-b", default="3e-11")
-    ap.add_argument("--tau", default="1", help="relaxation time for every member (the cases': 1)")
-    ap.add_argument("--against", default=None,
-                    help="an ensembles*.csv from another run: its distributions go in a column")
+    ap.add_argument("--only", default=None)
     a = ap.parse_args()
-    # The shipped settings write ensembles.md; any other dx gets its own files and run folder,
-    # so neither overwrites the other (and the restartable sweep does not skip points that were
-    # run at another dx).
-    dx_um = float(a.dx) * 1e6
-    suffix = "" if abs(dx_um - 0.5) < 1e-12 else f"_dx{dx_um:g}"
-    suffix += "" if float(a.tau) == 1.0 else f"_tau{float(a.tau):g}"
-    out_dir = OUT + suffix
-    if not os.path.exists(EXE):
-        sys.exit("build first: cargo build --release")
-    os.makedirs(out_dir, exist_ok=True)
-    files = []
-    for name in a.cases.split(","):
-        src = open(os.path.join(ROOT, "cases", "paper", name + ".ron")).read()
-        src = src.replace("k_b: 3.0e-13", f"k_b: {a.k_b}")
-        src = src.replace("max_time_s: 5.0e-3", "max_time_s: 8.0e-3")
-        src = src.replace("    observe: (", "    monitor: (max_stretch: 6.0),\n    observe: (", 1)
-        src = src.replace("    output: (", "    // output: (", 1)
-        p = os.path.join(out_dir, name + ".ron")
-        open(p, "w").write("// written by validation/ensembles.py\n" + src)
-        files.append(p)
-    d = os.path.join(out_dir, "runs")
-    # A diverged member makes the sweep exit non-zero; it is in the index like the others.
-    subprocess.run([EXE, "sweep", *files, "--out", d, "--jobs", str(a.jobs), "--threads",
-                    str(a.jobs), "--dx", a.dx, "--tau", a.tau, "--ensemble", str(a.members), "--perturb",
-                    str(a.perturb)])
-    idx = list(csv.DictReader(open(os.path.join(d, "index.csv"))))
-    paper = {}
-    for r in csv.DictReader(open(os.path.join(HERE, "paper_tables.csv"))):
-        h = r["h_off_um"]
-        paper[f"{r['geometry']}_s{r['reduced_area']}_h{h}"] = r["paper"]
-    def key(r):
-        notes = ([f"{r['pending']} pending"] if r["pending"] not in ("", "0") else []) + (
-            [r["status"]] if r["status"] != "completed" else [])
-        return f"{r['upper']}/{r['lower']}" + (f" ({', '.join(notes)})" if notes else "")
+    C.need_binary()
+    paper = C.paper_tables()
+    names = a.only.split(",") if a.only else C.TABLE_CASES
+    exact = {}
+    p = os.path.join(C.HERE, "paper_tables_exact.csv")
+    if os.path.exists(p):
+        exact = {r["case"]: r["ours"] for r in csv.DictReader(open(p))}
 
-    def shown(dist):
-        # "; " between entries: an entry's own note may hold a comma.
-        return "; ".join(f"{k}: {v}" for k, v in dist.most_common())
+    def job(n, k):
+        def f():
+            # Seed 1 is the shipped case: the same run as paper_tables.py's.
+            tag = f"tables/{n}" if k == 1 else f"ensembles/{n}_e{k}"
+            return (n, k), C.run(tag, C.variant(n, seed=k))
+        f.est = 2.0 if n.endswith("_h5") or n.startswith("sym") and n.endswith("_h0") else 1.0
+        return f
 
-    other = collections.defaultdict(collections.Counter)
-    twin = {}  # member name -> its counts in the --against run (the same seeded shift)
-    if a.against:
-        for r in csv.DictReader(open(a.against)):
-            other[r["case"]][key(r)] += 1
-            twin[r["member"]] = key(r)
+    t0 = time.monotonic()
+    res = dict(C.pool(a.jobs, [job(n, k) for n in names for k in range(1, a.members + 1)]))
+    wall = time.monotonic() - t0
     rows, L = [], []
-    for name in a.cases.split(","):
-        members = [r for r in idx if r["case"].startswith(name + "_") or r["case"] == name]
+    summary = {"exact": 0, "mode": 0, "range": 0, "aon": 0, "aon_mode": 0}
+    for n in names:
         dist = collections.Counter()
-        for r in members:
-            dist[key(r)] += 1
-            rows.append({"case": name, "member": r["case"], "status": r["status"],
-                         "upper": r["upper"], "lower": r["lower"], "pending": r["pending"],
-                         "time_s": r["time_s"], "digest": r["state_digest"]})
-        same = sum(1 for r in members if twin.get(r["case"]) == key(r))
-        L.append(f"| {name} | {paper.get(name, '')} | {len(members)} | {shown(dist)} |"
-                 + (f" {shown(other[name])} | {same} of {len(members)} |" if a.against else ""))
-    with open(os.path.join(HERE, f"ensembles{suffix}.csv"), "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    head = ["# Ensembles for the near-tie entries of Tables 2 and 3", "",
+        firsts = []
+        for k in range(1, a.members + 1):
+            s = res[(n, k)]
+            c = C.counts(s)
+            dist[c] += 1
+            if first(c) is not None and "pending" not in c:
+                firsts.append(first(c))
+            rows.append({"case": n, "member": k, "counts": c, "status": s["status"],
+                         "time_s": s["time_s"], "max_stretch": (s.get("cells") or {}).get(
+                             "max_stretch"), "state_digest": s["state_digest"]})
+        pap = "%d/%d" % paper[n]
+        shipped = C.counts(res[(n, 1)])
+        top = max(dist.values())
+        modes = [c for c, v in dist.items() if v == top]
+        lo, hi = (min(firsts), max(firsts)) if firsts else (None, None)
+        in_range = lo is not None and lo <= paper[n][0] <= hi
+        where = ("the mode" if pap in modes else "inside the range" if in_range
+                 else "outside the range")
+        summary["exact"] += shipped == pap
+        summary["mode"] += pap in modes
+        summary["range"] += in_range
+        if n in C.ALL_OR_NOTHING:
+            summary["aon"] += 1
+            summary["aon_mode"] += pap in modes
+        shown = "; ".join(f"{c}: {v}" for c, v in dist.most_common())
+        L.append(f"| {n} | {pap} | {exact.get(n, '')} | {shipped} | {shown} | "
+                 f"{lo if lo is not None else ''}-{hi if hi is not None else ''} | {where} |")
+    C.write_csv(os.path.join(C.HERE, "ensembles.csv"), rows)
+    C.append_stretch("ensembles", [C.stretch_record("ensembles", f"{n}_e{k}", res[(n, k)])
+                                   for n in names for k in range(1, a.members + 1)])
+    head = ["# Every Table 2-3 entry as a distribution", "",
             f"Generated by `cargo build --release && python3 validation/ensembles.py --members "
-            f"{a.members} --perturb {a.perturb:g} --dx {a.dx} --k-b {a.k_b} --jobs {a.jobs} --cases "
-            f"{a.cases}" + ("" if float(a.tau) == 1.0 else f" --tau {a.tau}")
-            + (f" --against {os.path.relpath(a.against, ROOT)}" if a.against else "") + f"` (one row per member in `ensembles{suffix}.csv`).", "",
-            f"dx = {float(a.dx) * 1e6:g} um, TRT, tau = {float(a.tau):g}, cosine kernel, k_b = {a.k_b} J/m (the "
-            "paper writes 3e-13; see the README's \"Membrane stiffness\"), springs allowed to 6 rest "
-            f"lengths, at most 8 ms. Each member shifts every cell by a seeded random offset of at "
-            f"most {a.perturb * 1e6:g} um. Counts are upper/lower at each cell's first passage "
-            "through x = 70 um."
-            + (f" A member's twin is the member of {os.path.basename(a.against)} with the same "
-               "seed, so the same initial shifts." if a.against else ""), "",
-            "| case | paper | members | our counts: how many members gave them |"
-            + (f" {os.path.basename(a.against)} | members with their twin's counts |"
-               if a.against else ""),
-            "|---|---|---|---|" + ("---|---|" if a.against else "")]
-    open(os.path.join(HERE, f"ensembles{suffix}.md"), "w").write("\n".join(head + L) + "\n")
-    print("\n".join(head + L))
+            f"{a.members}" + (f" --only {a.only}" if a.only else "")
+            + "` (one row per member in `ensembles.csv`), build "
+            f"{C.source_digest_cached()}, commit {C.git_head()}.", "",
+            "The shipped settings (dx = 0.25 um, TRT, tau = 3, cosine kernel, the paper's k_b over "
+            "a 1 cm depth); member k shifts every cell by a seeded random offset of at most "
+            "0.05 um (seed k), member 1 being the shipped case. `exact start`: every cell on the "
+            "paper's spot to the bit (validation/paper_tables_exact.md). Counts are upper/lower "
+            "(symmetric) and smaller upper/bigger lower branch (asymmetric). `range`: the least "
+            "and most cells in the first branch over the members whose cells all passed.", "",
+            "| case | paper | exact start | shipped (seed 1) | members: counts (how many) | "
+            "range | the paper's count is |",
+            "|---|---|---|---|---|---|---|"]
+    tail = ["",
+            f"- The shipped runs agree exactly with {summary['exact']} of {len(names)} entries.",
+            f"- The paper's count is the ensemble's mode (or one of its modes) in "
+            f"{summary['mode']} of {len(names)} entries, and inside the ensemble's range in "
+            f"{summary['range']}.",
+            f"- Of the {summary['aon']} all-or-nothing entries, the paper's count is the mode in "
+            f"{summary['aon_mode']}.",
+            f"- {len(rows)} runs, {a.jobs} at a time, in {wall:.0f} s (runs reused from an "
+            "earlier call take no time)."]
+    open(os.path.join(C.HERE, "ensembles.md"), "w").write("\n".join(head + L + tail) + "\n")
+    print("\n".join(head + L + tail))
 
 
 if __name__ == "__main__":

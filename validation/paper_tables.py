@@ -1,148 +1,119 @@
 #!/usr/bin/env python3
-"""Tables 2 and 3 of the paper next to ours: the 18 cases of cases/paper/, 8 cells each.
+"""Tables 2 and 3 of the paper next to the shipped cases' partitions.
 
-    cargo build --release && python3 validation/paper_tables.py [--dx 0.5e-6] [--k-b 3e-11] [--jobs 2]
-        [--tau 1.0] [--precision f64]
+    cargo build --release && python3 validation/paper_tables.py [--jobs 2] [--exact]
+        [--tau T] [--dx M] [--only NAME,...] [--against FILE.csv]
 
-Writes validation/paper_tables.md and paper_tables.csv. --k-b replaces the membrane constant of
-every case (the shipped cases carry the paper's 3e-13 J/m; see the README's "Membrane stiffness"
-for why intact cells need more): the command line printed in the report says which was used.
---tau and --precision replace the cases' lattice settings (tau 1, f64), the speed/accuracy levers
-of validation/pareto.py.
-Each run stops when all 8 cells have passed x = 70 um (at most 8 ms).
+Runs the 18 Table cases of cases/paper/ exactly as shipped (dx = 0.25 um, tau = 3, the paper's
+k_b over a 1 cm depth, cells on their lines, the seeded 0.05 um shift of seed 1) and writes
+validation/paper_tables.md and .csv. --exact starts every cell on the paper's spot to the bit
+(no shift): paper_tables_exact.*. --tau and --dx replace the lattice settings (files
+paper_tables_tau<T>.*, paper_tables_dx<D>.*), for the time-step and lattice studies; --against
+puts another run's counts in a column. Counts are upper/lower branch (symmetric) and smaller
+upper/bigger lower branch (asymmetric) at each cell's first passage through x = 70 um; runs stop
+when every cell has passed (at most 15 ms).
 """
 import argparse
 import csv
-import json
 import os
-import subprocess
-import sys
-import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-BIN = os.environ.get("RBCFLOW", os.path.join(ROOT, "target", "release", "rbcflow"))
+import common as C
 
 
-def load_paper():
-    rows = {}
-    with open(os.path.join(os.path.dirname(ROOT), "shared", "reference", "paper_tables.csv")) as f:
-        lines = [l for l in f if not l.startswith("#")]
-    for r in csv.DictReader(lines):
-        key = ("sym" if r["geometry"] == "symmetric" else "asym", r["reduced_area"], r["h_off_um"])
-        rows[key] = (int(r["first_branch_count"]), int(r["second_branch_count"]))
-    return rows
-
-
-def run_one(args, tmp, geom, s, h):
-    name = f"{geom}_s{s}_h{h}"
-    src = open(os.path.join(ROOT, "cases", "paper", name + ".ron")).read()
-    if args.k_b:
-        src = src.replace("k_b: 3.0e-13", f"k_b: {args.k_b}")
-    src = src.replace("max_time_s: 5.0e-3", "max_time_s: 8.0e-3")
-    if args.max_stretch:
-        src = src.replace("    observe: (", f"    monitor: (max_stretch: {args.max_stretch}),\n    observe: (", 1)
-    path = os.path.join(tmp, name + ".ron")
-    open(path, "w").write(src)
-    out = os.path.join(tmp, name)
-    cmd = [BIN, "run", path, "--out", out, "--force", "--quiet", "--dx", args.dx, "--threads", "1"]
-    if args.tau:
-        cmd += ["--tau", args.tau]
-    if args.precision:
-        cmd += ["--precision", args.precision]
-    print(" ".join(cmd), file=sys.stderr, flush=True)
-    subprocess.run(cmd)
-    s_ = json.load(open(os.path.join(out, "summary.json")))
-    return name, s_
+def run_tables(names, jobs, tag, args=(), **variant):
+    """{case: summary} for the Table cases `names`, each a C.variant(case, **variant) run with
+    `args` into out/studies/<tag>/<case>."""
+    def job(n):
+        def f():
+            return n, C.run(f"{tag}/{n}", C.variant(n, **variant), list(args))
+        # the runs that jam at the apex take longest; start them first
+        f.est = 2.0 if n.endswith("_h0") and n.startswith("sym") or n.endswith("_h5") else 1.0
+        return f
+    return dict(C.pool(jobs, [job(n) for n in names]))
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--dx", default="0.5e-6")
-    ap.add_argument("--k-b", default="3e-11")
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--max-stretch", default=None, help="monitor.max_stretch for every case (default: the case's, 3)")
-    ap.add_argument("--only", default=None, help="comma-separated case names (e.g. sym_s0.481_h0)")
-    ap.add_argument("--geometry", choices=["sym", "asym"], default=None, help="only this geometry")
-    ap.add_argument("--tau", default=None, help="relaxation time for every case (default: the case's, 1)")
-    ap.add_argument("--precision", choices=["f32", "f64"], default=None,
-                    help="storage precision for every case (default: the case's, f64)")
-    ap.add_argument("--against", default=None,
-                    help="a paper_tables*.csv from another run: its counts go in a column beside ours")
-    ap.add_argument("--out", default=None)
-    args = ap.parse_args()
-    paper = load_paper()
-    tmp = args.out or tempfile.mkdtemp(prefix="rbcflow_tables_")
-    os.makedirs(tmp, exist_ok=True)
-    todo = [(g, s, h) for g in ["sym", "asym"] for s in ["0.481", "0.7", "0.9"] for h in ["0", "2.5", "5"]]
-    if args.only:
-        keep = set(args.only.split(","))
-        todo = [t for t in todo if f"{t[0]}_s{t[1]}_h{t[2]}" in keep]
-    if args.geometry:
-        todo = [t for t in todo if t[0] == args.geometry]
+    ap.add_argument("--exact", action="store_true", help="no seeded shift: the paper's spots")
+    ap.add_argument("--tau", default=None)
+    ap.add_argument("--dx", default=None)
+    ap.add_argument("--only", default=None, help="comma-separated case names")
+    ap.add_argument("--against", default=None, help="a paper_tables*.csv whose counts go beside")
+    a = ap.parse_args()
+    C.need_binary()
+    paper = C.paper_tables()
+    names = a.only.split(",") if a.only else C.TABLE_CASES
+    suffix = ("_exact" if a.exact else "") + (f"_tau{a.tau}" if a.tau else "") + (
+        f"_dx{float(a.dx) * 1e6:g}" if a.dx else "")
+    args = (["--tau", a.tau] if a.tau else []) + (["--dx", a.dx] if a.dx else [])
+
     t0 = time.monotonic()
-    with ThreadPoolExecutor(args.jobs) as ex:
-        results = dict(ex.map(lambda t: run_one(args, tmp, *t), todo))
-    total_s = time.monotonic() - t0
+    results = run_tables(names, a.jobs, f"tables{suffix}", args, exact=a.exact)
+    wall = time.monotonic() - t0
     other = {}
-    if args.against:
-        for r in csv.DictReader(open(args.against)):
-            other[(r["geometry"], r["reduced_area"], r["h_off_um"])] = r["ours"]
+    if a.against:
+        other = {r["case"]: r["ours"] for r in csv.DictReader(open(a.against))}
     rows = []
-    for g, s, h in todo:
-        r = results[f"{g}_s{s}_h{h}"]
-        c = r.get("cells") or {}
-        rows.append({
-            "geometry": g, "reduced_area": s, "h_off_um": h,
-            "paper": "%d/%d" % paper[(g, s, h)],
-            "ours": f"{c.get('upper', '?')}/{c.get('lower', '?')}" + (f" ({c['pending']} pending)" if c.get("pending") else ""),
-            "status": r["status"], "reason": r["reason"], "time_s": r["time_s"], "wall_s": r["wall_s"],
-            "flow_ratio": r.get("flow_ratio"),
-        })
-    dx_um = float(args.dx) * 1e6
-    suffix = ("" if abs(dx_um - 0.5) < 1e-12 else f"_dx{dx_um:g}")
-    suffix += (f"_tau{args.tau}" if args.tau else "") + (f"_{args.precision}" if args.precision else "")
-    suffix += (f"_stretch{args.max_stretch}" if args.max_stretch else "") + (f"_{args.geometry}" if args.geometry else "")
-    with open(os.path.join(ROOT, "validation", f"paper_tables{suffix}.csv"), "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0].keys()))
-        w.writeheader()
-        w.writerows(rows)
-    cmd = (f"cargo build --release && python3 validation/paper_tables.py --dx {args.dx} --k-b {args.k_b} --jobs {args.jobs}"
-           + (f" --tau {args.tau}" if args.tau else "")
-           + (f" --precision {args.precision}" if args.precision else "")
-           + (f" --max-stretch {args.max_stretch}" if args.max_stretch else "")
-           + (f" --only {args.only}" if args.only else "")
-           + (f" --geometry {args.geometry}" if args.geometry else "")
-           + (f" --against {os.path.relpath(args.against, ROOT)}" if args.against else ""))
-    lines = ["# Tables 2 and 3: the paper's cell partition next to ours", "",
-             f"Generated by `{cmd}` (raw numbers in `paper_tables{suffix}.csv`).", "",
-             f"dx = {float(args.dx)*1e6:g} um, TRT, tau = {args.tau or 1}, {args.precision or 'f64'}, cosine kernel, 8 cells in one file at y = 20 + h_off um, "
-             f"k_b = {args.k_b} J/m (the paper writes 3e-13; see the README's \"Membrane stiffness\"),"
-             f" runs stop as diverged when a spring exceeds {args.max_stretch or 3} rest lengths."
-             " Counts are upper/lower branch (symmetric) and smaller upper/bigger lower branch"
-             " (asymmetric) at each cell's first passage through x = 70 um.", "",
-             "| geometry | s* | h_off (um) | paper | ours | "
-             + (f"{os.path.basename(args.against)} | " if args.against else "")
-             + "status | stopped at (ms) | wall s |",
-             "|---|---|---|---|---|---|---|---|" + ("---|" if args.against else "")]
+    for n in names:
+        s = results[n]
+        c = s.get("cells") or {}
+        rows.append({"case": n, "paper": "%d/%d" % paper[n], "ours": C.counts(s),
+                     "status": s["status"], "reason": s["reason"], "time_s": s["time_s"],
+                     "wall_s": round(s["wall_s"], 1), "max_stretch": c.get("max_stretch"),
+                     "flow_ratio": s.get("flow_ratio"), "state_digest": s["state_digest"]})
+    C.write_csv(os.path.join(C.HERE, f"paper_tables{suffix}.csv"), rows)
+    C.append_stretch(f"paper_tables{suffix}", [C.stretch_record(f"paper_tables{suffix}", n,
+                                                                results[n]) for n in names])
+    cmd = ("cargo build --release && python3 validation/paper_tables.py"
+           + (" --exact" if a.exact else "") + (f" --tau {a.tau}" if a.tau else "")
+           + (f" --dx {a.dx}" if a.dx else "") + (f" --only {a.only}" if a.only else "")
+           + (f" --against {os.path.relpath(a.against, C.ROOT)}" if a.against else ""))
+    settings = (f"dx = {float(a.dx) * 1e6 if a.dx else 0.25:g} um, TRT, tau = {a.tau or 3}, f64, "
+                "cosine kernel, k_l = k_b = the paper's 3e-13 J over a 1 cm depth (3e-11 J/m), "
+                "8 cells on one file at y = 20 + h_off um (s* = 0.9: 4.52 um apart, the smallest "
+                "gap that clears contact), "
+                + ("every cell exactly on the paper's spot" if a.exact else
+                   "every cell shifted by at most 0.05 um (seed 1), as shipped")
+                + "; each run until every cell has passed x = 70 um, at most 15 ms.")
+    L = ["# Tables 2 and 3: the paper's cell partition next to ours", "",
+         f"Generated by `{cmd}` (raw numbers in `paper_tables{suffix}.csv`), build "
+         f"{C.source_digest_cached()}, commit {C.git_head()}.", "", settings,
+         "Counts are upper/lower (symmetric) and smaller upper/bigger lower branch "
+         "(asymmetric) at each cell's first passage through x = 70 um.", "",
+         "| case | paper | ours | " + (f"{os.path.basename(a.against)} | " if a.against else "")
+         + "all or nothing | stop | t (ms) | largest stretch | wall s |",
+         "|---|---|---|---|---|---|---|---|" + ("---|" if a.against else "")]
     for r in rows:
-        o = other.get((r["geometry"], r["reduced_area"], r["h_off_um"]), "") if args.against else None
-        lines.append(f"| {r['geometry']} | {r['reduced_area']} | {r['h_off_um']} | {r['paper']} | {r['ours']} | "
-                     + (f"{o} | " if o is not None else "")
-                     + f"{r['status']} ({r['reason']}) | {r['time_s']*1e3:.2f} | {r['wall_s']:.0f} |")
-    agree = sum(1 for r in rows if r["paper"] == r["ours"])
-    lines += ["", f"{agree} of {len(rows)} entries agree exactly."]
-    if args.against:
-        same = sum(1 for r in rows if other.get((r["geometry"], r["reduced_area"], r["h_off_um"])) == r["ours"])
-        lines += [f"{same} of {len(rows)} entries give the same counts as {os.path.basename(args.against)}."]
-    diverged = sum(1 for r in rows if r["status"] == "diverged")
-    lines += [f"{diverged} of {len(rows)} runs stopped with an over-stretched membrane before all cells had"
-              " passed; their counts are the cells that had passed by then."]
-    lines += [f"Wall time: {total_s:.0f} s ({total_s / 60:.1f} min) for {len(rows)} cases, {args.jobs} at a time,"
-              f" one thread each (sum of the runs' own wall times: {sum(r['wall_s'] for r in rows):.0f} s)."]
-    open(os.path.join(ROOT, "validation", f"paper_tables{suffix}.md"), "w").write("\n".join(lines) + "\n")
-    print("\n".join(lines))
+        aon = "yes" if r["case"] in C.ALL_OR_NOTHING else ""
+        L.append(f"| {r['case']} | {r['paper']} | **{r['ours']}** | "
+                 + (f"{other.get(r['case'], '')} | " if a.against else "")
+                 + f"{aon} | {r['status']} ({r['reason']}) | {r['time_s'] * 1e3:.2f} | "
+                 f"{r['max_stretch']:.2f} | {r['wall_s']:.0f} |")
+    agree = [r for r in rows if r["paper"] == r["ours"]]
+    aon = [r for r in rows if r["case"] in C.ALL_OR_NOTHING]
+    done = sum(1 for r in rows if r["status"] == "completed" and "pending" not in r["ours"])
+    L += ["", f"- {len(agree)} of {len(rows)} entries agree exactly; of the "
+          f"{len(aon)} all-or-nothing entries, "
+          f"{sum(1 for r in aon if r['paper'] == r['ours'])} do"
+          + (" (" + ", ".join(f"{r['case']}: {r['ours']} against {r['paper']}" for r in aon
+                              if r["paper"] != r["ours"]) + ")" if any(
+                                  r["paper"] != r["ours"] for r in aon) else "") + ".",
+          f"- {done} of {len(rows)} runs completed with every cell through; the last stopped at "
+          f"{max(r['time_s'] for r in rows) * 1e3:.2f} ms (the paper shows 5 ms).",
+          f"- Largest spring stretch in any run: {max(r['max_stretch'] for r in rows):.2f} rest "
+          "lengths.",
+          f"- Wall time: {wall:.0f} s for {len(rows)} cases, {a.jobs} at a time, one thread each"
+          + (" (some runs reused from an earlier call)" if any(results[n]["_reused"]
+                                                             for n in names) else "")
+          + f"; the runs' own wall times add up to {sum(r['wall_s'] for r in rows):.0f} s."]
+    if a.against:
+        same = sum(1 for r in rows if other.get(r["case"]) == r["ours"])
+        L += [f"- {same} of {len(rows)} entries give the counts of "
+              f"{os.path.basename(a.against)}."]
+    open(os.path.join(C.HERE, f"paper_tables{suffix}.md"), "w").write("\n".join(L) + "\n")
+    print("\n".join(L))
 
 
 if __name__ == "__main__":

@@ -7,27 +7,28 @@ fraction, the IB share, and pointers to the physics validations.
     python3 validation/report.py --run     # runs both benchmarks back to back, then writes
     python3 validation/report.py           # rewrites REPORT.md from the saved files
 
-`--full` first runs, one after the other (about four hours on two cores; at 2413005 the
-studies before the dx = 0.25 um ensembles took 1 h 55 min, the dx = 0.25 um tables 32
-minutes of it at tau 1 and 17 more at tau 2 and 3, corner_order.py 13; the dx = 0.25 um
-ensembles, 48 runs of up to 8 ms, took 1 h 52 min more, their tau = 3 twins 23 minutes):
-    python3 validation/end_to_end.py
-    python3 validation/ensembles.py --cases sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5
+`--full` first runs, one after the other (about seven hours on two cores; the cell studies
+run at the shipped settings, dx = 0.25 um and tau = 3, and reuse each other's runs where they
+are the same run: see validation/common.py):
     python3 validation/shapes.py
     python3 validation/fluid_convergence.py
     python3 validation/lbm_vs_fem.py --fine
     python3 validation/corner_order.py
     python3 validation/pareto.py
     python3 validation/stability.py
+    python3 validation/paper_tables.py
+    python3 validation/paper_tables.py --exact
     python3 validation/hematocrit.py
-    python3 validation/hematocrit.py --tau 2 --until 30e-3     (and --tau 3)
+    python3 validation/figures.py
     python3 validation/transit.py
-    python3 validation/paper_tables.py --dx 0.5e-6 --k-b 3e-11 --jobs 2
-    python3 validation/paper_tables.py --dx 0.25e-6 --k-b 3e-11 --jobs 2 --max-stretch 6
-    python3 validation/paper_tables.py --dx 0.25e-6 --k-b 3e-11 --jobs 2 --max-stretch 6 --tau 2 \
-        --against validation/paper_tables_dx0.25_stretch6.csv      (and --tau 3)
-    python3 validation/ensembles.py --dx 0.25e-6
-    python3 validation/ensembles.py --dx 0.25e-6 --tau 3 --against validation/ensembles_dx0.25.csv
+    python3 validation/ensembles.py
+    python3 validation/paper_tables.py --dx 0.125e-6 --only sym_s0.7_h2.5,sym_s0.9_h2.5
+    python3 validation/paper_tables.py --tau 1
+    python3 validation/paper_tables.py --tau 2
+    python3 validation/cell_time_step.py
+    python3 validation/depth.py
+    python3 validation/stretch.py
+    python3 validation/end_to_end.py
 
 `--full` records each finished step in out/report_full.json with the source digest of the
 binary (`rbcflow --version`) and a digest of the step's inputs (its script, cases/, and the
@@ -153,28 +154,27 @@ def run_benchmarks(rounds):
 
 
 STUDIES = [
-    ["end_to_end.py"],
-    ["ensembles.py", "--cases", "sym_s0.481_h0,sym_s0.7_h0,sym_s0.9_h0,asym_s0.481_h5,asym_s0.7_h5,asym_s0.9_h5"],
     ["shapes.py"],
     ["fluid_convergence.py"],
     ["lbm_vs_fem.py", "--fine"],
     ["corner_order.py"],
     ["pareto.py"],
     ["stability.py"],
+    ["paper_tables.py"],
+    ["paper_tables.py", "--exact"],
     ["hematocrit.py"],
-    # Five times longer at a larger time step, so that every cell passes (tau 3 breaks at dx
-    # 0.5 um: the stability record).
-    *[["hematocrit.py", "--tau", tau, "--until", "30e-3"] for tau in ["2", "3"]],
+    ["figures.py"],
     ["transit.py"],
-    ["paper_tables.py", "--dx", "0.5e-6", "--k-b", "3e-11", "--jobs", "2"],
-    ["paper_tables.py", "--dx", "0.25e-6", "--k-b", "3e-11", "--jobs", "2", "--max-stretch", "6"],
-    # The same tables at larger time steps, their counts beside the tau = 1 ones.
-    *[["paper_tables.py", "--dx", "0.25e-6", "--k-b", "3e-11", "--jobs", "2", "--max-stretch", "6",
-       "--tau", tau, "--against", "validation/paper_tables_dx0.25_stretch6.csv"]
-      for tau in ["2", "3"]],
-    ["ensembles.py", "--dx", "0.25e-6"],
-    ["ensembles.py", "--dx", "0.25e-6", "--tau", "3", "--against",
-     "validation/ensembles_dx0.25.csv"],
+    ["ensembles.py"],
+    # The two all-or-nothing entries the shipped lattice misses, on a lattice twice as fine.
+    ["paper_tables.py", "--dx", "0.125e-6", "--only", "sym_s0.7_h2.5,sym_s0.9_h2.5"],
+    # The time-step trade: the same tables at smaller steps (cell_time_step.py tabulates them).
+    ["paper_tables.py", "--tau", "1"],
+    ["paper_tables.py", "--tau", "2"],
+    ["cell_time_step.py"],
+    ["depth.py"],
+    ["stretch.py"],
+    ["end_to_end.py"],
 ]
 
 
@@ -366,12 +366,6 @@ def fmt(x, d=1):
     return "-" if x is None else f"{x:.{d}f}"
 
 
-def tables_stem(tau):
-    """The file stem paper_tables.py writes for dx = 0.25 um, springs to 6 rest lengths, at
-    relaxation time `tau` (a string; "1" is the cases' own)."""
-    return "paper_tables_dx0.25" + ("" if tau == "1" else f"_tau{tau}") + "_stretch6"
-
-
 def one_step_verdict(single):
     """What the one-step-per-sweep ratios ("f64 0.96", ...) say about the bar."""
     short = [x.split()[0] for x in single if float(x.split()[1]) < 1.0]
@@ -381,45 +375,6 @@ def one_step_verdict(single):
         return ": without fusing steps, which lbmpy's kernels do not do, it is not met."
     return (f": without fusing steps, which lbmpy's kernels do not do, it is not met in "
             f"{' or '.join(short)}.")
-
-
-def elapsed(md):
-    """The "Wall time: N s (M min)" that paper_tables.py wrote into validation/MD, as the
-    strings N and M, or None."""
-    p = os.path.join(HERE, md)
-    m = (re.search(r"^Wall time: (\d+) s \(([\d.]+) min\)", open(p).read(), re.M)
-         if os.path.exists(p) else None)
-    return (m.group(1), m.group(2)) if m else None
-
-
-def completion_times():
-    """The 18 cases run to completion (k_b = 3e-11 J/m) at dx = 0.25 um and tau 1, 2 and 3,
-    from the tables' own files: the end-to-end time of runs that do not stop early."""
-    rows = []
-    for tau in ["1", "2", "3"]:
-        stem = tables_stem(tau)
-        c, m = os.path.join(HERE, stem + ".csv"), os.path.join(HERE, stem + ".md")
-        if not (os.path.exists(c) and os.path.exists(m)):
-            continue
-        runs = list(csv.DictReader(open(c)))
-        text = open(m).read()
-        wall = elapsed(stem + ".md")
-        same = re.search(r"^(\d+) of (\d+) entries give the same counts", text, re.M)
-        done = sum(1 for r in runs if r["status"] == "completed")
-        rows.append(f"| {tau} | {(float(tau) - 0.5) / 0.5:g} | {len(runs)} ({done} completed) | "
-                    f"{sum(float(r['wall_s']) for r in runs):.0f} | "
-                    + (f"{wall[0]} s ({wall[1]} min)" if wall else "not recorded")
-                    + f" | {same.group(1) + ' of ' + same.group(2) if same else '(reference)'} | "
-                    f"[{stem}.md]({stem}.md) |")
-    if not rows:
-        return []
-    return ["### Run to completion", "",
-            "The shipped cases stop early at the paper's k_b (above). With k_b = 3e-11 J/m every "
-            "run goes until all 8 cells have passed: the tables at dx = 0.25 um, two cases at a "
-            "time with one thread each, at three time steps (`paper_tables.py ... --tau T`; the "
-            "commands are in the tables' files).", "",
-            "| tau | time step x tau=1 | cases | sum of run wall s | elapsed | counts equal to tau 1 "
-            "| table |", "|---|---|---|---|---|---|---|"] + rows + [""]
 
 
 def main():
@@ -460,11 +415,11 @@ def main():
          "- LBM against the finite-element Navier-Stokes reference (below, and "
          "[lbm_vs_fem.md](lbm_vs_fem.md)), from `python3 validation/lbm_vs_fem.py --fine`; the FEM "
          "solution itself and its mesh convergence: [ns_reference/](ns_reference/README.md).",
-         "- The paper's Tables 2 and 3 side by side at the default dx = 0.25 um: "
-         "[paper_tables_dx0.25_stretch6.md](paper_tables_dx0.25_stretch6.md), from `python3 "
-         "validation/paper_tables.py --dx 0.25e-6 --k-b 3e-11 --jobs 2 --max-stretch 6`; at dx = "
-         "0.5 um: [paper_tables.md](paper_tables.md) (k_b = 3e-11 J/m throughout; see the "
-         "README's \"Membrane stiffness\").", "",
+         "- The cells, at the shipped settings (dx = 0.25 um, TRT, tau = 3; the paper's "
+         "k_l = k_b read as energies of a 1 cm slab): Tables 2 and 3, every entry as an "
+         "8-member ensemble, the Figs. 5 and 9 studies and the snapshot figures, below; the "
+         "time step's stability map and trade, the depth (stiffness-scale) study and the "
+         "stretch guard after them.", "",
          ]
     fem_md = os.path.join(HERE, "lbm_vs_fem.md")
     if os.path.exists(fem_md):
@@ -472,21 +427,17 @@ def main():
         L += ["## LBM against Navier-Stokes", ""] + body.strip().split("\n") + [""]
     L += embed("corner_order.md", "The order of convergence at fine dx")
     L += embed("shapes.md", "Equilibrium shapes")
-    L += embed("paper_tables_dx0.25_stretch6.md",
-               "The paper's Tables 2 and 3 at the default resolution (dx = 0.25 um)")
-    for tau in ["2", "3"]:
-        L += embed(f"{tables_stem(tau)}.md",
-                   f"The paper's Tables 2 and 3 at dx = 0.25 um and tau = {tau} (the time step x "
-                   f"{(float(tau) - 0.5) / 0.5:g})")
-    L += embed("paper_tables.md", "The paper's Tables 2 and 3 at dx = 0.5 um")
-    L += embed("ensembles.md", "Ensembles for the near-tie entries (dx = 0.5 um)")
-    L += embed("ensembles_dx0.25.md", "Ensembles at the default resolution (dx = 0.25 um)")
-    L += embed("ensembles_dx0.25_tau3.md",
-               "Ensembles at dx = 0.25 um and tau = 3, member by member against tau = 1")
-    L += embed("hematocrit.md", "Hematocrit series")
-    L += embed("hematocrit_tau2_t30ms.md", "Hematocrit series to 30 ms at tau = 2")
-    L += embed("hematocrit_tau3_t30ms.md", "Hematocrit series to 30 ms at tau = 3 (unstable)")
-    L += embed("transit.md", "Cell speed against membrane stiffness")
+    L += embed("paper_tables.md", "Tables 2 and 3 at the shipped settings")
+    L += embed("paper_tables_exact.md", "Tables 2 and 3 from the exact start (no shift)")
+    L += embed("ensembles.md", "Every Table 2-3 entry as a distribution")
+    L += embed("paper_tables_dx0.125.md",
+               "The two all-or-nothing misses on a finer lattice (dx = 0.125 um)")
+    L += embed("transit.md", "Fig. 5: transit velocity against stiffness")
+    L += embed("hematocrit.md", "Fig. 9: cell-free layer and separation efficiency")
+    L += embed("figures.md", "The paper's snapshot figures")
+    L += embed("cell_time_step.md", "The time step of the cell cases")
+    L += embed("depth.md", "How much the stiffness reading matters (depth study)")
+    L += embed("stretch.md", "The stretch guard")
     L += embed("pareto.md", "The speed/accuracy trade")
     L += embed("stability.md", "Stability at the extremes", sections=["Findings"])
     meta = load("bench_meta.json")
@@ -629,7 +580,6 @@ def main():
         L += ["## Side by side with lbmpy", "", "lbmpy was not available when this report was "
               "written (`pip install lbmpy==2.0 pystencils==2.0`, then `report.py --run`).", ""]
     L += embed("end_to_end.md", "End to end: the 18 Table 2-3 cases")
-    L += completion_times()
     short = []
     if theirs:
         by = {(r["name"], r["precision"]): r for r in theirs}
@@ -683,14 +633,6 @@ def main():
     if e2e and e2e["wall_s"] > 600:
         short.append(f"- End to end, the 18 Table 2-3 cases took {e2e['wall_s']:.0f} s "
                      f"({e2e['wall_s'] / 60:.1f} min; target 10), see above.")
-    slow = elapsed(tables_stem("1") + ".md")
-    fast = elapsed(tables_stem("3") + ".md")
-    if slow and float(slow[0]) > 600:
-        short.append("- End to end, the 18 cases run to completion (k_b = 3e-11 J/m) take "
-                     f"{slow[1]} min at the shipped tau = 1 (target 10)"
-                     + (f"; the target is met only at tau = 3, a five times larger time step "
-                        f"({fast[1]} min, with the same 18 counts; \"Run to completion\" above)"
-                        if fast and float(fast[0]) <= 600 else "") + ".")
     L += ["## What falls short", ""] + short + [""]
     open(os.path.join(HERE, "REPORT.md"), "w").write("\n".join(L) + "\n")
     print("\n".join(L))

@@ -13,6 +13,9 @@ Outcomes:
   stopped  exit 3, status "diverged", stderr names the step, the time and the reason (and the
            place: a node position, or the cell in the reason), matching summary.json, and no
            NaN/inf anywhere in what was written;
+  guard    exit 4, status "over_stretched": a spring went past monitor.max_stretch, which is
+           not a blow-up (the Hookean membrane has left its range), stderr and summary.json
+           name the cell, the spring and the time, and nothing non-finite was written;
   FAILED   anything else: a panic, another exit code, a time-out, NaN/inf in a file, a
            message that does not say where and why.
 
@@ -53,7 +56,11 @@ MACH_TARGETS = [0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0]
 MACH_SETS = [(1.0e-6, "trt"), (1.0e-6, "bgk"), (0.5e-6, "trt")]
 MACH_UNTIL = 1.0e-3
 RELAXED_MACH = 100.0
-K_BS = ["3.0e-13", "3.0e-11", "3.0e-10", "1.0e-9", "3.0e-9", "1.0e-8"]
+# J/m: the literal reading of the paper's softest constant, the paper's three over the 1 cm
+# depth (the shipped reading), and stiffer membranes up to where the explicit step breaks.
+K_BS = ["3.0e-13", "3.0e-11", "1.0e-10", "3.0e-10", "1.0e-9", "3.0e-9", "1.0e-8"]
+# The shipped membrane constant, as the case files write it.
+SHIPPED_KB = "k_b: Slab(energy_j: 3.0e-13, depth_m: 1.0e-2)"
 K_B_DXS = [0.5e-6, 0.25e-6]
 K_B_UNTIL = 5.0e-4
 HCT_RUNS = [  # (case, k_b, dx, until)
@@ -272,6 +279,13 @@ def classify(row, out, code, err, timed_out, timeout):
         row["why"] = row["why"] or f"no summary.json (exit {code}): {err.strip()[:200]}"
     elif code == 0 and summary["status"] == "completed":
         row["outcome"] = "held"
+    elif code == 4 and summary["status"] == "over_stretched":
+        d = summary.get("divergence") or {}
+        if re.search(r"\bcell \d+ spring \d+", summary["reason"]) and d.get("step") and \
+                "stopped: at step" in err:
+            row["outcome"], row["place"] = "guard", re.search(r"\bcell \d+", summary["reason"]).group(0)
+        else:
+            row["outcome"], row["why"] = "FAILED", "the stretch stop does not say where"
     elif code == 3 and summary["status"] == "diverged":
         m = DIVERGED.search(err)
         d = summary.get("divergence") or {}
@@ -347,13 +361,14 @@ def stiffness_axis(r):
     rows = []
     text = open(SINGLE).read()
     for kb in K_BS:
-        path = r.write_case(f"single_cell_kb{kb}", replace_once(text, "k_b: 3.0e-13",
+        path = r.write_case(f"single_cell_kb{kb}", replace_once(text, SHIPPED_KB,
                                                                  f"k_b: {kb}"))
         for dx in K_B_DXS:
             params = dict(dx_m=f"{dx:g}", tau="1", collision="trt", max_mach="0.3", k_b=kb,
                           until_s=f"{K_B_UNTIL:g}", setup="one cell, 4 um below the axis")
             rows.append(r.run("stiffness", f"kb{kb}_dx{dx:g}", path,
-                              ["--dx", f"{dx:g}", "--until", f"{K_B_UNTIL:g}"], params))
+                              ["--dx", f"{dx:g}", "--tau", "1", "--until", f"{K_B_UNTIL:g}"],
+                              params))
     return rows
 
 
@@ -362,11 +377,11 @@ def hct_axis(r):
     for name, kb, dx, until in HCT_RUNS:
         src = os.path.join(CASES, "paper", name + ".ron")
         path = r.write_case(f"{name}_kb{kb}",
-                            replace_once(open(src).read(), "k_b: 3.0e-13", f"k_b: {kb}", 2))
+                            replace_once(open(src).read(), SHIPPED_KB, f"k_b: {kb}", 2))
         params = dict(dx_m=f"{dx:g}", tau="1", collision="trt", max_mach="0.3", k_b=kb,
                       until_s=f"{until:g}", setup=f"{name}: 80 cells")
         rows.append(r.run("hct80", f"{name}_kb{kb}_dx{dx:g}", path,
-                          ["--dx", f"{dx:g}", "--until", f"{until:g}"], params))
+                          ["--dx", f"{dx:g}", "--tau", "1", "--until", f"{until:g}"], params))
     return rows
 
 
@@ -395,7 +410,7 @@ def wall_axis(r):
             for gap_dx, contact in variants:
                 y = WALL_Y_M + gap_dx * dx + half
                 t = replace_once(text, "y_m: 16.0e-6", f"y_m: {y:.6e}")
-                t = replace_once(t, "k_b: 3.0e-13)", f"k_b: {WALL_KB}, orientation: {orient})")
+                t = replace_once(t, SHIPPED_KB + ")", f"k_b: {WALL_KB}, orientation: {orient})")
                 if not contact:
                     t = replace_once(t, "kernel: Cosine,",
                                      "kernel: Cosine,\n        contact: (enabled: false),")
@@ -405,7 +420,8 @@ def wall_axis(r):
                               k_b=WALL_KB, until_s=f"{WALL_UNTIL:g}",
                               setup=f"{orient}, gap {gap_dx:g} dx, contact "
                                     f"{'on' if contact else 'off'}")
-                row = r.run("wall", tag, path, ["--dx", f"{dx:g}", "--until", f"{WALL_UNTIL:g}"],
+                row = r.run("wall", tag, path,
+                            ["--dx", f"{dx:g}", "--tau", "1", "--until", f"{WALL_UNTIL:g}"],
                             params)
                 if row.get("_start_y"):
                     row["gap_start_dx"] = g((row["_start_y"][0] - half - WALL_Y_M) / dx, "{:.3g}")
@@ -439,6 +455,8 @@ def cell(r, show=("mach", "ratio")):
         return ", ".join(bits)
     if r["outcome"] == "stopped":
         return f"**stopped** at step {r['div_step']}: {short_reason(r['reason'])}"
+    if r["outcome"] == "guard":
+        return f"guard at step {r['div_step']}: {short_reason(r['reason'])}"
     return f"**FAILED**: {r['why']}"
 
 
@@ -483,9 +501,11 @@ def render(rows, meta):
     total_cpu = sum(float(r["cpu_s"]) for r in rows)
     files = sum(int(r["files_checked"] or 0) for r in rows)
     arrays = sum(int(r["vtk_arrays_checked"] or 0) for r in rows)
-    counts = {k: sum(1 for r in rows if r["outcome"] == k) for k in ("held", "stopped", "FAILED")}
+    counts = {k: sum(1 for r in rows if r["outcome"] == k)
+              for k in ("held", "stopped", "guard", "FAILED")}
     nonfinite = [r for r in rows if r["nonfinite"]]
     L.append(f"{len(rows)} runs: {counts['held']} held, {counts['stopped']} stopped cleanly, "
+             f"{counts['guard']} stopped at the stretch guard, "
              f"{counts['FAILED']} FAILED; {files} files and {arrays} VTK data arrays checked, "
              f"{len(nonfinite)} runs with NaN/inf in a file. CPU time of all runs: "
              f"{total_cpu:.0f} s.")
@@ -558,10 +578,12 @@ def render(rows, meta):
         L.append("## Membrane stiffness (one cell in the straight channel)")
         L.append("")
         L.append(f"`cases/single_cell_channel.ron` with `k_b` replaced (generated copies), "
-                 f"`--dx DX --until {K_B_UNTIL:g}`; TRT, tau = 1, so dt = 3.47e-8 s at "
-                 "dx = 0.5 um and 8.68e-9 s at 0.25 um. The paper's value is 3e-13 J/m, the "
-                 "tests' 3e-11 (100 times stiffer). `L/T` is the largest length/thickness the "
-                 "cell reached, `area drift` the largest relative area change.")
+                 f"`--dx DX --tau 1 --until {K_B_UNTIL:g}`; TRT, so dt = 3.47e-8 s at "
+                 "dx = 0.5 um and 8.68e-9 s at 0.25 um. 3e-13 J/m is the literal reading of "
+                 "the paper's softest constant (its 3e-13 \"N m\" as J/m); 3e-11, 1e-10 and "
+                 "3e-10 J/m are the paper's three over the 1 cm depth, the shipped reading. "
+                 "`L/T` is the largest length/thickness the cell reached, `area drift` the "
+                 "largest relative area change.")
         L.append("")
         L.append("| k_b (J/m) | dx (um) | outcome | reached | area drift | L/T |")
         L.append("|---|---|---|---|---|---|")
@@ -629,9 +651,10 @@ def findings(by):
         out.append("- **Failures** (neither held nor stopped cleanly): " + "; ".join(
             f"{r['axis']} {r['label']} ({r['why']})" for r in failed) + ".")
     else:
-        out.append("- No run failed badly: every run either held or stopped with exit code 3, "
-                   "a `diverged` summary naming step, time, place and reason, and no NaN/inf "
-                   "in any file.")
+        out.append("- No run failed badly: every run either held, stopped with exit code 3 "
+                   "and a `diverged` summary naming step, time, place and reason, or stopped at "
+                   "the stretch guard with exit code 4 (`over_stretched`, naming the cell and "
+                   "the spring); no NaN/inf in any file.")
     if "tau" in by:
         parts = []
         for coll in ["bgk", "trt"]:
@@ -719,7 +742,7 @@ def findings(by):
             s = f"dx = {dx * 1e6:g} um: " + ", ".join(
                 f"{r['k_b']} {r['outcome']}" + (f" ({short_reason(r['reason'])}, t = "
                                                f"{fnum(r['time_s'])} s)"
-                                               if r["outcome"] == "stopped" else "")
+                                               if r["outcome"] in ("stopped", "guard") else "")
                 for r in rs)
             parts.append(s)
         txt = ("- **Membrane stiffness** (explicit membrane update, so the edge moves with "

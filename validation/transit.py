@@ -1,114 +1,150 @@
 #!/usr/bin/env python3
-"""Cell speed against membrane stiffness in the symmetric bifurcation (the paper's Figs. 4-5).
+"""The paper's Fig. 5: transit velocity against membrane stiffness in the symmetric bifurcation.
 
-    cargo build --release
-    python3 validation/transit.py [--jobs 2] [--dx 0.5e-6] [--k-b 3e-11,1e-10,3e-10]
+    cargo build --release && python3 validation/transit.py [--jobs 2]
 
-For each s* (0.481, 0.7, 0.9) and h_off (0, 2.5, 5 um), runs the 8-cell symmetric case of
-cases/paper/ at each k_b through `rbcflow sweep` (dx = 0.5 um, springs allowed to 6 rest
-lengths, until every cell has passed x = 70 um or 8 ms). The paper's k_b (3e-13, 1e-12, 3e-12
-J/m) tear the membranes in these runs (see the README's "Membrane stiffness"), so the default
-series is the paper's times 100, and says so. One seeded member per point, every cell shifted by
-at most 0.05 um (`--ensemble 1 --perturb 0.05e-6`), so that the coaxial files are not pinned
-on the apex by exact symmetry.
-
-The speed of a cell is the distance from its start to x = 70 um over its first-passage time
-(the paper's transit velocity is a full box length over its time; here the cells are stopped at
-their first passage). Writes validation/transit.md and transit.csv: the mean over the passed
-cells of each run, against k_b.
+For h_off = 0, 2.5 and 5 um, s* = 0.481, 0.7 and 0.9, and the paper's three constants
+k_l = k_b = 3e-13, 1e-12 and 3e-12 J (over the 1 cm depth: 3e-11, 1e-10, 3e-10 J/m), the shipped
+symmetric case runs until every cell has travelled one box length (`AllCellsTransited`, at most
+30 ms). The transit velocity is the paper's: one box length (140 um) over the time a cell took
+to travel it, averaged over the 8 cells. Writes validation/transit.md, transit.csv and
+transit.png (one panel per h_off, as the paper's figure).
 """
 import argparse
-import csv
-import json
 import os
-import subprocess
-import sys
+import statistics
+import time
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-EXE = os.environ.get("RBCFLOW", os.path.join(ROOT, "target", "release", "rbcflow"))
-OUT = os.path.join(ROOT, "out", "transit")
+import common as C
+
+MAX_MS = 30.0
+
+
+def measure(jobs, dx=None, tau=None, depth_m=None, tag="transit"):
+    """Rows of (h_off, s*, energy, transit velocity and more) for every run."""
+    args = (["--dx", dx] if dx else []) + (["--tau", tau] if tau else [])
+    work = []
+    for h in C.HOFFS:
+        for s in C.SHAPES:
+            for e in C.PAPER_ENERGIES_J:
+                name = f"sym_s{s}_h{h}"
+
+                def f(name=name, h=h, s=s, e=e):
+                    text = C.variant(name, energy_j=e, depth_m=depth_m, transit=True,
+                                     max_time_ms=MAX_MS)
+                    r = C.run(f"{tag}/{name}_k{e}", text, args)
+                    return h, s, e, r
+                f.est = 2.0 if h == "0" else 1.0
+                work.append(f)
+    rows = []
+    for h, s, e, r in C.pool(jobs, work):
+        cells = C.cells_csv(r["_dir"]) if os.path.exists(
+            os.path.join(r["_dir"], "cells.csv")) else []
+        v = [float(c["transit_velocity_m_s"]) for c in cells if c["transit_velocity_m_s"]]
+        st = (r.get("cells") or {}).get("stiffness") or [{}]
+        rows.append({"h_off_um": h, "reduced_area": s, "energy_j": e,
+                     "k_b_j_m": st[0].get("k_b_j_m"),
+                     "transit_m_s": statistics.mean(v) if v else None,
+                     "transit_min_m_s": min(v) if v else None,
+                     "transit_max_m_s": max(v) if v else None,
+                     "cells_transited": len(v),
+                     "upper": (r.get("cells") or {}).get("upper"),
+                     "lower": (r.get("cells") or {}).get("lower"),
+                     "max_deformation": max((float(c["max_deformation"]) for c in cells),
+                                            default=None),
+                     "max_stretch": (r.get("cells") or {}).get("max_stretch"),
+                     "status": r["status"], "reason": r["reason"], "time_s": r["time_s"],
+                     "wall_s": round(r["wall_s"], 1), "_summary": r})
+    return rows
+
+
+def trend(rows, h, s):
+    """Whether the series (h, s) slows at each step up in stiffness: 'yes', 'no' or the mix."""
+    v = [next(r["transit_m_s"] for r in rows if r["h_off_um"] == h and r["reduced_area"] == s
+              and r["energy_j"] == e) for e in C.PAPER_ENERGIES_J]
+    if any(x is None for x in v):
+        return v, "incomplete"
+    steps = [b < a for a, b in zip(v, v[1:])]
+    return v, "yes" if all(steps) else "no" if not any(steps) else (
+        "first step only" if steps[0] else "second step only")
+
+
+def plot(rows, path, title):
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return False
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), sharey=True)
+    x = [float(e) for e in C.PAPER_ENERGIES_J]
+    for ax, h, lab in zip(axes, C.HOFFS, "abc"):
+        for s, m in zip(C.SHAPES, ["o", "s", "^"]):
+            v, _ = trend(rows, h, s)
+            ax.plot(x, [None if y is None else y * 100 for y in v], marker=m,
+                    label=f"s* = {s}")
+        ax.set_xscale("log")
+        ax.set_xticks(x)
+        ax.set_xticklabels(["3e-13", "1e-12", "3e-12"])
+        ax.set_xlabel("k_l = k_b (paper's J; per 1 cm depth)")
+        ax.set_title(f"({lab}) h_off = {h} um")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("transit velocity (cm/s)")
+    axes[0].legend()
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return True
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--dx", default="0.5e-6")
-    ap.add_argument("--k-b", default="3e-11,1e-10,3e-10")
     a = ap.parse_args()
-    if not os.path.exists(EXE):
-        sys.exit("build first: cargo build --release")
-    os.makedirs(OUT, exist_ok=True)
-    kbs = [float(k) for k in a.k_b.split(",")]
-    specs, names = [], []
-    for s in ["0.481", "0.7", "0.9"]:
-        for h in ["0", "2.5", "5"]:
-            name = f"sym_s{s}_h{h}"
-            src = open(os.path.join(ROOT, "cases", "paper", name + ".ron")).read()
-            src = src.replace("max_time_s: 5.0e-3", "max_time_s: 8.0e-3")
-            src = src.replace("    observe: (", "    monitor: (max_stretch: 6.0),\n    observe: (", 1)
-            src = src.replace("    output: (", "    // output: (", 1)
-            base = os.path.join(OUT, name + "_case.ron")
-            open(base, "w").write("// written by validation/transit.py\n" + src)
-            spec = os.path.join(OUT, name + ".ron")
-            open(spec, "w").write("// written by validation/transit.py\n"
-                                  f"Sweep(base: {json.dumps(base)}, vary: (k_b: ["
-                                  + ", ".join(f"{k:e}" for k in kbs) + "]))\n")
-            specs.append(spec)
-            names.append(name)
-    d = os.path.join(OUT, "runs")
-    # Diverged points make the sweep exit non-zero; they are recorded like the others.
-    subprocess.run([EXE, "sweep", *specs, "--out", d, "--jobs", str(a.jobs), "--threads",
-                    str(a.jobs), "--dx", a.dx, "--ensemble", "1", "--perturb", "0.05e-6"])
-    idx = list(csv.DictReader(open(os.path.join(d, "index.csv"))))
-    rows = []
-    for r in idx:
-        name = next(n for n in names if r["case"].startswith(n + "_"))
-        speeds = []
-        cc = os.path.join(d, r["case"], "cells.csv")
-        if os.path.exists(cc):
-            for c in csv.DictReader(open(cc)):
-                if c["first_passage_s"]:
-                    speeds.append((70e-6 - float(c["start_x_m"])) / float(c["first_passage_s"]))
-        rows.append({"case": name, "k_b": float(r["k_b"]), "status": r["status"],
-                     "reason": r["reason"], "passed": len(speeds),
-                     "speed_mm_s": 1e3 * sum(speeds) / len(speeds) if speeds else None,
-                     "upper": r["upper"], "lower": r["lower"]})
-    with open(os.path.join(HERE, "transit.csv"), "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    fmt = lambda v: "" if v is None else f"{v:.2f}"
-    L = ["# Cell speed against membrane stiffness (symmetric bifurcation)", "",
-         f"Generated by `cargo build --release && python3 validation/transit.py --dx {a.dx} "
-         f"--k-b {a.k_b}` (raw numbers in `transit.csv`).", "",
-         f"dx = {float(a.dx) * 1e6:g} um, TRT, tau = 1, cosine kernel, 8 cells in one file at y = "
-         "20 + h_off um, springs allowed to 6 rest lengths, one seeded member per point (cells "
-         "shifted by at most 0.05 um). k_b is the paper's series times 100 (see the README's "
-         "\"Membrane stiffness\"). Speed: mean over the passed cells of (70 um - start x) / "
-         "first-passage time, mm/s; `passed` of 8.", "",
-         "| s* | h_off (um) | " + " | ".join(f"k_b = {k:g}" for k in kbs) + " | slower when stiffer |",
-         "|---|---|" + "---|" * len(kbs) + "---|"]
-    trends = []
-    for n in names:
-        rs = sorted([r for r in rows if r["case"] == n], key=lambda r: r["k_b"])
-        cells = [f"{fmt(r['speed_mm_s'])} ({r['passed']})" + ("" if r["status"] == "completed"
-                                                               else f", {r['status']}")
-                 for r in rs]
-        v = [r["speed_mm_s"] for r in rs]
-        mono = None if None in v else all(b <= a_ for a_, b in zip(v, v[1:]))
-        trends.append(mono)
-        s, h = n.split("_")[1][1:], n.split("_")[2][1:]
-        L.append(f"| {s} | {h} | " + " | ".join(cells) + f" | {'' if mono is None else ('yes' if mono else 'no')} |")
-    L += ["", f"{sum(1 for t in trends if t)} of {sum(1 for t in trends if t is not None)} "
-          "series get slower as the membrane stiffens (the paper's Fig. 4 trend)."]
-    by_s = {}
-    for r in rows:
-        if r["speed_mm_s"] is not None:
-            by_s.setdefault(r["case"].split("_")[1], []).append(r["speed_mm_s"])
-    L.append("Mean speed by s*: " + ", ".join(f"{k[1:]}: {sum(v) / len(v):.2f} mm/s"
-                                             for k, v in sorted(by_s.items())) + ".")
-    open(os.path.join(HERE, "transit.md"), "w").write("\n".join(L) + "\n")
+    C.need_binary()
+    t0 = time.monotonic()
+    rows = measure(a.jobs)
+    wall = time.monotonic() - t0
+    C.append_stretch("transit", [C.stretch_record("transit", f"sym_s{r['reduced_area']}_h"
+                                                  f"{r['h_off_um']}_k{r['energy_j']}",
+                                                  r["_summary"]) for r in rows])
+    C.write_csv(os.path.join(C.HERE, "transit.csv"),
+                [{k: v for k, v in r.items() if k != "_summary"} for r in rows])
+    L = ["# Fig. 5: transit velocity against membrane stiffness (symmetric bifurcation)", "",
+         "Generated by `cargo build --release && python3 validation/transit.py` (raw numbers in "
+         f"`transit.csv`, plot in `transit.png`), build {C.source_digest_cached()}, commit "
+         f"{C.git_head()}.", "",
+         "The shipped symmetric cases (dx = 0.25 um, TRT, tau = 3, cells on their lines, the "
+         "seeded 0.05 um shift) with the paper's three constants over the 1 cm depth, each run "
+         "until every cell has travelled one box length (at most 30 ms). Transit velocity: 140 um "
+         "over the time a cell took to travel it (the paper's definition), mean over the 8 cells "
+         "(cm/s), the slowest and fastest cell in brackets.", "",
+         "| h_off (um) | s* | k = 3e-13 J (3e-11 J/m) | 1e-12 J (1e-10 J/m) | 3e-12 J (3e-10 J/m) "
+         "| slower when stiffer |", "|---|---|---|---|---|---|"]
+
+    def cell(r):
+        if r["transit_m_s"] is None:
+            return f"none ({r['status']})"
+        return (f"{r['transit_m_s'] * 100:.3f} ({r['transit_min_m_s'] * 100:.2f}-"
+                f"{r['transit_max_m_s'] * 100:.2f})"
+                + ("" if r["cells_transited"] == 8 else f", {r['cells_transited']} of 8"))
+
+    for h in C.HOFFS:
+        for s in C.SHAPES:
+            rs = [next(r for r in rows if r["h_off_um"] == h and r["reduced_area"] == s
+                       and r["energy_j"] == e) for e in C.PAPER_ENERGIES_J]
+            L.append(f"| {h} | {s} | " + " | ".join(cell(r) for r in rs)
+                     + f" | {trend(rows, h, s)[1]} |")
+    ok = sum(1 for h in C.HOFFS for s in C.SHAPES if trend(rows, h, s)[1] == "yes")
+    L += ["", f"- {ok} of 9 series slow down at each step up in stiffness (the paper: \"in "
+          "general, the transit velocities decrease with the increase of cell stiffness\").",
+          f"- Every run: {sum(1 for r in rows if r['status'] == 'completed')} of {len(rows)} "
+          f"completed; largest spring stretch {max(r['max_stretch'] or 0 for r in rows):.2f} "
+          f"rest lengths; {wall:.0f} s of wall time, {a.jobs} runs at a time."]
+    if plot(rows, os.path.join(C.HERE, "transit.png"),
+            "rbcflow: transit velocity against stiffness, 8 cells, symmetric bifurcation"):
+        L += ["", "![transit velocity against stiffness](transit.png)"]
+    open(os.path.join(C.HERE, "transit.md"), "w").write("\n".join(L) + "\n")
     print("\n".join(L))
 
 
