@@ -135,9 +135,10 @@ pub struct MonitorSpec {
     pub interval_s: f64,
     /// The run stops as diverged when the largest velocity exceeds this Mach number.
     pub max_mach: f64,
-    /// The run stops as diverged when a membrane spring exceeds this many rest lengths (the
-    /// Hookean membrane never tears; beyond a few rest lengths its nodes are too far apart
-    /// for the IB kernel to hold the fluid back).
+    /// The run stops as `over_stretched` (exit code 4, not a divergence) when a membrane
+    /// spring exceeds this many rest lengths: the Hookean spring has left the range in which it
+    /// models a membrane. The default is set from the largest stretch of the validated paper
+    /// runs (validation/stretch.md) with a margin, so that no shipped case trips it.
     pub max_stretch: f64,
 }
 

@@ -114,25 +114,34 @@ def main():
         p = os.path.join(C.HERE, fn)
         if os.path.exists(p):
             tables[tau] = {r["case"]: r for r in csv.DictReader(open(p))}
-    if "1" in tables:
-        L += ["The 18 Table cases as shipped but for tau (`paper_tables.py --tau T`); counts "
-              "beside tau = 1's.", "",
-              "| tau | dt (s) | entries with tau = 1's counts | entries that agree with the "
-              "paper | runs' wall time, summed (s) | x tau = 1's |", "|---|---|---|---|---|---|"]
-        w1 = sum(float(r["wall_s"]) for r in tables["1"].values())
-        for tau, t in sorted(tables.items()):
-            same = sum(1 for n, r in t.items() if tables["1"].get(n, {}).get("ours") == r["ours"])
+    ref = min(tables, key=float) if len(tables) > 1 else None
+    if ref:
+        L += [f"The 18 Table cases as shipped but for tau (`paper_tables.py --tau T`); counts "
+              f"beside tau = {ref}'s, the smallest step run.", "",
+              f"| tau | dt (s) | entries with tau = {ref}'s counts | entries that agree with the "
+              f"paper | runs' wall time, summed (s) | x tau = {ref}'s |",
+              "|---|---|---|---|---|---|"]
+        w1 = sum(float(r["wall_s"]) for r in tables[ref].values())
+        for tau, t in sorted(tables.items(), key=lambda kv: float(kv[0])):
+            same = sum(1 for n, r in t.items()
+                       if tables[ref].get(n, {}).get("ours") == r["ours"])
             agree = sum(1 for r in t.values() if r["ours"] == r["paper"])
             w = sum(float(r["wall_s"]) for r in t.values())
             L.append(f"| {tau} | {nu_dt('0.25e-6', tau):.2e} | {same} of {len(t)} | {agree} | "
                      f"{w:.0f} | {w / w1:.2f} |")
-        diff = [(n, tables["1"][n]["ours"], {t: tables[t][n]["ours"] for t in tables})
-                for n in C.TABLE_CASES if n in tables["1"]
+        diff = [(n, {t: tables[t][n]["ours"] for t in tables if n in tables[t]})
+                for n in C.TABLE_CASES if n in tables[ref]
                 and len({tables[t][n]["ours"] for t in tables if n in tables[t]}) > 1]
         if diff:
             L += ["", "Entries whose counts move with tau: " + "; ".join(
-                f"{n}: " + ", ".join(f"tau {t} {v}" for t, v in sorted(vs.items()))
-                for n, _, vs in diff) + "."]
+                f"{n}: " + ", ".join(f"tau {t} {v}" for t, v in
+                                     sorted(vs.items(), key=lambda kv: float(kv[0])))
+                for n, vs in diff) + "."]
+        else:
+            L += ["", "No entry's counts move with tau."]
+        if "1" not in tables:
+            L += ["", "tau = 1 (`paper_tables.py --tau 1`, five times the cost of tau = 3) is "
+                  "not in this run of the study."]
     else:
         L.append("(run `paper_tables.py --tau 1` and `--tau 2` for this part)")
     L += ["", f"{len(rows)} stability runs in {wall:.0f} s of wall time, {a.jobs} at a time."]

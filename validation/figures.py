@@ -13,6 +13,7 @@ import argparse
 import glob
 import os
 import shutil
+import textwrap
 
 import common as C
 
@@ -30,6 +31,11 @@ FIGURES = {
              "two files of 44 cells (Hct 17.6 %), asymmetric, s* = 0.481, k = 3e-13"),
     "fig8": ("asym_hct16", "3.0e-12", [0.60, 1.21, 2.40, 5.00],
              "two files of 16 cells (Hct 6.4 %), asymmetric, s* = 0.481, k = 3e-12"),
+    # The paper's text describes its Fig. 8 otherwise than its caption: eight healthy cells
+    # moved up 5 um, three of which squeeze into the small branch (Table 3's asym h_off = 5).
+    "fig8_text": ("asym_s0.481_h5", None, [0.60, 1.21, 2.40, 5.00],
+                  "8 cells 5 um above the axis, asymmetric, s* = 0.481, k = 3e-13 (Fig. 8 "
+                  "as the paper's text describes it)"),
 }
 
 
@@ -43,17 +49,24 @@ def stack(pngs, path, title):
         return False
     imgs = [mpimg.imread(p) for p in pngs]
     h, w = imgs[0].shape[:2]
-    fig, axes = plt.subplots(len(imgs), 1, figsize=(w / 100, len(imgs) * h / 100 + 0.4))
+    top_in = 0.25 + 0.2 * len(textwrap.wrap(title, 110))
+    fig, axes = plt.subplots(len(imgs), 1, figsize=(w / 100, len(imgs) * h / 100 + top_in))
     for ax, im, lab in zip(axes, imgs, "abcd"):
         ax.imshow(im)
         ax.set_axis_off()
         ax.text(0.01, 0.93, f"({lab})", transform=ax.transAxes, fontsize=12)
-    fig.suptitle(title, fontsize=11)
-    fig.subplots_adjust(left=0, right=1, bottom=0, top=1 - 0.4 / (len(imgs) * h / 100 + 0.4),
+    fig.suptitle(textwrap.fill(title, 110), fontsize=11)
+    fig.subplots_adjust(left=0, right=1, bottom=0, top=1 - top_in / (len(imgs) * h / 100 + top_in),
                         hspace=0.02)
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return True
+
+
+def label(fig):
+    """'fig8_text' -> 'Fig. 8 (text)'."""
+    n, _, rest = fig[3:].partition("_")
+    return f"Fig. {n}" + (f" ({rest})" if rest else "")
 
 
 def main():
@@ -81,13 +94,13 @@ def main():
         s = res[fig]
         snaps = sorted(glob.glob(os.path.join(s["_dir"], "snapshots", "*.png")))
         path = os.path.join(out, f"{fig}.png")
-        title = f"rbcflow, the paper's {fig.replace('fig', 'Fig. ')}: {caption}; t = " + ", ".join(
+        title = f"rbcflow, the paper's {label(fig)}: {caption}; t = " + ", ".join(
             f"{t:.2f}" for t in times) + " ms"
         if not stack(snaps, path, title):
             for p in snaps:
                 shutil.copy(p, os.path.join(out, f"{fig}_{os.path.basename(p)}"))
         c = s.get("cells") or {}
-        L.append(f"## {fig.replace('fig', 'Fig. ')}: {caption}")
+        L.append(f"## {label(fig)}: {caption}")
         L.append("")
         L.append(f"`cases/paper/{name}.ron`" + (f" with k_b = Slab(energy_j: {energy}, "
                                                  "depth_m: 1.0e-2)" if energy else "")

@@ -104,10 +104,12 @@ def main():
           f"{max(r['time_s'] for r in rows) * 1e3:.2f} ms (the paper shows 5 ms).",
           f"- Largest spring stretch in any run: {max(r['max_stretch'] for r in rows):.2f} rest "
           "lengths.",
-          f"- Wall time: {wall:.0f} s for {len(rows)} cases, {a.jobs} at a time, one thread each"
-          + (" (some runs reused from an earlier call)" if any(results[n]["_reused"]
-                                                             for n in names) else "")
-          + f"; the runs' own wall times add up to {sum(r['wall_s'] for r in rows):.0f} s."]
+          "- Wall time: the runs' own wall times add up to "
+          f"{sum(r['wall_s'] for r in rows):.0f} s, one thread each"
+          + (f"; this call took {wall:.0f} s, {a.jobs} at a time."
+             if not any(results[n]["_reused"] for n in names) else
+             " (reused from an earlier call of the same command; end_to_end.md times the 18 "
+             "shipped cases as one sweep).")]
     if a.against:
         same = sum(1 for r in rows if other.get(r["case"]) == r["ours"])
         L += [f"- {same} of {len(rows)} entries give the counts of "

@@ -13,8 +13,8 @@ branch) and the parent flux.
 Part 2, one cell (s* = 0.7, k_b = 3e-11 J/m, started at x = 25 um, 2.5 um above the axis)
 through the same bifurcation until it has passed x = 70 um: dx, the IB kernel, BGK/TRT,
 f32/f64, and tau (0.8 to 5, TRT, cosine kernel). There is no independent reference for a
-cell, so errors are differences from the finest-dx run at the shipped settings (dx = 0.25 um,
-tau 1, TRT, f64, cosine kernel): the cell's mean speed from its start to x = 70 um (45 um over
+cell, so errors are differences from the study's reference run (dx = 0.25 um, tau 1, TRT,
+f64, cosine kernel; the paper's cell cases ship at tau = 3, a point of this study): the cell's mean speed from its start to x = 70 um (45 um over
 its first-passage time; "transit velocity" below), and whether the branch is the same.
 
 Wall times are those of `rbcflow sweep --jobs N --threads N`, one thread per run. Writes
@@ -34,7 +34,8 @@ ROOT = os.path.dirname(HERE)
 EXE = os.environ.get("RBCFLOW", os.path.join(ROOT, "target", "release", "rbcflow"))
 OUT = os.path.join(ROOT, "out", "pareto")
 FEM = os.path.join(HERE, "ns_reference", "asym_h0.125.json")
-# The shipped defaults: cases/empty_asymmetric.ron (flow) and cases/paper/*.ron (cell).
+# The shipped default of the flow (cases/empty_asymmetric.ron) and the cell study's reference
+# (the finest, smallest-step run; cases/paper/*.ron ship at tau = 3).
 DEFAULT = {
     "flow": {"dx_m": 0.25e-6, "tau": 1.0, "collision": "trt", "precision": "f64",
              "boundary": "bouzidi"},
@@ -280,8 +281,7 @@ def main():
               f"the best of them {label(min(better, key=lambda r: r['ratio_err']))}.")]
     if cells:
         L += ["", "## One cell: transit velocity against the reference run", "",
-              "The cell case has no independent reference; the finest-dx run at the shipped "
-              "settings "
+              "The cell case has no independent reference; the finest-dx, smallest-step run "
               + (f"(dx 0.25 um, tau 1, TRT, f64, cosine: transit velocity {ref['transit']:.5e} m/s, "
                  f"{ref['branch']} branch)" if ref else "(none completed)")
               + " stands in for it. The differences say how far each cheaper setting moves the "
@@ -307,7 +307,7 @@ def main():
         L += ["", f"{len(same)} of the {len(done)} completed runs send the cell into the same "
               "branch as the reference run"
               + (f" ({len(cells) - len(done)} stopped early)" if len(done) < len(cells) else "")
-              + ". * is the reference (the shipped default). The front, over the other "
+              + ". * is the reference (the paper's cell cases ship at tau = 3). The front, over the other "
               "runs, cheapest first:", ""]
         for r in cfr:
             L.append(f"- {r['wall_s']:.2f} s: {label(r)}: relative transit difference "

@@ -48,6 +48,10 @@ def measure(jobs, dx=None, tau=None, depth_m=None, tag="transit"):
                      "transit_min_m_s": min(v) if v else None,
                      "transit_max_m_s": max(v) if v else None,
                      "cells_transited": len(v),
+                     # the mean speed from the start to the apex's section (first passage)
+                     "to_apex_m_s": statistics.mean(
+                         (70e-6 - float(c["start_x_m"])) / float(c["first_passage_s"])
+                         for c in cells if c["first_passage_s"]) if cells else None,
                      "upper": (r.get("cells") or {}).get("upper"),
                      "lower": (r.get("cells") or {}).get("lower"),
                      "max_deformation": max((float(c["max_deformation"]) for c in cells),
@@ -84,6 +88,7 @@ def plot(rows, path, title):
             ax.plot(x, [None if y is None else y * 100 for y in v], marker=m,
                     label=f"s* = {s}")
         ax.set_xscale("log")
+        ax.minorticks_off()
         ax.set_xticks(x)
         ax.set_xticklabels(["3e-13", "1e-12", "3e-12"])
         ax.set_xlabel("k_l = k_b (paper's J; per 1 cm depth)")
@@ -140,7 +145,43 @@ def main():
           "general, the transit velocities decrease with the increase of cell stiffness\").",
           f"- Every run: {sum(1 for r in rows if r['status'] == 'completed')} of {len(rows)} "
           f"completed; largest spring stretch {max(r['max_stretch'] or 0 for r in rows):.2f} "
-          f"rest lengths; {wall:.0f} s of wall time, {a.jobs} runs at a time."]
+          f"rest lengths; the runs' own wall times add up to "
+          f"{sum(r['_summary']['wall_s'] for r in rows):.0f} s, one thread each."]
+    L += ["", "## Why a series does not slow", "",
+          "The same runs: the mean speed of the 8 cells from their start to the apex's section "
+          "x = 70 um (their first passage), cm/s, and in brackets the largest length/thickness "
+          "any cell reached.", "",
+          "| h_off (um) | s* | 3e-13 J | 1e-12 J | 3e-12 J | trend |", "|---|---|---|---|---|---|"]
+    for h in C.HOFFS:
+        for s in C.SHAPES:
+            rs = [next(r for r in rows if r["h_off_um"] == h and r["reduced_area"] == s
+                       and r["energy_j"] == e) for e in C.PAPER_ENERGIES_J]
+            L.append(f"| {h} | {s} | " + " | ".join(
+                f"{r['to_apex_m_s'] * 100:.3f} ({r['max_deformation']:.1f})"
+                if r["to_apex_m_s"] else "" for r in rs) + f" | {trend(rows, h, s)[1]} |")
+    soft = [(h, s) for h in C.HOFFS for s in C.SHAPES if trend(rows, h, s)[1] != "yes"]
+    def series(h, s):
+        return [next(r for r in rows if r["h_off_um"] == h and r["reduced_area"] == s
+                     and r["energy_j"] == e) for e in C.PAPER_ENERGIES_J]
+    # the coaxial series whose softest cells are the slowest to the apex and the most drawn out
+    coax = [(h, s) for h, s in soft if h == "0" and all(
+        r["to_apex_m_s"] for r in series(h, s)) and series(h, s)[0]["to_apex_m_s"] == min(
+        r["to_apex_m_s"] for r in series(h, s)) and series(h, s)[0]["max_deformation"] == max(
+        r["max_deformation"] for r in series(h, s))]
+    L += ["", f"The series that do not slow at every step: {len(soft)} of 9 "
+          f"({'; '.join(f'h_off {h} um, s* {s}' for h, s in soft)}). "
+          "At h_off = 5 um the file passes on one side of the apex, and stiffer cells are "
+          "slower in every series, as in the paper. On the axis (h_off = 0; "
+          f"{len(coax)} of the 3 coaxial series here) the softest "
+          "membrane is the slowest by far: its cells drape over the diverging apex (the "
+          "largest length/thickness above) and wait there before they tip into a branch, so "
+          "their speed to the apex is the lowest of each coaxial series, and the time spent "
+          "there outweighs what a stiffer cell loses to friction. The paper's coaxial cells "
+          "instead slow *sharply* with stiffness, because stiff cells aggregate at the apex; "
+          "with the 1 cm reading our softest cells are soft enough to be held there longer "
+          "than the stiff ones. At h_off = 2.5 um the three constants differ by less than the "
+          "spread between cells (the brackets of the first table): no trend is resolved."
+          if coax else ""]
     if plot(rows, os.path.join(C.HERE, "transit.png"),
             "rbcflow: transit velocity against stiffness, 8 cells, symmetric bifurcation"):
         L += ["", "![transit velocity against stiffness](transit.png)"]
