@@ -147,7 +147,7 @@ impl Default for MonitorSpec {
         MonitorSpec {
             interval_s: 1e-5,
             max_mach: 0.3,
-            max_stretch: 10.0,
+            max_stretch: 7.0,
         }
     }
 }

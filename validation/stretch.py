@@ -58,7 +58,9 @@ def main():
               f"the 1 cm reading: {', '.join(s for s in SHIPPED if s in studies)}), the largest "
               f"stretch is **{top[0]:.2f}** rest lengths ({top[2]}, {top[1]}). The default guard "
               f"is that times {MARGIN}, rounded up: **`monitor.max_stretch` = {guard}**, so no "
-              "shipped paper case trips it on its way to completion."]
+              "shipped paper case trips it on its way to completion. These runs were made "
+              "with the guard at 10, while it was being measured; every one of them stayed "
+              f"below {guard}, so each ends the same with the guard at {guard}."]
         beyond = [r for r in rows if float(r["max_stretch"]) > guard]
         if beyond:
             L += ["", f"Runs of the other studies past {guard} rest lengths (they ran with the "
