@@ -23,12 +23,18 @@ import transit
 
 DEPTHS = [("0.3 cm", "3.0e-3", "0.8"), ("1 cm", "1.0e-2", "1"), ("3 cm", "3.0e-2", "1")]
 DX = "0.5e-6"
+# The Fig. 5 part runs the healthy cell only (9 runs per depth instead of 27), to fit the
+# study into the time of one session; `--all-shapes` runs all three.
+FIG5_SHAPES = ["0.481"]
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--all-shapes", action="store_true",
+                    help="the Fig. 5 part for all three shapes, not the healthy cell alone")
     a = ap.parse_args()
+    shapes = C.SHAPES if a.all_shapes else FIG5_SHAPES
     C.need_binary()
     paper = C.paper_tables()
     t0 = time.monotonic()
@@ -37,7 +43,8 @@ def main():
         args = ["--dx", DX, "--tau", tau]
         tables[label] = paper_tables.run_tables(C.TABLE_CASES, a.jobs, f"depth/tables_{d}",
                                                 args, depth_m=d)
-        fig5[label] = transit.measure(a.jobs, dx=DX, tau=tau, depth_m=d, tag=f"depth/transit_{d}")
+        fig5[label] = transit.measure(a.jobs, dx=DX, tau=tau, depth_m=d, tag=f"depth/transit_{d}",
+                                      shapes=shapes)
     wall = time.monotonic() - t0
     rows, recs = [], []
     for label, d, tau in DEPTHS:
@@ -80,12 +87,14 @@ def main():
                  f"{max((tables[lab][n].get('cells') or {}).get('max_stretch', 0) for n in C.TABLE_CASES):.2f}.")
     L += ["", "## Fig. 5: transit velocity (cm/s) against the paper's three constants", "",
           "Mean over the 8 cells of 140 um over the time each took to travel it; the symmetric "
-          "cases, each run until every cell has travelled one box length.", "",
+          "cases, each run until every cell has travelled one box length"
+          + ("." if a.all_shapes else "; the healthy cell (s* = 0.481) only (`--all-shapes` "
+             "runs all three).") , "",
           "| h_off (um) | s* | " + " | ".join(
               f"{lab}: 3e-13, 1e-12, 3e-12 J" for lab, _, _ in DEPTHS) + " |",
           "|---|---|" + "---|" * len(DEPTHS)]
     for h in C.HOFFS:
-        for s in C.SHAPES:
+        for s in shapes:
             cells = []
             for lab, _, _ in DEPTHS:
                 v, tr = transit.trend(fig5[lab], h, s)
@@ -94,9 +103,11 @@ def main():
             L.append(f"| {h} | {s} | " + " | ".join(cells) + " |")
     L.append("")
     for lab, _, _ in DEPTHS:
-        ok = sum(1 for h in C.HOFFS for s in C.SHAPES if transit.trend(fig5[lab], h, s)[1] == "yes")
-        L.append(f"- {lab}: {ok} of 9 series slow down at each step up in stiffness.")
-    L += ["", f"{len(rows)} runs in {wall:.0f} s of wall time, {a.jobs} at a time."]
+        ok = sum(1 for h in C.HOFFS for s in shapes if transit.trend(fig5[lab], h, s)[1] == "yes")
+        L.append(f"- {lab}: {ok} of {len(C.HOFFS) * len(shapes)} series slow down at each step "
+                 "up in stiffness.")
+    L += ["", f"{len(rows)} runs; their own wall times add up to "
+          f"{sum(tables[lab][n]['wall_s'] for lab, _, _ in DEPTHS for n in C.TABLE_CASES) + sum(r['_summary']['wall_s'] for lab, _, _ in DEPTHS for r in fig5[lab]):.0f} s, one thread each."]
     open(os.path.join(C.HERE, "depth.md"), "w").write("\n".join(L) + "\n")
     print("\n".join(L))
 

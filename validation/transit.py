@@ -20,12 +20,13 @@ import common as C
 MAX_MS = 30.0
 
 
-def measure(jobs, dx=None, tau=None, depth_m=None, tag="transit"):
-    """Rows of (h_off, s*, energy, transit velocity and more) for every run."""
+def measure(jobs, dx=None, tau=None, depth_m=None, tag="transit", shapes=None):
+    """Rows of (h_off, s*, energy, transit velocity and more) for every run (of `shapes`, by
+    default all three)."""
     args = (["--dx", dx] if dx else []) + (["--tau", tau] if tau else [])
     work = []
     for h in C.HOFFS:
-        for s in C.SHAPES:
+        for s in shapes or C.SHAPES:
             for e in C.PAPER_ENERGIES_J:
                 name = f"sym_s{s}_h{h}"
 
