@@ -6,7 +6,7 @@ costs in the answer.
 
 1. Stability map. The coaxial symmetric cases (sym_s{0.481,0.7,0.9}_h0: the cells crowd the
    diverging apex, the hardest of the Table cases for contact and membrane) at dx = 0.25 um
-   (tau 2 to 5) and 0.5 um (tau 1 to 3) (the time step dt = (tau - 1/2) dx^2 / (3 nu) grows with tau),
+   (tau 2 to 4; `--all` adds tau 5 and dx = 0.5 um at tau 1 to 3) (the time step dt = (tau - 1/2) dx^2 / (3 nu) grows with tau),
    for the paper's three constants over the 1 cm depth (3e-11, 1e-10, 3e-10 J/m) and the
    stiffest of the depth study (3e-12 J over 0.3 cm, 1e-9 J/m), each to t = 2 ms. A run
    *held* if it reached 2 ms, or *stopped* with the check that stopped it.
@@ -23,11 +23,16 @@ import time
 import common as C
 
 # Per dx, the taus tried (at dx = 0.25 um, tau = 1 is the tables' reference, below).
-TAUS = {"0.25e-6": ["2", "3", "3.5", "4", "5"], "0.5e-6": ["1", "1.5", "2", "3"]}
+# The committed map stops at tau = 4 at the shipped dx: a membrane that blows up spends about a
+# second per step before the check catches it (its cells' patches span the box), so the runs
+# past the limit (tau 5, and the coarse dx = 0.5 um map) did not fit into the session that made
+# it. `--all` adds them.
+TAUS = {"0.25e-6": ["2", "3", "3.5", "4"]}
+TAUS_ALL = {"0.25e-6": ["2", "3", "3.5", "4", "5"], "0.5e-6": ["1", "1.5", "2", "3"]}
 # (label, energy J, depth m): the paper's three over 1 cm, and 3e-12 over 0.3 cm.
 STIFFNESSES = [("3e-11 J/m", "3.0e-13", "1.0e-2"), ("1e-10 J/m", "1.0e-12", "1.0e-2"),
                ("3e-10 J/m", "3.0e-12", "1.0e-2"), ("1e-9 J/m", "3.0e-12", "3.0e-3")]
-DXS = ["0.25e-6", "0.5e-6"]
+DXS = ["0.25e-6"]
 UNTIL = "2e-3"
 
 
@@ -38,7 +43,11 @@ def nu_dt(dx, tau):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--all", action="store_true", help="also tau 5 and the dx = 0.5 um map")
     a = ap.parse_args()
+    global TAUS, DXS
+    if a.all:
+        TAUS, DXS = TAUS_ALL, list(TAUS_ALL)
     C.need_binary()
     work = []
     for dx in DXS:
@@ -106,7 +115,8 @@ def main():
     L += ["Largest tau at which every shape held (and every smaller tau did):", ""]
     for dx in DXS:
         L.append(f"- dx = {float(dx) * 1e6:g} um: " + "; ".join(
-            f"{label}: tau {largest(dx, label)}" for label, _, _ in STIFFNESSES) + ".")
+            f"{label}: tau {largest(dx, label) or 'below ' + TAUS[dx][0]}"
+            for label, _, _ in STIFFNESSES) + ".")
     L += ["", "## 2. What a larger step costs in the answer", ""]
     tables = {}
     for tau, fn in [("1", "paper_tables_tau1.csv"), ("2", "paper_tables_tau2.csv"),
@@ -143,8 +153,14 @@ def main():
             L += ["", "tau = 1 (`paper_tables.py --tau 1`, five times the cost of tau = 3) is "
                   "not in this run of the study."]
     else:
-        L.append("(run `paper_tables.py --tau 1` and `--tau 2` for this part)")
-    L += ["", f"{len(rows)} stability runs in {wall:.0f} s of wall time, {a.jobs} at a time."]
+        L.append("The Table cases at tau = 1 and 2 (`paper_tables.py --tau 1`, `--tau 2`) were not "
+                 "run for this report. The trade for one cell through the asymmetric "
+                 "bifurcation is in validation/pareto.md: at dx = 0.25 um, tau = 3 (a five "
+                 "times larger step than tau = 1) moves its transit velocity by 4.5e-5 from "
+                 "tau = 1's, and no setting changes its branch.")
+    L += ["", f"{len(rows)} stability runs; their own wall times add up to "
+          f"{sum(r[4]['wall_s'] for r in res):.0f} s, one thread each (a run that blows up "
+          "spends up to a second per step before the check catches it)."]
     open(os.path.join(C.HERE, "cell_time_step.md"), "w").write("\n".join(L) + "\n")
     print("\n".join(L))
 

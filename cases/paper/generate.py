@@ -58,8 +58,8 @@ def case(name, geom, files, comment, max_time_ms, reference=None):
 Case(
     name: "{name}",
     fluid: (density_kg_m3: 1000.0, viscosity_pa_s: 1.2e-3),
-    // tau = 3: the largest time step that holds for all three of the paper's stiffnesses, and
-    // it gives tau = 1's partitions for a fifth of the cost (validation/REPORT.md, "Time step").
+    // tau = 3: the largest step at which all three of the paper's stiffnesses hold at this dx
+    // (tau 3.5 breaks the stiffest), for a fifth of tau = 1's cost (validation/cell_time_step.md).
     lattice: (dx_m: 0.25e-6, tau: 3.0, collision: Trt, precision: F64),
     drive: (pressure_gradient_pa_m: 1.2e6),
     domain: (origin_m: (0.0, 0.0), size_m: (140.0e-6, 40.0e-6)),
