@@ -3,10 +3,10 @@
 //!
 //! Observers read the state; they never change it.
 
+use crate::case::units::Units;
 use crate::case::{FluxSpec, Station};
 use crate::geometry::{Geometry, Grid};
 use crate::lattice::{Moments, stencil::CS2};
-use crate::units::Units;
 use serde::Serialize;
 
 /// The flow at one instant, in SI units, row-major (`j * nx + i`), zero on walls.

@@ -58,7 +58,7 @@ fn asymmetric_flux_ratio_is_the_papers() {
 #[test]
 fn asymmetric_bifurcation_matches_the_fem_reference() {
     use rbcflow::case::WallRule;
-    use rbcflow::compare;
+    use rbcflow::study::compare;
     let reference = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("validation/ns_reference/asym_h0.25_profiles.csv");
     let fem = compare::load_reference(&reference, None).expect("the FEM reference is committed");
@@ -82,11 +82,11 @@ fn asymmetric_bifurcation_matches_the_fem_reference() {
         ));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
-        let opts = rbcflow::sim::RunOptions {
+        let opts = rbcflow::run::RunOptions {
             out_dir: dir.clone(),
             ..Default::default()
         };
-        let s = rbcflow::sim::run(sc, &opts).unwrap();
+        let s = rbcflow::run::run(sc, &opts).unwrap();
         assert_eq!(s.reason, "steady_state");
         let c = compare::compare(&fem, &compare::load_side(&dir).unwrap(), "fem", "lbm");
         let f = c.fluxes.clone().unwrap();

@@ -39,7 +39,7 @@ fn penalty_pressure_appears_in_the_fluid() {
     // Let the acoustic waves die out (about 1/(nu k^2) = 600 steps for the box mode), then
     // compare with the penalty pressure of the area the cell has now.
     sim.advance(4000);
-    let s = rbcflow::membrane::area(&sim.cells().unwrap().cells[0].pos);
+    let s = rbcflow::cells::membrane::area(&sim.cells().unwrap().cells[0].pos);
     let expected = k_s * (s - s_e) / (s_e * s_e);
     let f = sim.flow_field();
     let g = f.grid;
@@ -65,7 +65,7 @@ fn single_cell(k_b: f64, y_m: f64) -> Simulation<f64> {
     case.lattice.dx_m = 0.5e-6;
     case.lattice.tau = 1.0;
     let cells = case.cells.as_mut().unwrap();
-    cells.files[0].k_b = rbcflow::stiffness::Stiffness::PerDepth(k_b);
+    cells.files[0].k_b = rbcflow::cells::stiffness::Stiffness::PerDepth(k_b);
     cells.files[0].y_m = y_m;
     Simulation::new(Scene::new(case, "single_cell_channel").unwrap())
 }
@@ -83,7 +83,7 @@ fn off_centre_cell_migrates_and_keeps_its_shape() {
         sim.advance((5e-5 / dt) as u64);
         let c = &sim.cells().unwrap().cells[0];
         worst_area = worst_area.max(c.area_drift_rel().abs());
-        let per = rbcflow::membrane::perimeter(&c.pos) / c.perimeter0_m - 1.0;
+        let per = rbcflow::cells::membrane::perimeter(&c.pos) / c.perimeter0_m - 1.0;
         worst_perimeter = worst_perimeter.max(per.abs());
         assert!(sim.check().is_none(), "{:?}", sim.check());
     }
@@ -211,11 +211,13 @@ fn cell_results_do_not_depend_on_the_thread_count() {
 fn timing_the_ib_phases_changes_no_result() {
     let run = |timed: bool| {
         with_hct44(2, |mut sim| {
-            if timed {
-                sim.cells_mut().unwrap().time_phases(true);
-            }
-            sim.advance(40);
-            (sim.state_digest(), sim.cells().unwrap().phases())
+            let phases = if timed {
+                rbcflow::study::bench::time_ib_phases(&mut sim, 40).unwrap()
+            } else {
+                sim.advance(40);
+                sim.cells().unwrap().phases()
+            };
+            (sim.state_digest(), phases)
         })
     };
     let (plain, none) = run(false);
@@ -424,7 +426,7 @@ fn moments_read_the_patches_as_the_field_they_sum_to() {
         let n = g.nx * g.ny;
         let (mut fx, mut fy, mut rows) = (vec![0.0; n], vec![0.0; n], vec![false; g.ny]);
         let patches = sim.cells().unwrap().patches();
-        rbcflow::ib::add_patches(&g, &patches, |p| *p, &mut fx, &mut fy, &mut rows);
+        rbcflow::cells::ib::add_patches(&g, &patches, |p| *p, &mut fx, &mut fy, &mut rows);
         assert!(rows.contains(&true) && rows.contains(&false));
         let field = FieldForce {
             uniform: sim.force(),

@@ -72,7 +72,7 @@ fn every_table_case_keeps_its_cells_on_their_line() {
 }
 
 /// The conversion happens once, from the case's `Slab(energy_j, depth_m)`: the paper's
-/// 3.0e-13 over 1 cm is 3e-11 J/m, with the capillary numbers of the README's table (about
+/// 3.0e-13 over 1 cm is 3e-11 J/m, with the capillary numbers of docs/model.md's table (about
 /// 0.1 stretching, 60-80 bending, at the parent channel's mean shear rate of 5000 /s); the
 /// literal reading (a 1 m depth) is reachable and 100 times softer; a bare number is J/m.
 #[test]

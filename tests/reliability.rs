@@ -308,10 +308,10 @@ fn a_resume_by_another_build_is_recorded_in_the_summary() {
     assert!(!stderr(&o).contains("warning"), "{}", stderr(&o));
 
     // Pretend the checkpoint came from another build.
-    let path = dir.join(rbcflow::checkpoint::FILE_NAME);
-    let mut ck = rbcflow::checkpoint::decode(&std::fs::read(&path).unwrap()).unwrap();
+    let path = dir.join(rbcflow::io::checkpoint::FILE_NAME);
+    let mut ck = rbcflow::io::checkpoint::decode(&std::fs::read(&path).unwrap()).unwrap();
     ck.run.source_digest = "0123456789abcdef".into();
-    std::fs::write(&path, rbcflow::checkpoint::encode(&ck)).unwrap();
+    std::fs::write(&path, rbcflow::io::checkpoint::encode(&ck)).unwrap();
     let o = resume(&dir, "4e-5", &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(

@@ -495,7 +495,7 @@ def main():
           "An in-place kernel (AA pattern) moves 2 x 9: "
           f"{roofline_mlups(8, True):.0f} and {roofline_mlups(4, True):.0f}. rbcflow streams in "
           "place (AA pattern) by default, and without cells it fuses four steps per sweep over the "
-          "rows on a lattice over 16 MiB (two on a smaller one; the README's \"Architecture\"), "
+          "rows on a lattice over 16 MiB (two on a smaller one; docs/architecture.md), "
           "so `channel_2048` moves the populations once per four steps and its share of the "
           "one-step roofline can reach 400 %; `channel_2048_onestep` is the same scene one step "
           "per sweep, like lbmpy's kernels, and `channel_2048_twogrid` on its two-grid "
@@ -625,7 +625,7 @@ def main():
                      "interpolated, and the membrane, wall and contact forces are summed"
                      + (" (the phase table above: no phase dominates" + alone + ")" if phased else "")
                      + ". Counting the lattice pass at its time before the rows' summing moved "
-                     "into it gives a larger share (0.61-0.65 in f64 in the README's A/B rounds). "
+                     "into it gives a larger share (0.61-0.65 in f64 in docs/validation.md's A/B rounds). "
                      "Prefetching the velocities the interpolation reads, and recomputing the "
                      "stencils in the move instead of keeping them, were tried (2026-12-17) and "
                      "gained nothing measurable.")

@@ -4,8 +4,8 @@
     python3 cases/paper/generate.py
 
 Every file is self-contained; this script only saves typing and keeps them consistent. The
-settings every file shares, and why, are in the README ("The paper's cases") and in
-docs/model.md; each file repeats the reasons in one line each.
+settings every file shares, and why, are in docs/model.md ("The paper's cases" and
+"Time step: tau for the cell cases"); each file repeats the reasons in one line each.
 """
 import csv
 import os
@@ -53,7 +53,7 @@ def case(name, geom, files, comment, max_time_ms, reference=None):
         table, (first, second) = reference
         ref_txt = (f"        reference: (source: \"the paper's {table}\", upper: {first}, lower: {second}),\n")
     return f"""// {comment}
-// Wang, Rongin & Xing, Sci. Rep. 6:20262 (2016), the {NAMES[geom]} bifurcation (README, "The
+// Wang, Rongin & Xing, Sci. Rep. 6:20262 (2016), the {NAMES[geom]} bifurcation (docs/model.md, "The
 // geometry"), G = 1.2e6 Pa/m, SI units. Written by cases/paper/generate.py.
 Case(
     name: "{name}",
@@ -69,7 +69,7 @@ Case(
         Difference(Ellipse(centre_m: (70.0e-6, {cy}e-6), semi_axes_m: (20.0e-6, 8.0e-6))),
     ],
     // Until every cell has passed x = 70 um once; the cap is longer than the paper's 5 ms because
-    // cells that jam at the diverging apex pass later (README, "The paper's cases").
+    // cells that jam at the diverging apex pass later (docs/model.md, "The paper's cases").
     stop: AllCellsPassed(max_time_s: {max_time_ms:.1f}e-3),
     observe: (flux: (parent_x_m: 20.0e-6, branch_x_m: 70.0e-6, split_y_m: {cy}e-6)),
 {snap_note}    output: (vtk_every_s: 2.5e-4, snapshot_times_s: [{snaps}]),

@@ -25,7 +25,7 @@
 //! the periodic seam, the slots are nine disjoint `&mut` slices the compiler can vectorise;
 //! only the seam nodes, which wrap in x, go node by node. Each
 //! node computes exactly what the two-grid kernel computes, in the same order, so the results
-//! are identical to the last bit (see the tests in `fluid.rs`). Interpolated (Bouzidi) walls
+//! are identical to the last bit (see the tests in `fluid/tests.rs` and `fluid/fused.rs`). Interpolated (Bouzidi) walls
 //! need nothing here: before each row, the fluid writes the row's interpolated links'
 //! incoming populations into the slots this kernel loads as half-way values
 //! (`Fluid::step_in_place`).

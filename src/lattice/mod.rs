@@ -11,7 +11,9 @@
 //! - [`real`]: the arithmetic type (one node, or four at once)
 //! - [`simd`]: which instruction set the kernels run (AVX-512, AVX2 or none)
 //! - [`node`]: one node's update, its body force and where its velocity goes (both kernels)
-//! - [`fluid`]: the populations and the fused stream-collide kernel (two-grid)
+//! - [`fluid`]: the populations and the fused stream-collide kernel (two-grid); inside it, the
+//!   storage layouts, the interpolated wall links, the in-place step's row tasks, fused
+//!   in-place steps (temporal blocking) and the moments
 //! - [`inplace`]: the in-place (AA pattern) stream-collide kernel, the default
 
 pub mod boundary;

@@ -13,7 +13,7 @@ pub trait BodyForce: Sync {
     fn at(&self, idx: usize) -> (f64, f64);
     /// Run `task` on the force as row `j`'s update reads it. Most forces are the same object
     /// for every row; one that keeps its field elsewhere (the immersed boundary's per-cell
-    /// patches, `crate::ib::PatchForce`) assembles row `j`'s share first, so the kernels
+    /// patches, `crate::cells::ib::PatchForce`) assembles row `j`'s share first, so the kernels
     /// call this once per row and read only what `task` is given.
     #[inline(always)]
     fn with_row<K: RowTask>(&self, _j: usize, task: K) -> K::Out

@@ -133,3 +133,16 @@ pub fn fresh_tmp(tag: &str, name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     d
 }
+
+/// The text of a shipped case file.
+pub fn shipped_text(name: &str) -> String {
+    std::fs::read_to_string(case_path(name)).unwrap()
+}
+
+/// The Poiseuille case with a drive far too strong for the lattice: the Mach check stops it.
+pub fn blow_up_text() -> String {
+    shipped_text("poiseuille.ron").replace(
+        "pressure_gradient_pa_m: 1.2e6",
+        "pressure_gradient_pa_m: 1.0e10",
+    )
+}

@@ -74,7 +74,7 @@ def sparse_solve(A, b):
 
 
 def in_fluid(x, y, cy):
-    """The reference indicator (the README's "The geometry"), micrometres."""
+    """The reference indicator (docs/model.md, "The geometry"), micrometres."""
     x = np.asarray(x, float)
     y = np.asarray(y, float)
     bx, by, ba, bb = BIG
