@@ -6,6 +6,7 @@
 use crate::case::units;
 use crate::case::{Scene, StopSpec};
 use crate::cells::CellSystem;
+use crate::io::animation::{self, Animation};
 use crate::io::checkpoint::{self, Checkpoint};
 use crate::io::csv::ProfileCsv;
 use crate::io::summary::{DivergenceSummary, LatticeSummary, Status, Summary, write_summary};
@@ -34,11 +35,17 @@ pub struct RunOptions {
     pub interrupt: Option<Arc<AtomicBool>>,
     /// Continue from this checkpoint (of the same scene) instead of starting at rest.
     pub resume: Option<Box<checkpoint::Checkpoint>>,
+    /// Also draw a frame every this much physical time (s) and write `DIR/animation.gif`
+    /// ([`crate::io::animation`]); not with `resume`.
+    pub animate_every_s: Option<f64>,
 }
 
 /// Steps advanced between looks at the interrupt flag, at most: a signal is answered within
 /// this many steps (well under a second on any lattice that fits in memory here).
 const MAX_CHUNK_STEPS: u64 = 256;
+
+/// How long each frame of `--animate` shows (s of wall time): ten frames a second.
+const ANIMATION_FRAME_S: f64 = 0.1;
 
 /// Run a scene to its stop condition, writing all outputs into `opts.out_dir` (which must
 /// exist). Returns the summary, which has also been written.
@@ -100,6 +107,16 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     }
 
     let snapshot_steps = steps_at(&scene.case.output.snapshot_times_s, dt);
+    if opts.animate_every_s.is_some() && opts.resume.is_some() {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "an animation is drawn by a run from its start, not by a resume",
+        ));
+    }
+    let frame_every = opts.animate_every_s.map(|s| units.steps_for(s).max(1));
+    let mut animation = opts
+        .animate_every_s
+        .map(|_| Animation::new(&opts.out_dir.join(animation::FILE_NAME), ANIMATION_FRAME_S));
     let picture_decimals = picture_decimals(&snapshot_steps, dt);
     let checkpoint_every = opts.checkpoint_every_s.map(|s| units.steps_for(s).max(1));
     let title = scene.case.name.clone();
@@ -245,6 +262,9 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         if let Some(s) = next_in(&snapshot_steps, now) {
             next = next.min(s);
         }
+        if let Some(k) = frame_every {
+            next = next.min((now / k + 1) * k);
+        }
         sim.advance(next - now);
         let at = sim.steps();
 
@@ -254,7 +274,8 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         let is_last = at == end_step;
         let is_profile = profile_steps.binary_search(&at).is_ok();
         let is_vtk = vtk_steps.binary_search(&at).is_ok();
-        let is_snapshot = snapshot_steps.binary_search(&at).is_ok();
+        let is_snapshot = snapshot_steps.binary_search(&at).is_ok()
+            || frame_every.is_some_and(|k| at.is_multiple_of(k));
         let mut done = false;
         if is_monitor || is_last || is_profile || is_vtk || is_snapshot {
             let t = sim.time_s();
@@ -271,8 +292,18 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             if is_profile || is_vtk || is_snapshot {
                 // check() above has just computed the moments of this step.
                 let field = sim.last_flow_field();
-                if is_snapshot {
+                if snapshot_steps.binary_search(&at).is_ok() {
                     write_picture(&opts.out_dir, &field, sim.cells(), &title, picture_decimals)?;
+                }
+                if let Some(a) = animation
+                    .as_mut()
+                    .filter(|_| frame_every.is_some_and(|k| at.is_multiple_of(k)))
+                {
+                    a.push_png(&crate::io::png::render_snapshot(
+                        &field,
+                        sim.cells(),
+                        &title,
+                    )?)?;
                 }
                 if is_profile {
                     profiles.append(&field.profiles(&sim.scene().case.observe.stations))?;
@@ -447,6 +478,9 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         rbcflow_version: crate::VERSION.into(),
         source_digest: source_digest.clone(),
     };
+    if let Some(a) = animation {
+        a.finish()?;
+    }
     write_summary(&opts.out_dir, &summary)?;
     Ok(summary)
 }

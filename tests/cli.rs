@@ -632,3 +632,57 @@ fn a_closed_stdout_pipe_ends_the_program_quietly() {
     assert!(!e.contains("panicked"), "{e}");
     assert!(!o.status.success());
 }
+
+/// `run --animate` writes a looping GIF with one frame per interval of simulated time, and
+/// drawing the frames changes no result; a time that is not positive is refused (exit 2)
+/// before anything is written.
+#[test]
+fn animate_writes_a_gif_and_changes_no_result() {
+    let case = common::case_path("single_cell_channel.ron");
+    let run = |out: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--dx",
+            "0.5e-6",
+            "--tau",
+            "1",
+            "--until",
+            "2e-4",
+        ];
+        args.extend_from_slice(extra);
+        rbcflow(&args)
+    };
+    let (plain, anim) = (tmp("anim_plain"), tmp("anim_gif"));
+    let o = run(&plain, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!plain.join("animation.gif").exists());
+    let o = run(&anim, &["--animate", "5e-5"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        common::summary(&plain)["state_digest"],
+        common::summary(&anim)["state_digest"]
+    );
+    let mut opts = gif::DecodeOptions::new();
+    opts.set_color_output(gif::ColorOutput::RGBA);
+    let file = std::fs::File::open(anim.join("animation.gif")).unwrap();
+    let mut dec = opts.read_info(file).unwrap();
+    assert!(dec.width() <= 800, "{} px wide", dec.width());
+    let mut frames = 0;
+    while dec.read_next_frame().unwrap().is_some() {
+        frames += 1;
+    }
+    // Frames at 0.05, 0.1, 0.15 and 0.2 ms.
+    assert_eq!(frames, 4);
+    assert!(!anim.join("animation.gif.tmp").exists());
+    for bad in ["0", "-0.0001", "nan"] {
+        let out = tmp("anim_bad");
+        let o = run(&out, &["--animate", bad]);
+        assert_eq!(o.status.code(), Some(2), "--animate {bad}: {}", stderr(&o));
+        assert!(stderr(&o).contains("--animate"), "{}", stderr(&o));
+        assert!(!out.exists(), "--animate {bad} wrote {}", out.display());
+    }
+}

@@ -119,6 +119,7 @@ pub(crate) fn cmd_resume(a: ResumeArgs) -> ExitCode {
         checkpoint_every_s: a.checkpoint_every,
         interrupt: Some(interrupt),
         resume: Some(Box::new(ck)),
+        animate_every_s: None,
     };
     let result = pool.install(|| rbcflow::run::run(scene, &opts));
     report_result(result, &a.dir, a.quiet)

@@ -28,6 +28,10 @@ pub(crate) struct RunArgs {
     /// Write DIR/checkpoint.bin every this much physical time (s), and at the end.
     #[arg(long, allow_negative_numbers = true, value_name = "SECONDS")]
     checkpoint_every: Option<f64>,
+    /// Also draw a frame every this much physical time (s) and write DIR/animation.gif, a
+    /// looping GIF of the speed and the cells (ten frames a second)
+    #[arg(long, allow_negative_numbers = true, value_name = "SECONDS")]
+    animate: Option<f64>,
     #[command(flatten)]
     over: OverrideArgs,
 }
@@ -73,6 +77,11 @@ pub(crate) fn cmd_run(a: RunArgs) -> ExitCode {
     if let Err(e) = check_checkpoint_every(a.checkpoint_every) {
         return usage_error(&e);
     }
+    if let Some(s) = a.animate.filter(|s| !(s.is_finite() && *s > 0.0)) {
+        return usage_error(&format!(
+            "--animate must be a positive time in seconds, got {s}"
+        ));
+    }
     // The handler goes in before the output directory exists, so a signal that arrives once
     // the directory is there is always answered with a checkpoint.
     let interrupt = match interrupt_flag() {
@@ -104,6 +113,7 @@ pub(crate) fn cmd_run(a: RunArgs) -> ExitCode {
         checkpoint_every_s: a.checkpoint_every,
         interrupt: Some(interrupt),
         resume: None,
+        animate_every_s: a.animate,
     };
     let result = pool.install(|| rbcflow::run::run(scene, &opts));
     report_result(result, &a.out, a.quiet)

@@ -2,6 +2,7 @@
 //! they never recompute physics. Every file is written to a temporary name and renamed, so a
 //! crash never leaves a truncated file behind.
 
+pub mod animation;
 pub mod cells;
 pub mod checkpoint;
 pub mod csv;
@@ -26,11 +27,12 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> io::Result<()> {
 }
 
 /// The files `rbcflow run` writes at the top of its output directory.
-const RUN_FILES: [&str; 4] = [
+const RUN_FILES: [&str; 5] = [
     summary::SUMMARY_FILE,
     "profiles.csv",
     "cells.csv",
     checkpoint::FILE_NAME,
+    animation::FILE_NAME,
 ];
 
 /// The number `N` of a VTK snapshot file a run writes, `fluid_N.vti` or `cells_N.vtp`.
@@ -70,7 +72,7 @@ fn remove_output(path: &Path) -> io::Result<()> {
 
 /// Remove from the run directory `dir` every file that `rbcflow run` writes there, so that a
 /// new run into it leaves nothing of an earlier one beside its own results: `summary.json`,
-/// `profiles.csv`, `cells.csv`, `checkpoint.bin`, the snapshots in `vtk/` (`fluid_*.vti`,
+/// `profiles.csv`, `cells.csv`, `checkpoint.bin`, `animation.gif`, the snapshots in `vtk/` (`fluid_*.vti`,
 /// `cells_*.vtp`, `series.pvd`) and `snapshots/` (`t_*ms.png`), and the `.tmp` files of an
 /// [`atomic_write`] of any of them cut short. `vtk/` and `snapshots/` go too once empty. Any
 /// other file (a user's notes, say) stays, and so does a directory that holds one. A `dir`
@@ -153,6 +155,8 @@ mod tests {
             "cells.csv",
             "checkpoint.bin",
             "checkpoint.bin.tmp",
+            "animation.gif",
+            "animation.gif.tmp",
             "vtk/fluid_000000.vti",
             "vtk/fluid_000001.vti.tmp",
             "vtk/cells_000001.vtp",
