@@ -11,7 +11,7 @@
 //! instead give J/m directly, as a bare number (`k_b: 3.0e-11`).
 //!
 //! Taking the printed number as J/m (a 1 m depth, `depth_m: 1.0`) gives a stretching
-//! capillary number of about 10 in the parent channel: the Hookean ring tears before the
+//! capillary number of about 13 in the parent channel: the Hookean ring tears before the
 //! bifurcation. That reading stays reachable, as one extreme of the stability study.
 
 use serde::de::{self, Deserializer, EnumAccess, MapAccess, VariantAccess, Visitor};
