@@ -641,3 +641,97 @@ fn sweep_specs_expand_emit_a_job_array_and_collect() {
         stderr(&o)
     );
 }
+
+/// `vary.paths` sweeps any numeric field of the case by its path: the points' case files hold
+/// the values, their names and the index's columns follow the path, `--emit` and `--collect`
+/// too; a path that is not there, or names no number, is refused with exit 2 naming it, and
+/// nothing is written.
+#[test]
+fn a_spec_varies_any_numeric_field_by_its_path() {
+    let dir = tmp("paths");
+    std::fs::create_dir_all(&dir).unwrap();
+    let base = common::case_path("empty_asymmetric.ron");
+    let spec = dir.join("island.ron");
+    let write_spec = |paths: &str| {
+        std::fs::write(
+            &spec,
+            format!(
+                "Sweep(base: {:?}, vary: (dx_m: [1e-6], until_s: [2e-6], paths: [{paths}]))\n",
+                base.to_str().unwrap()
+            ),
+        )
+        .unwrap()
+    };
+    write_spec(
+        "(\"geometry[2].centre_m[1]\", [2.0e-5, 2.4e-5]), \
+         (\"drive.pressure_gradient_pa_m\", [6.0e5])",
+    );
+    let emit = dir.join("emitted");
+    let o = rbcflow(&[
+        "sweep",
+        spec.to_str().unwrap(),
+        "--emit",
+        emit.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let list = std::fs::read_to_string(emit.join("cases.txt")).unwrap();
+    assert_eq!(list.lines().count(), 2, "{list}");
+    let name = "island_dx1e-6_until2e-6_geometry2_centre_m12.4e-5_drive_pressure_gradient_pa_m6e5";
+    let case = rbcflow::case::Case::load(&emit.join("cases").join(format!("{name}.ron"))).unwrap();
+    match &case.geometry[2] {
+        rbcflow::geometry::Region::Difference(rbcflow::geometry::Shape::Ellipse {
+            centre_m,
+            ..
+        }) => assert_eq!(centre_m.1, 2.4e-5),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(case.drive.pressure_gradient_pa_m, 6.0e5);
+    // Run both and tabulate: the columns are the paths.
+    let out = dir.join("out");
+    let o = rbcflow(&[
+        "sweep",
+        spec.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let index = std::fs::read_to_string(out.join("index.csv")).unwrap();
+    let rows: Vec<&str> = index.lines().collect();
+    assert!(
+        rows[0].starts_with(
+            "case,dx_m,until_s,geometry[2].centre_m[1],drive.pressure_gradient_pa_m,status"
+        ),
+        "{index}"
+    );
+    assert!(
+        rows[2].starts_with(&format!("{name},1e-6,2e-6,2.4e-5,6e5,completed")),
+        "{index}"
+    );
+    // Refusals name the path and write nothing.
+    for (paths, says) in [
+        (
+            "(\"geometry[2].centre_mm[1]\", [2.0e-5])",
+            "no field `centre_mm`",
+        ),
+        ("(\"lattice.collision\", [1.0])", "not a number"),
+        ("(\"geometry[9].centre_m[1]\", [2.0e-5])", "[9]"),
+        ("(\"cells.files[0].y_m\", [2.0e-5])", "not set"),
+        ("(\"drive.pressure_gradient_pa_m\", [])", "no values"),
+    ] {
+        write_spec(paths);
+        let fresh = dir.join("refused");
+        let o = rbcflow(&[
+            "sweep",
+            spec.to_str().unwrap(),
+            "--out",
+            fresh.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{paths}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(
+            e.contains("vary.paths[0]") && e.contains(says),
+            "{paths}: {e}"
+        );
+        assert!(!fresh.exists(), "{paths}: wrote {}", fresh.display());
+    }
+}

@@ -18,7 +18,7 @@ const PLACEMENT_Y_OFFSETS_UM: [f64; 21] = [
     4.5, -4.5, 5.0, -5.0,
 ];
 
-/// A file whose gap [`CellFile::widen_gap`] widened.
+/// A file whose gap [`super::CellFile::widen_gap`] widened.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct WidenedGap {
     pub file: usize,

@@ -186,6 +186,15 @@ impl<'de> Visitor<'de> for StiffnessVisitor {
 
 struct SlabVisitor;
 
+/// The fields of `Slab` alone, as a map.
+struct SlabBody(Stiffness);
+
+impl<'de> Deserialize<'de> for SlabBody {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_map(SlabVisitor).map(SlabBody)
+    }
+}
+
 impl<'de> Visitor<'de> for SlabVisitor {
     type Value = Stiffness;
 
@@ -197,6 +206,15 @@ impl<'de> Visitor<'de> for SlabVisitor {
         let (mut energy_j, mut depth_m) = (None, None);
         while let Some(key) = map.next_key::<String>()? {
             match key.as_str() {
+                // The externally tagged form as a map, `{"Slab": {..}}` (a JSON value read
+                // without its enum hint: a sweep over a path goes through one).
+                "Slab" if energy_j.is_none() && depth_m.is_none() => {
+                    let SlabBody(k) = map.next_value()?;
+                    return match map.next_key::<String>()? {
+                        None => Ok(k),
+                        Some(other) => Err(de::Error::unknown_field(&other, &["Slab"])),
+                    };
+                }
                 "energy_j" if energy_j.is_none() => energy_j = Some(map.next_value()?),
                 "depth_m" if depth_m.is_none() => depth_m = Some(map.next_value()?),
                 "energy_j" | "depth_m" => return Err(de::Error::duplicate_field("energy_j")),

@@ -44,6 +44,7 @@
 //! writes `ensemble.csv`, and `slurm` emits a job array.
 
 mod ensemble;
+pub mod path;
 mod points;
 mod resume;
 mod run;

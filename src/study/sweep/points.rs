@@ -138,6 +138,28 @@ pub fn points(
                 }
             }
         );
+        for (k, (path, values)) in vary.paths.iter().enumerate() {
+            let at = format!("vary.paths[{k}]");
+            let blame = |m: String| spec_error(&origin, &at, m);
+            let integer = super::path::check(&combos[0].0, path).map_err(blame)?;
+            if values.is_empty() {
+                return Err(blame(format!("`{path}` has no values")));
+            }
+            if vary.paths[..k].iter().any(|(p, _)| p == path) {
+                return Err(blame(format!("`{path}` is varied twice")));
+            }
+            let mut next = Vec::new();
+            for (case, params) in &combos {
+                for &v in values {
+                    let c = super::path::set(case, path, v).map_err(blame)?;
+                    let mut p = params.clone();
+                    let tag = if integer { format!("{v}") } else { short(v) };
+                    p.push((path.clone(), tag));
+                    next.push((c, p));
+                }
+            }
+            combos = next;
+        }
         let base_stem = stem(input);
         for (case, params) in combos {
             let mut name = base_stem.clone();
@@ -147,6 +169,11 @@ pub fn points(
                     "until_s" => "until",
                     "collision" | "precision" | "kernel" | "boundary" => "",
                     other => other,
+                };
+                let tag = if vary.paths.iter().any(|(p, _)| p == k) {
+                    super::path::file_tag(k)
+                } else {
+                    tag.to_string()
                 };
                 name += &format!("_{tag}{v}");
             }

@@ -21,6 +21,9 @@ pub struct Vary {
     /// Membrane stiffness of every cell file (J/m; cells only).
     pub k_b: Vec<f64>,
     pub boundary: Vec<crate::case::WallRule>,
+    /// Any numeric field of the case by its path, with its values, in order
+    /// (`paths: [("geometry[2].centre_m[1]", [2.0e-5, 2.3e-5])]`; [`super::path`]).
+    pub paths: Vec<(String, Vec<f64>)>,
 }
 
 impl Vary {
@@ -36,6 +39,7 @@ impl Vary {
             until_s: _,
             k_b,
             boundary: _,
+            paths: _,
         } = self;
         [("kernel", kernel.is_empty()), ("k_b", k_b.is_empty())]
             .into_iter()
