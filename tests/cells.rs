@@ -535,3 +535,80 @@ fn the_contact_snapshot_left_by_the_move_equals_a_fresh_copy() {
     assert_eq!(kept.state_digest(), explicit.state_digest());
     assert_ne!(kept.state_digest(), control.state_digest());
 }
+
+/// The asymmetric bifurcation at dx = 0.5 um with a suspension at hematocrit `h`, seed `seed`.
+fn suspension_case(h: f64, seed: u64) -> rbcflow::case::Case {
+    let mut case = common::case("empty_asymmetric.ron");
+    case.lattice.dx_m = 0.5e-6;
+    case.cells = Some(
+        rbcflow::case::Case::parse(
+            &format!(
+                "Case(name: \"s\", fluid: (density_kg_m3: 1.0, viscosity_pa_s: 1.0), \
+                 lattice: (dx_m: 1.0, tau: 1.0, collision: Trt), drive: (pressure_gradient_pa_m: 0.0), \
+                 domain: (size_m: (1.0, 1.0)), geometry: [], stop: Time(end_s: 1.0), \
+                 cells: (contact: (enabled: true, range_m: 0.5e-6, strength_n_m: 1.0e-5), \
+                 suspension: (hematocrit: {h}, reduced_area: 0.481, k_b: 3.0e-11, seed: {seed})))"
+            ),
+            "suspension",
+        )
+        .unwrap()
+        .cells
+        .unwrap(),
+    );
+    case
+}
+
+/// A suspension packs the number of cells nearest the target hematocrit, clear of the walls
+/// and of each other (placement's own checks pass, and no cell had to move from where it was
+/// drawn), the same for the same seed and otherwise for another; the effective case holds its
+/// cells as files, so a checkpoint's case rebuilds the same scene.
+#[test]
+fn a_suspension_packs_to_its_hematocrit_deterministically() {
+    let scene = |seed| Scene::new(suspension_case(0.2, seed), "suspension").unwrap();
+    let (a, b, c) = (scene(1), scene(1), scene(2));
+    let p = a.suspension.as_ref().unwrap();
+    let one_cell = p.cell_area_m2 / p.fluid_area_m2;
+    assert!((p.hematocrit - 0.2).abs() <= 0.5 * one_cell, "{p:?}");
+    let cells = a.cells.as_ref().unwrap();
+    assert_eq!(cells.cells.len(), p.cells);
+    assert!(p.cells > 20, "{p:?}");
+    assert!(
+        cells.placement_moves_m.is_empty(),
+        "{:?}",
+        cells.placement_moves_m
+    );
+    assert_eq!(a.case, b.case);
+    assert_ne!(a.case, c.case);
+    let spec = a.case.cells.as_ref().unwrap();
+    assert!(spec.suspension.is_none() && spec.files.len() == p.cells);
+    // The effective case, as a checkpoint or a sweep point keeps it, is the same scene.
+    let again = Scene::new(a.case.clone(), "again").unwrap();
+    let pos = |s: &Scene| -> Vec<[f64; 2]> {
+        (s.cells.as_ref().unwrap().cells.iter())
+            .flat_map(|c| c.pos.clone())
+            .collect()
+    };
+    assert_eq!(pos(&again), pos(&a));
+    assert!(again.suspension.is_none());
+}
+
+/// A target that random packing cannot reach is refused, naming the field and the largest
+/// hematocrit reached; so are a suspension beside files and a hematocrit outside (0, 1).
+#[test]
+fn a_suspension_that_cannot_be_packed_is_refused() {
+    let e = Scene::new(suspension_case(0.6, 1), "suspension").unwrap_err();
+    let text = e.to_string();
+    assert!(
+        text.contains("cells.suspension") && text.contains("largest hematocrit reached"),
+        "{text}"
+    );
+    for h in [0.0, 1.0, -0.1] {
+        let e = Scene::new(suspension_case(h, 1), "suspension").unwrap_err();
+        assert!(e.to_string().contains("cells.suspension.hematocrit"), "{e}");
+    }
+    let mut both = suspension_case(0.1, 1);
+    let files = common::case("single_cell_channel.ron").cells.unwrap().files;
+    both.cells.as_mut().unwrap().files = files;
+    let e = Scene::new(both, "suspension").unwrap_err();
+    assert!(e.to_string().contains("not both"), "{e}");
+}

@@ -686,3 +686,45 @@ fn animate_writes_a_gif_and_changes_no_result() {
         assert!(!out.exists(), "--animate {bad} wrote {}", out.display());
     }
 }
+
+/// `info --json` reports a suspension's cells and the hematocrit reached; a target random
+/// packing cannot reach exits 2 with the largest reached, and `run` writes nothing.
+#[test]
+fn info_reports_a_packed_suspension_and_run_refuses_an_unreachable_one() {
+    let dir = tmp("suspension");
+    let text = |h: f64| {
+        let base = common::shipped_text("empty_asymmetric.ron");
+        let body = base.trim_end().strip_suffix(')').unwrap().trim_end();
+        let sep = if body.ends_with(',') { "" } else { "," };
+        format!(
+            "{body}{sep}\n    cells: (suspension: (hematocrit: {h}, reduced_area: 0.481, \
+             k_b: 3.0e-11, seed: 3)),\n)\n"
+        )
+    };
+    let ok = write_case(&dir, "ok.ron", &text(0.15));
+    let o = rbcflow(&["info", ok.to_str().unwrap(), "--dx", "0.5e-6", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let s = &v["cells"]["suspension"];
+    let n = s["cells"].as_u64().unwrap();
+    assert_eq!(v["cells"]["count"].as_u64(), Some(n));
+    let h = s["hematocrit"].as_f64().unwrap();
+    assert!((h - 0.15).abs() < 0.01, "{s}");
+    let bad = write_case(&dir, "bad.ron", &text(0.6));
+    let out = dir.join("out");
+    let o = rbcflow(&[
+        "run",
+        bad.to_str().unwrap(),
+        "--dx",
+        "0.5e-6",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("cells.suspension") && stderr(&o).contains("largest hematocrit"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
+}

@@ -22,7 +22,9 @@ pub use estimate::{
 };
 pub use overrides::Overrides;
 pub use parse::InputError;
-pub use scene::{MAX_CONTACT_SPACINGS, MAX_MEMBRANE_NODES, RADIUS_RANGE_M, Scene};
+pub use scene::{
+    MAX_CONTACT_SPACINGS, MAX_MEMBRANE_NODES, PackedSuspension, RADIUS_RANGE_M, Scene,
+};
 pub use schema::{
     Case, DomainSpec, DriveSpec, FluidSpec, FluxSpec, LatticeSpec, MAGIC_POISEUILLE, MonitorSpec,
     ObserveSpec, OutputSpec, Station, StopSpec, WallRule,

@@ -24,6 +24,19 @@ pub struct Scene {
     pub warnings: Vec<String>,
     /// The placed cells, if the case has any.
     pub cells: Option<crate::cells::CellSystem>,
+    /// The case's suspension as it was packed (its cells are now `case.cells.files`).
+    pub suspension: Option<PackedSuspension>,
+}
+
+/// A suspension of the case as packed: what was asked and what was reached.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct PackedSuspension {
+    pub spec: crate::cells::SuspensionSpec,
+    pub cells: usize,
+    /// The cells' area over the fluid's (2D) reached.
+    pub hematocrit: f64,
+    pub fluid_area_m2: f64,
+    pub cell_area_m2: f64,
 }
 
 impl Scene {
@@ -119,7 +132,11 @@ impl Scene {
             StopSpec::AllCellsPassed { max_time_s }
             | StopSpec::AllCellsTransited { max_time_s } => {
                 positive("stop.max_time_s", max_time_s)?;
-                if case.cells.as_ref().is_none_or(|c| c.files.is_empty()) {
+                if case
+                    .cells
+                    .as_ref()
+                    .is_none_or(|c| c.files.is_empty() && c.suspension.is_none())
+                {
                     return Err(err(
                         "stop",
                         "AllCellsPassed and AllCellsTransited need cells (a `cells` section \
@@ -134,10 +151,8 @@ impl Scene {
             if c.enabled {
                 positive("cells.contact.range_m", c.range_m)?;
                 positive("cells.contact.strength_n_m", c.strength_n_m)?;
-                let smallest = cells
-                    .files
-                    .iter()
-                    .map(|f| f.radius_m)
+                let smallest = (cells.files.iter().map(|f| f.radius_m))
+                    .chain(cells.suspension.iter().map(|s| s.radius_m))
                     .fold(f64::INFINITY, f64::min);
                 if c.range_m > MAX_CONTACT_SPACINGS * dx {
                     return Err(err(
@@ -168,7 +183,26 @@ impl Scene {
                     "must be finite and >= 0".into(),
                 ));
             }
-            if let Some(r) = &cells.reference {
+            if let Some(s) = &cells.suspension {
+                if !cells.files.is_empty() {
+                    return Err(err(
+                        "cells.suspension",
+                        "a case gives files of cells or a suspension, not both".into(),
+                    ));
+                }
+                if !(s.hematocrit > 0.0 && s.hematocrit < 1.0) {
+                    return Err(err(
+                        "cells.suspension.hematocrit",
+                        format!(
+                            "must lie in (0, 1) (the cells' area over the fluid's), got {}",
+                            s.hematocrit
+                        ),
+                    ));
+                }
+            }
+            if let Some(r) = &cells.reference
+                && cells.suspension.is_none()
+            {
                 let count: usize = cells.files.iter().map(|f| f.count).sum();
                 if r.upper + r.lower != count {
                     return Err(err(
@@ -180,8 +214,15 @@ impl Scene {
                     ));
                 }
             }
-            for (k, f) in cells.files.iter().enumerate() {
-                let at = |field: &str| format!("cells.files[{k}].{field}");
+            // A suspension's cells are checked as a file of them would be.
+            let files = (cells.files.iter().enumerate())
+                .map(|(k, f)| (format!("cells.files[{k}]"), f.clone()))
+                .chain(
+                    (cells.suspension.iter())
+                        .map(|s| ("cells.suspension".to_string(), s.file_at(0.0, 0.0, 0.0))),
+                );
+            for (place, f) in files {
+                let at = |field: &str| format!("{place}.{field}");
                 positive(&at("gap_m"), f.gap_m)?;
                 if let Some((part, v)) = f.k_b.invalid() {
                     return Err(err(
@@ -322,6 +363,36 @@ impl Scene {
         let units = Units::diffusive(dx, tau, nu, case.fluid.density_kg_m3);
         let nu_lat = units::lattice_viscosity(tau);
         let force_lat = units.force_density_to_lat(case.drive.pressure_gradient_pa_m);
+        // A suspension becomes its packed cells, one file each, in the effective case.
+        let mut case = case;
+        let mut packed = None;
+        if let Some(spec) = case.cells.as_mut()
+            && let Some(s) = spec.suspension.take()
+        {
+            let mut shapes = crate::cells::ShapeCache::default();
+            let p = crate::cells::pack(&s, &spec.contact, &geometry, &mut shapes)
+                .map_err(|m| err("cells.suspension", m))?;
+            spec.files = p.files.clone();
+            if let Some(r) = &spec.reference
+                && r.upper + r.lower != spec.files.len()
+            {
+                return Err(err(
+                    "cells.reference",
+                    format!(
+                        "upper + lower is {}, but the suspension packs {} cells",
+                        r.upper + r.lower,
+                        spec.files.len()
+                    ),
+                ));
+            }
+            packed = Some(PackedSuspension {
+                spec: s,
+                cells: p.files.len(),
+                hematocrit: p.hematocrit,
+                fluid_area_m2: p.fluid_area_m2,
+                cell_area_m2: p.cell_area_m2,
+            });
+        }
         let cells = match &case.cells {
             Some(spec) if !spec.files.is_empty() => {
                 let station = crate::cells::BranchStation {
@@ -344,6 +415,7 @@ impl Scene {
             force_lat,
             warnings: vec![],
             cells,
+            suspension: packed,
         };
         let est = scene.estimate();
         if est.mach > 0.1 {

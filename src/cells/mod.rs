@@ -29,8 +29,8 @@ pub mod stiffness;
 mod timing;
 
 pub use cell::{Branch, Cell, CellState, ShapeCache};
-pub use placement::{Lcg, WidenedGap};
-pub use spec::{CellFile, CellsSpec, Orientation, PerturbSpec, ReferencePartition};
+pub use placement::{Lcg, Packed, WidenedGap, pack};
+pub use spec::{CellFile, CellsSpec, Orientation, PerturbSpec, ReferencePartition, SuspensionSpec};
 pub use timing::IbPhases;
 use timing::timed;
 

@@ -3,7 +3,8 @@
 
 use super::membrane::{self, MembraneParams};
 use super::{
-    BranchStation, Cell, CellSystem, CellsSpec, Orientation, ShapeCache, bbox, closer_than,
+    BranchStation, Cell, CellFile, CellSystem, CellsSpec, ContactSpec, Orientation, ShapeCache,
+    SuspensionSpec, bbox, closer_than,
 };
 use super::{IbPhases, ib, sys_crossings};
 use crate::geometry::{Geometry, WallDistance};
@@ -63,6 +64,135 @@ impl Lcg {
         ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     }
 }
+/// A relaxed shape's nodes (long axis along x) turned as `orientation` says.
+fn oriented(nodes: &[[f64; 2]], orientation: Orientation) -> Vec<[f64; 2]> {
+    match orientation {
+        Orientation::Flat => nodes.to_vec(),
+        // rotate by +90 degrees: (x, y) -> (-y, x)
+        Orientation::Upright => nodes.iter().map(|p| [-p[1], p[0]]).collect(),
+        Orientation::Degrees(a) => {
+            let (s, c) = a.to_radians().sin_cos();
+            nodes
+                .iter()
+                .map(|p| [c * p[0] - s * p[1], s * p[0] + c * p[1]])
+                .collect()
+        }
+    }
+}
+
+/// The wall distance that placement and contact read, and the clearance a placed cell keeps
+/// from the walls (the contact range; zero with contact off).
+fn wall_field(contact: &ContactSpec, geometry: &Geometry) -> (WallDistance, f64) {
+    let g = geometry.grid;
+    // The distance field is needed out to the contact range (a disabled contact's range
+    // is ignored), and never beyond the box.
+    let range = if contact.enabled {
+        contact.range_m
+    } else {
+        0.0
+    };
+    // Computed in f64 and bounded before the conversion, so no range can overflow it.
+    let band =
+        ((range.max(2.0 * g.dx_m) / g.dx_m).ceil() + 3.0).min(g.nx.max(g.ny) as f64) as usize;
+    let mut wall = WallDistance::new(geometry, band);
+    if contact.enabled {
+        wall.set_near(contact.range_m);
+    }
+    (wall, range)
+}
+
+/// Random tries for each cell of a suspension before the target is given up.
+const PACKING_TRIES: usize = 20_000;
+
+/// A suspension as packed: its cells as files of one, and the hematocrit they make.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Packed {
+    pub files: Vec<CellFile>,
+    /// The cells' area over the fluid's (2D).
+    pub hematocrit: f64,
+    /// The fluid's area (m^2) and one cell's (its relaxed shape's polygon).
+    pub fluid_area_m2: f64,
+    pub cell_area_m2: f64,
+}
+
+/// Pack `s` into the fluid of `geometry`: the number of cells nearest the target hematocrit,
+/// each at a uniformly random centre in the box and a uniformly random angle, kept where every
+/// node clears the walls and every cell placed before as [`CellSystem::place`] would have it
+/// (so each lands where it was drawn), tried `PACKING_TRIES` (20 000) times per cell. The seed alone
+/// sets the result. Refused (with the largest hematocrit reached) when a cell finds no room.
+pub fn pack(
+    s: &SuspensionSpec,
+    contact: &ContactSpec,
+    geometry: &Geometry,
+    shapes: &mut ShapeCache,
+) -> Result<Packed, String> {
+    let g = geometry.grid;
+    let (l, h) = (g.nx as f64 * g.dx_m, g.ny as f64 * g.dx_m);
+    let shape = shapes.get(s.nodes, s.radius_m, s.reduced_area).clone();
+    if !shape.converged {
+        return Err(format!(
+            "the equilibrium shape for s* = {} did not converge",
+            s.reduced_area
+        ));
+    }
+    let cell_area_m2 = membrane::area(&shape.nodes);
+    let fluid_area_m2 = geometry.fluid_nodes() as f64 * g.dx_m * g.dx_m;
+    let target = (s.hematocrit * fluid_area_m2 / cell_area_m2).round() as usize;
+    if target == 0 {
+        return Err(format!(
+            "hematocrit {} is less than one cell in this fluid (one cell is {:.4} of it)",
+            s.hematocrit,
+            cell_area_m2 / fluid_area_m2
+        ));
+    }
+    let (wall, clearance) = wall_field(contact, geometry);
+    let mut rng = Lcg(s.seed ^ 0xA076_1D64_78BD_642F);
+    let mut unit = || 0.5 * (rng.next_sym() + 1.0);
+    let mut placed: Vec<Vec<[f64; 2]>> = Vec::new();
+    let mut files = Vec::new();
+    while files.len() < target {
+        let mut found = None;
+        for _ in 0..PACKING_TRIES {
+            let x = g.origin_m.0 + l * unit();
+            let y = g.origin_m.1 + h * unit();
+            let degrees = 360.0 * unit();
+            let template = oriented(&shape.nodes, Orientation::Degrees(degrees));
+            // Where `place` puts a file's first cell: the same arithmetic, the same bits.
+            let cx = g.origin_m.0 + (x - g.origin_m.0).rem_euclid(l);
+            let pos: Vec<[f64; 2]> = template.iter().map(|p| [p[0] + cx, p[1] + y]).collect();
+            let wall_ok = pos.iter().all(|p| wall.at(p[0], p[1]).0 > clearance);
+            if wall_ok
+                && placed
+                    .iter()
+                    .all(|c| !closer_than(&pos, c, clearance.max(g.dx_m), l))
+            {
+                found = Some((x, y, degrees, pos));
+                break;
+            }
+        }
+        let Some((x, y, degrees, pos)) = found else {
+            let reached = files.len() as f64 * cell_area_m2 / fluid_area_m2;
+            return Err(format!(
+                "hematocrit {} cannot be packed with seed {}: cell {} of {target} \
+                 found no room in {PACKING_TRIES} tries; the largest hematocrit reached is {reached:.4} \
+                 ({} cells)",
+                s.hematocrit,
+                s.seed,
+                files.len() + 1,
+                files.len()
+            ));
+        };
+        placed.push(pos);
+        files.push(s.file_at(x, y, degrees));
+    }
+    Ok(Packed {
+        hematocrit: files.len() as f64 * cell_area_m2 / fluid_area_m2,
+        files,
+        fluid_area_m2,
+        cell_area_m2,
+    })
+}
+
 impl CellSystem {
     pub fn place(
         spec: &CellsSpec,
@@ -72,25 +202,7 @@ impl CellSystem {
     ) -> Result<CellSystem, String> {
         let g = geometry.grid;
         let l = g.nx as f64 * g.dx_m;
-        // The distance field is needed out to the contact range (a disabled contact's range
-        // is ignored), and never beyond the box.
-        let range = if spec.contact.enabled {
-            spec.contact.range_m
-        } else {
-            0.0
-        };
-        // Computed in f64 and bounded before the conversion, so no range can overflow it.
-        let band =
-            ((range.max(2.0 * g.dx_m) / g.dx_m).ceil() + 3.0).min(g.nx.max(g.ny) as f64) as usize;
-        let mut wall = WallDistance::new(geometry, band);
-        if spec.contact.enabled {
-            wall.set_near(spec.contact.range_m);
-        }
-        let clearance = if spec.contact.enabled {
-            spec.contact.range_m
-        } else {
-            0.0
-        };
+        let (wall, clearance) = wall_field(&spec.contact, geometry);
         let mut cells: Vec<Cell> = Vec::new();
         let mut placement_moves_m = Vec::new();
         let mut widened_gaps = Vec::new();
@@ -102,11 +214,7 @@ impl CellSystem {
                     f.reduced_area
                 ));
             }
-            let template: Vec<[f64; 2]> = match f.orientation {
-                Orientation::Flat => shape.nodes.clone(),
-                // rotate by +90 degrees: (x, y) -> (-y, x)
-                Orientation::Upright => shape.nodes.iter().map(|p| [-p[1], p[0]]).collect(),
-            };
+            let template = oriented(&shape.nodes, f.orientation);
             let params =
                 MembraneParams::paper(f.k_b.j_per_m(), f.reduced_area, f.radius_m, f.nodes);
             let mut gap = f.gap_m;

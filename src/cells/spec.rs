@@ -7,13 +7,15 @@ use crate::cells::stiffness::Stiffness;
 use serde::{Deserialize, Serialize};
 
 /// How a cell's long axis points at the start.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub enum Orientation {
     /// Long axis along y, across the flow (the paper's).
     #[default]
     Upright,
     /// Long axis along x.
     Flat,
+    /// Long axis this many degrees anticlockwise from +x (a packed suspension's cells).
+    Degrees(f64),
 }
 
 /// A file of identical cells.
@@ -66,6 +68,46 @@ pub struct PerturbSpec {
     pub max_shift_m: f64,
 }
 
+/// Identical cells at random positions and orientations, filling the fluid to a target tube
+/// hematocrit (HemoCell's packCells idea, in 2D): placed one after the other where they clear
+/// the walls and every cell placed before by the contact range, deterministically for a seed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SuspensionSpec {
+    /// Target tube hematocrit: the cells' area over the fluid's (2D area fraction), in (0, 1).
+    pub hematocrit: f64,
+    /// s* = s_e / (pi r0^2).
+    pub reduced_area: f64,
+    /// Bending constant k_b, as in a file of cells.
+    pub k_b: Stiffness,
+    #[serde(default = "default_nodes")]
+    pub nodes: usize,
+    #[serde(default = "default_radius")]
+    pub radius_m: f64,
+    /// Seed of the positions and orientations.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+impl SuspensionSpec {
+    /// The file of one of its cells at `(x_m, y_m)`, long axis at `degrees`: what a packed
+    /// suspension becomes in the effective case.
+    pub fn file_at(&self, x_m: f64, y_m: f64, degrees: f64) -> CellFile {
+        CellFile {
+            count: 1,
+            gap_m: 2.0 * self.radius_m,
+            first_x_m: x_m,
+            y_m,
+            reduced_area: self.reduced_area,
+            k_b: self.k_b,
+            nodes: self.nodes,
+            radius_m: self.radius_m,
+            orientation: Orientation::Degrees(degrees),
+            widen_gap: false,
+        }
+    }
+}
+
 /// The `cells` section of a case.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -74,7 +116,14 @@ pub struct CellsSpec {
     pub kernel: Kernel,
     #[serde(default)]
     pub contact: ContactSpec,
+    /// Files of cells on lines; empty with a `suspension`.
+    #[serde(default)]
     pub files: Vec<CellFile>,
+    /// A suspension packed to a hematocrit instead of files (a case gives one or the
+    /// other). [`crate::case::Scene::new`] packs it and writes its cells into `files`, one file
+    /// of one cell each, so the effective case (a checkpoint's, a sweep point's) holds them.
+    #[serde(default)]
+    pub suspension: Option<SuspensionSpec>,
     #[serde(default)]
     pub perturb: PerturbSpec,
     /// A published partition to set the run's beside (`run` prints both; `summary.json`

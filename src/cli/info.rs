@@ -89,7 +89,25 @@ pub(crate) fn describe(scene: &Scene, est: &Estimate) -> String {
             c.kernel.name(),
             100.0 * c.cell_area_m2() / scene.geometry.fluid_area_m2()
         );
-        for (f, st) in c_files(scene).iter().zip(scene.stiffness()) {
+        if let Some(p) = &scene.suspension {
+            s += &format!(
+                "suspension  {} cells packed at random (seed {}), hematocrit {:.4} reached for a \
+                 target of {} (cell area {:.3} um^2 over fluid area {:.1} um^2)\n",
+                p.cells,
+                p.spec.seed,
+                p.hematocrit,
+                p.spec.hematocrit,
+                p.cell_area_m2 * 1e12,
+                p.fluid_area_m2 * 1e12
+            );
+        }
+        // A packed suspension's files are its cells, alike: one line says it for all.
+        let shown = if scene.suspension.is_some() {
+            1
+        } else {
+            usize::MAX
+        };
+        for (f, st) in (c_files(scene).iter().zip(scene.stiffness())).take(shown) {
             let ca = st.capillary_numbers;
             s += &format!(
                 "membrane    file {}: k_l = k_b = {:.3e} J/m ({}), capillary number {} \
@@ -184,6 +202,7 @@ pub(crate) fn cmd_info(a: InfoArgs) -> ExitCode {
                 "stiffness": scene.stiffness(),
                 "max_stretch_limit": scene.case.monitor.max_stretch,
                 "reference": scene.case.cells.as_ref().and_then(|s| s.reference.clone()),
+                "suspension": scene.suspension,
             })),
             "estimate": est,
             "expected_error": rbcflow::study::accuracy::expected(&scene),
