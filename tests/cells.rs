@@ -538,6 +538,11 @@ fn the_contact_snapshot_left_by_the_move_equals_a_fresh_copy() {
 
 /// The asymmetric bifurcation at dx = 0.5 um with a suspension at hematocrit `h`, seed `seed`.
 fn suspension_case(h: f64, seed: u64) -> rbcflow::case::Case {
+    suspension_case_tilted(h, seed, 90.0)
+}
+
+/// The same, the long axes within `tilt` degrees of the flow.
+fn suspension_case_tilted(h: f64, seed: u64, tilt: f64) -> rbcflow::case::Case {
     let mut case = common::case("empty_asymmetric.ron");
     case.lattice.dx_m = 0.5e-6;
     case.cells = Some(
@@ -547,7 +552,8 @@ fn suspension_case(h: f64, seed: u64) -> rbcflow::case::Case {
                  lattice: (dx_m: 1.0, tau: 1.0, collision: Trt), drive: (pressure_gradient_pa_m: 0.0), \
                  domain: (size_m: (1.0, 1.0)), geometry: [], stop: Time(end_s: 1.0), \
                  cells: (contact: (enabled: true, range_m: 0.5e-6, strength_n_m: 1.0e-5), \
-                 suspension: (hematocrit: {h}, reduced_area: 0.481, k_b: 3.0e-11, seed: {seed})))"
+                 suspension: (hematocrit: {h}, reduced_area: 0.481, k_b: 3.0e-11, seed: {seed}, \
+                 max_tilt_deg: {tilt:?})))"
             ),
             "suspension",
         )
@@ -611,4 +617,28 @@ fn a_suspension_that_cannot_be_packed_is_refused() {
     both.cells.as_mut().unwrap().files = files;
     let e = Scene::new(both, "suspension").unwrap_err();
     assert!(e.to_string().contains("not both"), "{e}");
+}
+
+/// Cells aligned with the flow pack denser: within 30 degrees of it, 30 % is reached where
+/// any angle jams below it, and every cell's long axis is within the tilt; a tilt outside
+/// [0, 90] degrees is refused.
+#[test]
+fn aligned_suspensions_pack_denser() {
+    assert!(Scene::new(suspension_case(0.3, 1), "any").is_err());
+    let scene = Scene::new(suspension_case_tilted(0.3, 1, 30.0), "aligned").unwrap();
+    let p = scene.suspension.as_ref().unwrap();
+    assert!(
+        (p.hematocrit - 0.3).abs() <= 0.5 * p.cell_area_m2 / p.fluid_area_m2,
+        "{p:?}"
+    );
+    for f in &scene.case.cells.as_ref().unwrap().files {
+        match f.orientation {
+            rbcflow::cells::Orientation::Degrees(a) => assert!(a.abs() <= 30.0, "{a}"),
+            other => panic!("{other:?}"),
+        }
+    }
+    for tilt in [-1.0, 91.0, f64::NAN] {
+        let e = Scene::new(suspension_case_tilted(0.1, 1, tilt), "tilt").unwrap_err();
+        assert!(e.to_string().contains("max_tilt_deg"), "{e}");
+    }
 }

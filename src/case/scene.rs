@@ -190,6 +190,12 @@ impl Scene {
                         "a case gives files of cells or a suspension, not both".into(),
                     ));
                 }
+                if !(s.max_tilt_deg >= 0.0 && s.max_tilt_deg <= 90.0) {
+                    return Err(err(
+                        "cells.suspension.max_tilt_deg",
+                        format!("must lie in [0, 90] degrees, got {}", s.max_tilt_deg),
+                    ));
+                }
                 if !(s.hematocrit > 0.0 && s.hematocrit < 1.0) {
                     return Err(err(
                         "cells.suspension.hematocrit",

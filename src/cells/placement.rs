@@ -155,7 +155,7 @@ pub fn pack(
         for _ in 0..PACKING_TRIES {
             let x = g.origin_m.0 + l * unit();
             let y = g.origin_m.1 + h * unit();
-            let degrees = 360.0 * unit();
+            let degrees = s.max_tilt_deg * (2.0 * unit() - 1.0);
             let template = oriented(&shape.nodes, Orientation::Degrees(degrees));
             // Where `place` puts a file's first cell: the same arithmetic, the same bits.
             let cx = g.origin_m.0 + (x - g.origin_m.0).rem_euclid(l);

@@ -87,6 +87,14 @@ pub struct SuspensionSpec {
     /// Seed of the positions and orientations.
     #[serde(default)]
     pub seed: u64,
+    /// The long axes lie within this many degrees of the flow (+x): 90 (the default) is any
+    /// angle; smaller values align the cells with the flow, which packs denser.
+    #[serde(default = "default_tilt")]
+    pub max_tilt_deg: f64,
+}
+
+fn default_tilt() -> f64 {
+    90.0
 }
 
 impl SuspensionSpec {
