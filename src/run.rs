@@ -12,7 +12,7 @@ use crate::io::csv::ProfileCsv;
 use crate::io::summary::{DivergenceSummary, LatticeSummary, Status, Summary, write_summary};
 use crate::io::vtk::VtkSeries;
 use crate::lattice::{Precision, Storage};
-use crate::observe::{self, Divergence, FlowField, SteadyMonitor};
+use crate::observe::{self, Divergence, SteadyMonitor};
 use crate::sim::Simulation;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io;
@@ -274,8 +274,10 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         let is_last = at == end_step;
         let is_profile = profile_steps.binary_search(&at).is_ok();
         let is_vtk = vtk_steps.binary_search(&at).is_ok();
-        let is_snapshot = snapshot_steps.binary_search(&at).is_ok()
-            || frame_every.is_some_and(|k| at.is_multiple_of(k));
+        let is_picture = snapshot_steps.binary_search(&at).is_ok();
+        let is_frame = frame_every.is_some_and(|k| at.is_multiple_of(k));
+        // A picture is drawn this step, for the snapshots, the animation or both.
+        let is_snapshot = is_picture || is_frame;
         let mut done = false;
         if is_monitor || is_last || is_profile || is_vtk || is_snapshot {
             let t = sim.time_s();
@@ -292,18 +294,15 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             if is_profile || is_vtk || is_snapshot {
                 // check() above has just computed the moments of this step.
                 let field = sim.last_flow_field();
-                if snapshot_steps.binary_search(&at).is_ok() {
-                    write_picture(&opts.out_dir, &field, sim.cells(), &title, picture_decimals)?;
-                }
-                if let Some(a) = animation
-                    .as_mut()
-                    .filter(|_| frame_every.is_some_and(|k| at.is_multiple_of(k)))
-                {
-                    a.push_png(&crate::io::png::render_snapshot(
-                        &field,
-                        sim.cells(),
-                        &title,
-                    )?)?;
+                if is_snapshot {
+                    // Drawn once, for both.
+                    let png = crate::io::png::render_snapshot(&field, sim.cells(), &title)?;
+                    if is_picture {
+                        write_picture(&opts.out_dir, field.time_s, &png, picture_decimals)?;
+                    }
+                    if let Some(a) = animation.as_mut().filter(|_| is_frame) {
+                        a.push_png(&png)?;
+                    }
                 }
                 if is_profile {
                     profiles.append(&field.profiles(&sim.scene().case.observe.stations))?;
@@ -534,15 +533,13 @@ fn picture_decimals(steps: &[u64], dt_s: f64) -> usize {
 /// `DIR/snapshots/t_<time in ms>ms.png`: speed, walls and cell outlines.
 fn write_picture(
     dir: &std::path::Path,
-    field: &FlowField,
-    cells: Option<&CellSystem>,
-    title: &str,
+    time_s: f64,
+    png: &[u8],
     decimals: usize,
 ) -> io::Result<()> {
     let sub = dir.join("snapshots");
     std::fs::create_dir_all(&sub)?;
-    let bytes = crate::io::png::render_snapshot(field, cells, title)?;
-    crate::io::atomic_write(&sub.join(picture_name(field.time_s, decimals)), &bytes)
+    crate::io::atomic_write(&sub.join(picture_name(time_s, decimals)), png)
 }
 
 /// JSON has no NaN: a value that is not finite is written as `null`.

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{blow_up_text, rbcflow, stderr, write_case};
+use common::{blow_up_text, rbcflow, shipped_text as shipped, stderr, write_case};
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -11,15 +11,11 @@ fn tmp(name: &str) -> PathBuf {
     common::fresh_tmp("cli", name)
 }
 
-fn poiseuille_text() -> String {
-    common::shipped_text("poiseuille.ron")
-}
-
 #[test]
 fn run_writes_summary_profiles_and_vtk() {
     let out = tmp("run");
     let case = common::case_path("poiseuille.ron");
-    let text = poiseuille_text().replace(
+    let text = shipped("poiseuille.ron").replace(
         "stop: SteadyState(",
         "output: (profile_times_s: [1.0e-4, 2.0e-4], vtk_times_s: [1.0e-4]),\n    stop: SteadyState(",
     );
@@ -176,27 +172,28 @@ fn bad_input_is_refused_before_anything_is_written() {
     let cases = [
         (
             "tau.ron",
-            poiseuille_text().replace("tau: 1.0", "tau: 0.5"),
+            shipped("poiseuille.ron").replace("tau: 1.0", "tau: 0.5"),
             "lattice.tau",
         ),
         (
             "unknown.ron",
-            poiseuille_text().replace("tau: 1.0,", "tau: 1.0, colour: 3,"),
+            shipped("poiseuille.ron").replace("tau: 1.0,", "tau: 1.0, colour: 3,"),
             "line",
         ),
         (
             "dx.ron",
-            poiseuille_text().replace("dx_m: 0.25e-6", "dx_m: -1.0"),
+            shipped("poiseuille.ron").replace("dx_m: 0.25e-6", "dx_m: -1.0"),
             "lattice.dx_m",
         ),
         (
             "size.ron",
-            poiseuille_text().replace("size_m: (1.0e-6, 22.0e-6)", "size_m: (1.0e-6, 22.1e-6)"),
+            shipped("poiseuille.ron")
+                .replace("size_m: (1.0e-6, 22.0e-6)", "size_m: (1.0e-6, 22.1e-6)"),
             "domain.size_m.1",
         ),
         (
             "stretch.ron",
-            poiseuille_text().replace(
+            shipped("poiseuille.ron").replace(
                 "stop: SteadyState(",
                 "monitor: (max_stretch: 0.5),\n    stop: SteadyState(",
             ),
@@ -204,17 +201,17 @@ fn bad_input_is_refused_before_anything_is_written() {
         ),
         (
             "station_comma.ron",
-            poiseuille_text().replace("name: \"parent\"", "name: \"par,ent\""),
+            shipped("poiseuille.ron").replace("name: \"parent\"", "name: \"par,ent\""),
             "observe.stations[0].name",
         ),
         (
             "station_blank.ron",
-            poiseuille_text().replace("name: \"parent\"", "name: \" parent\""),
+            shipped("poiseuille.ron").replace("name: \"parent\"", "name: \" parent\""),
             "observe.stations[0].name",
         ),
         (
             "station_twice.ron",
-            poiseuille_text().replace(
+            shipped("poiseuille.ron").replace(
                 "stations: [(name: \"parent\", x_m: 0.5e-6)]",
                 "stations: [(name: \"parent\", x_m: 0.5e-6), (name: \"parent\", x_m: 0.25e-6)]",
             ),
@@ -222,7 +219,7 @@ fn bad_input_is_refused_before_anything_is_written() {
         ),
         (
             "missing.ron",
-            poiseuille_text().replace("density_kg_m3: 1000.0,", ""),
+            shipped("poiseuille.ron").replace("density_kg_m3: 1000.0,", ""),
             "density_kg_m3",
         ),
     ];
@@ -640,21 +637,9 @@ fn a_closed_stdout_pipe_ends_the_program_quietly() {
 fn animate_writes_a_gif_and_changes_no_result() {
     let case = common::case_path("single_cell_channel.ron");
     let run = |out: &std::path::Path, extra: &[&str]| {
-        let mut args = vec![
-            "run",
-            case.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--dx",
-            "0.5e-6",
-            "--tau",
-            "1",
-            "--until",
-            "2e-4",
-        ];
+        let mut args = vec!["--dx", "0.5e-6", "--tau", "1", "--until", "2e-4"];
         args.extend_from_slice(extra);
-        rbcflow(&args)
+        common::run_case(&case, out, &args)
     };
     let (plain, anim) = (tmp("anim_plain"), tmp("anim_gif"));
     let o = run(&plain, &[]);
@@ -712,14 +697,7 @@ fn info_reports_a_packed_suspension_and_run_refuses_an_unreachable_one() {
     assert!((h - 0.15).abs() < 0.01, "{s}");
     let bad = write_case(&dir, "bad.ron", &text(0.6));
     let out = dir.join("out");
-    let o = rbcflow(&[
-        "run",
-        bad.to_str().unwrap(),
-        "--dx",
-        "0.5e-6",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = common::run_case(&bad, &out, &["--dx", "0.5e-6"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("cells.suspension") && stderr(&o).contains("largest hematocrit"),

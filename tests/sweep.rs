@@ -3,21 +3,13 @@
 
 mod common;
 
-use common::{blow_up_text, rbcflow, stderr, write_case};
+use common::{blow_up_text, rbcflow, shipped_text as shipped, stderr, write_case};
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn tmp(name: &str) -> PathBuf {
     common::fresh_tmp("sweep", name)
-}
-
-fn shipped(name: &str) -> String {
-    common::shipped_text(name)
-}
-
-fn poiseuille_text() -> String {
-    common::shipped_text("poiseuille.ron")
 }
 
 /// Every file under `dir`, relative to it, sorted.
@@ -323,7 +315,7 @@ fn short_sweep<'a>(cases: &[&'a Path], out: &'a Path) -> Vec<&'a str> {
 fn sweep_runs_cases_in_parallel_and_tabulates_them() {
     let out = tmp("sweep");
     let inputs = out.with_extension("in");
-    let text = poiseuille_text();
+    let text = shipped("poiseuille.ron");
     let a = write_case(&inputs, "a.ron", &text);
     let b = write_case(&inputs, "b.ron", &text);
     let mut args = short_sweep(&[&a, &b], &out);
@@ -424,7 +416,7 @@ fn sweep_runs_cases_in_parallel_and_tabulates_them() {
 fn a_restarted_sweep_keeps_its_diverged_points() {
     let out = tmp("sweep_diverged");
     let inputs = out.with_extension("in");
-    let ok = write_case(&inputs, "ok.ron", &poiseuille_text());
+    let ok = write_case(&inputs, "ok.ron", &shipped("poiseuille.ron"));
     let boom = write_case(&inputs, "boom.ron", &blow_up_text());
     let args = short_sweep(&[&ok, &boom], &out);
     let first = rbcflow(&args);
@@ -493,7 +485,7 @@ fn a_restarted_sweep_keeps_its_diverged_points() {
 fn a_rerun_that_fails_does_not_keep_the_earlier_result() {
     let out = tmp("sweep_rerun_fails");
     let inputs = out.with_extension("in");
-    let a = write_case(&inputs, "a.ron", &poiseuille_text());
+    let a = write_case(&inputs, "a.ron", &shipped("poiseuille.ron"));
     let args = short_sweep(&[&a], &out);
     let o = rbcflow(&args);
     assert!(o.status.success(), "{}", stderr(&o));

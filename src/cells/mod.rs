@@ -202,11 +202,6 @@ impl CellSystem {
         self.cells.iter().map(|c| &c.patch).collect()
     }
 
-    /// Whether the phases are being timed ([`CellSystem::time_phases`]).
-    pub fn timing_phases(&self) -> bool {
-        self.timing
-    }
-
     /// Start timing the phases of the step (`on`), from zero, or stop.
     pub fn time_phases(&mut self, on: bool) {
         self.timing = on;

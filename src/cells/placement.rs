@@ -101,6 +101,21 @@ fn wall_field(contact: &ContactSpec, geometry: &Geometry) -> (WallDistance, f64)
     (wall, range)
 }
 
+/// Placement's one test, for files and suspensions alike: whether a cell at `pos` clears the
+/// walls by `clearance` and every cell in `others` by the clearance (one lattice spacing at
+/// least) in the periodic box of length `l`.
+fn fits<'a>(
+    pos: &[[f64; 2]],
+    wall: &WallDistance,
+    clearance: f64,
+    dx_m: f64,
+    l: f64,
+    mut others: impl Iterator<Item = &'a [[f64; 2]]>,
+) -> bool {
+    pos.iter().all(|p| wall.at(p[0], p[1]).0 > clearance)
+        && others.all(|c| !closer_than(pos, c, clearance.max(dx_m), l))
+}
+
 /// Random tries for each cell of a suspension before the target is given up.
 const PACKING_TRIES: usize = 20_000;
 
@@ -118,7 +133,7 @@ pub struct Packed {
 /// Pack `s` into the fluid of `geometry`: the number of cells nearest the target hematocrit,
 /// each at a uniformly random centre in the box and a uniformly random angle, kept where every
 /// node clears the walls and every cell placed before as [`CellSystem::place`] would have it
-/// (so each lands where it was drawn), tried `PACKING_TRIES` (20 000) times per cell. The seed alone
+/// (the same `fits` test, so each lands where it was drawn), tried `PACKING_TRIES` (20 000) times per cell. The seed alone
 /// sets the result. Refused (with the largest hematocrit reached) when a cell finds no room.
 pub fn pack(
     s: &SuspensionSpec,
@@ -160,12 +175,14 @@ pub fn pack(
             // Where `place` puts a file's first cell: the same arithmetic, the same bits.
             let cx = g.origin_m.0 + (x - g.origin_m.0).rem_euclid(l);
             let pos: Vec<[f64; 2]> = template.iter().map(|p| [p[0] + cx, p[1] + y]).collect();
-            let wall_ok = pos.iter().all(|p| wall.at(p[0], p[1]).0 > clearance);
-            if wall_ok
-                && placed
-                    .iter()
-                    .all(|c| !closer_than(&pos, c, clearance.max(g.dx_m), l))
-            {
+            if fits(
+                &pos,
+                &wall,
+                clearance,
+                g.dx_m,
+                l,
+                placed.iter().map(|c| &c[..]),
+            ) {
                 found = Some((x, y, degrees, pos));
                 break;
             }
@@ -242,11 +259,8 @@ impl CellSystem {
                         let cy = f.y_m + dy * 1e-6;
                         let pos: Vec<[f64; 2]> =
                             template.iter().map(|p| [p[0] + cx, p[1] + cy]).collect();
-                        let wall_ok = pos.iter().all(|p| wall.at(p[0], p[1]).0 > clearance);
-                        let cells_ok = cells
-                            .iter()
-                            .all(|c| !closer_than(&pos, &c.pos, clearance.max(g.dx_m), l));
-                        if wall_ok && cells_ok {
+                        let others = cells.iter().map(|c| &c.pos[..]);
+                        if fits(&pos, &wall, clearance, g.dx_m, l, others) {
                             // From its spot: `first_x_m + k gap_m` (a file's later cells
                             // carry an earlier one's push along x), the shortest way round.
                             let nominal = f.first_x_m + k as f64 * gap;
