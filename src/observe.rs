@@ -3,6 +3,8 @@
 //!
 //! Observers read the state; they never change it.
 
+pub mod partition;
+
 use crate::case::units::Units;
 use crate::case::{FluxSpec, Station};
 use crate::geometry::{Geometry, Grid};

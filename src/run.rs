@@ -12,6 +12,7 @@ use crate::io::csv::ProfileCsv;
 use crate::io::summary::{DivergenceSummary, LatticeSummary, Status, Summary, write_summary};
 use crate::io::vtk::VtkSeries;
 use crate::lattice::{Precision, Storage};
+use crate::observe::partition::{self, PartitionAccumulator};
 use crate::observe::{self, Divergence, SteadyMonitor};
 use crate::sim::Simulation;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -75,6 +76,8 @@ enum Goal {
     Steady(f64),
     AllCellsPassed,
     AllCellsTransited,
+    /// This many passages measured after the warm-up lap ([`partition::measured_count`]).
+    MeasuredPassages(usize),
 }
 
 fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> {
@@ -96,6 +99,10 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         StopSpec::AllCellsTransited { max_time_s } => {
             (units.steps_for(max_time_s).max(1), Goal::AllCellsTransited)
         }
+        StopSpec::MeasuredPassages { count, max_time_s } => (
+            units.steps_for(max_time_s).max(1),
+            Goal::MeasuredPassages(count),
+        ),
     };
     let profile_steps = steps_at(&scene.case.output.profile_times_s, dt);
     let mut vtk_steps = steps_at(&scene.case.output.vtk_times_s, dt);
@@ -122,12 +129,17 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     let title = scene.case.name.clone();
     let cfl_section =
         observe::StraightSection::find(&scene.geometry, scene.case.observe.flux.parent_x_m);
+    let flux_spec = scene.case.observe.flux.clone();
+    let sections = partition::Sections::new(&scene.geometry, &flux_spec);
     let mut sim = Simulation::<T>::new(scene);
+    // Only a scene with cells has a partition to measure.
+    let sections = sim.cells().map(|_| sections);
     // One monitor sample at time `t`, from the moments just computed: the steady-state
-    // residual, the cells' shapes and a sample of the cell-free layer.
+    // residual, the cells' shapes, a sample of the cell-free layer and one of the partition.
     let monitor_sample = |sim: &mut Simulation<T>,
                           monitor: &mut SteadyMonitor,
                           cfl: &mut observe::CflAccumulator,
+                          part: &mut Option<PartitionAccumulator>,
                           residual: &mut Option<f64>,
                           t: f64| {
         *residual = monitor.update(sim.last_moments(), t).or(*residual);
@@ -135,9 +147,20 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         if let (Some(cells), Some(sec)) = (sim.cells(), &cfl_section) {
             cfl.sample(t, cells, sec);
         }
+        if let (Some(cells), Some(acc)) = (sim.cells(), part.as_mut()) {
+            let sc = sim.scene();
+            let q = partition::fluxes_from_moments(
+                sim.last_moments(),
+                &sc.units,
+                &sc.geometry,
+                &flux_spec,
+            );
+            acc.sample(t, q, cells);
+        }
     };
     let profiles_path = opts.out_dir.join("profiles.csv");
     let (mut profiles, mut vtk, mut cfl, mut monitor, mut residual, wall_before);
+    let mut part: Option<PartitionAccumulator>;
     let (mut last_vtk_step, mut last_profile_step);
     let source_digest: String;
     match &opts.resume {
@@ -145,6 +168,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             profiles = ProfileCsv::new(&profiles_path);
             vtk = VtkSeries::new(&opts.out_dir)?;
             cfl = observe::CflAccumulator::default();
+            part = sections.map(|s| PartitionAccumulator::new(s, vec![]));
             monitor = SteadyMonitor::default();
             residual = None;
             wall_before = 0.0;
@@ -170,6 +194,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
                 }
             }
             cfl = observe::CflAccumulator::from_samples(r.cfl_samples.clone());
+            part = sections.map(|s| PartitionAccumulator::new(s, r.partition_samples.clone()));
             monitor = SteadyMonitor::from_state(r.monitor_prev.clone());
             residual = r.residual;
             wall_before = r.wall_s;
@@ -210,6 +235,10 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
                 monitor_prev: monitor.state(),
                 residual,
                 cfl_samples: cfl.samples().to_vec(),
+                partition_samples: part
+                    .as_ref()
+                    .map(|p| p.samples().to_vec())
+                    .unwrap_or_default(),
                 wall_s: wall_before + start.elapsed().as_secs_f64(),
                 profiles_text: profiles.text().to_string(),
                 vtk_entries: vtk.entries().to_vec(),
@@ -288,7 +317,14 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
                 break;
             }
             if is_monitor {
-                monitor_sample(&mut sim, &mut monitor, &mut cfl, &mut residual, t);
+                monitor_sample(
+                    &mut sim,
+                    &mut monitor,
+                    &mut cfl,
+                    &mut part,
+                    &mut residual,
+                    t,
+                );
                 done = goal_reached(goal, residual, sim.cells()).is_some();
             }
             if is_profile || is_vtk || is_snapshot {
@@ -342,6 +378,9 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
                 c.cells.iter().filter(|c| c.first_branch.is_some()).count(),
                 c.cells.len()
             ),
+            (Goal::MeasuredPassages(n), Some(c)) => {
+                format!(" | {}/{n} passages measured", partition::measured_count(c))
+            }
             _ => residual
                 .map(|r| format!(" | change {r:.2e}/s"))
                 .unwrap_or_default(),
@@ -379,7 +418,14 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         // (A run resumed at its end takes it again, as the straight run to this end did.)
         let t = sim.time_s();
         sim.update_moments();
-        monitor_sample(&mut sim, &mut monitor, &mut cfl, &mut residual, t);
+        monitor_sample(
+            &mut sim,
+            &mut monitor,
+            &mut cfl,
+            &mut part,
+            &mut residual,
+            t,
+        );
         // A goal this sample reaches names the stop, as a monitor step's would.
         if let Some(r) = goal_reached(goal, residual, sim.cells()) {
             reason = r.into();
@@ -429,6 +475,11 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     if let Some((_, rows)) = &cells_summary {
         crate::io::cells::write_csv(&opts.out_dir.join("cells.csv"), rows)?;
     }
+    let partition =
+        (sim.cells().zip(part.as_ref())).map(|(c, acc)| partition::summarize(acc, c, time_s));
+    if let Some(c) = sim.cells() {
+        crate::io::cells::write_passages_csv(&opts.out_dir.join("passages.csv"), c)?;
+    }
     let ratios = match (&cells_summary, &fluxes) {
         (Some((cs, _)), Some(f)) => crate::io::cells::partition_ratios(f, cs),
         _ => Default::default(),
@@ -472,6 +523,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
         separation_efficiency: ratios.separation_efficiency,
         separation_efficiency_passed: ratios.separation_efficiency_passed,
         cells: cells_summary.map(|(c, _)| c),
+        partition,
         state_digest: sim.state_digest(),
         case_digest: scene.case.digest(),
         rbcflow_version: crate::VERSION.into(),
@@ -508,6 +560,9 @@ fn goal_reached(
         Goal::AllCellsTransited => cells
             .is_some_and(|c| c.cells.iter().all(|c| c.transit_s.is_some()))
             .then_some("all_cells_transited"),
+        Goal::MeasuredPassages(n) => cells
+            .is_some_and(|c| partition::measured_count(c) >= n)
+            .then_some("passages_measured"),
     }
 }
 

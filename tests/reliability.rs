@@ -87,7 +87,7 @@ fn a_run_resumed_half_way_ends_bit_identical_to_a_straight_run() {
     assert_eq!(a["state_digest"], b["state_digest"]);
     assert_eq!(a["steps"], b["steps"]);
     // The outputs continue without repeated rows: the same files as the straight run.
-    for f in ["profiles.csv", "cells.csv"] {
+    for f in ["profiles.csv", "cells.csv", "passages.csv"] {
         let x = std::fs::read_to_string(straight.join(f)).unwrap();
         let y = std::fs::read_to_string(split.join(f)).unwrap();
         assert_eq!(x, y, "{f}");
@@ -112,11 +112,12 @@ fn a_run_split_between_monitor_samples_ends_with_the_straight_runs_observables()
         "steps",
         "steady_residual_per_s",
         "cells",
+        "partition",
         "flux_m2_s",
     ] {
         assert_eq!(a[k], b[k], "{k}");
     }
-    for f in ["profiles.csv", "cells.csv"] {
+    for f in ["profiles.csv", "cells.csv", "passages.csv"] {
         let x = std::fs::read_to_string(straight.join(f)).unwrap();
         let y = std::fs::read_to_string(split.join(f)).unwrap();
         assert_eq!(x, y, "{f}");

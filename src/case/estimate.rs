@@ -21,7 +21,8 @@ impl Scene {
         let end_s = match self.case.stop {
             StopSpec::Time { end_s } => end_s,
             StopSpec::AllCellsPassed { max_time_s }
-            | StopSpec::AllCellsTransited { max_time_s } => max_time_s,
+            | StopSpec::AllCellsTransited { max_time_s }
+            | StopSpec::MeasuredPassages { max_time_s, .. } => max_time_s,
             StopSpec::SteadyState {
                 tolerance_per_s,
                 max_time_s,

@@ -130,8 +130,12 @@ impl Scene {
                 positive("stop.max_time_s", max_time_s)?;
             }
             StopSpec::AllCellsPassed { max_time_s }
-            | StopSpec::AllCellsTransited { max_time_s } => {
+            | StopSpec::AllCellsTransited { max_time_s }
+            | StopSpec::MeasuredPassages { max_time_s, .. } => {
                 positive("stop.max_time_s", max_time_s)?;
+                if let StopSpec::MeasuredPassages { count: 0, .. } = case.stop {
+                    return Err(err("stop.count", "must be at least 1".into()));
+                }
                 if case
                     .cells
                     .as_ref()
@@ -139,8 +143,8 @@ impl Scene {
                 {
                     return Err(err(
                         "stop",
-                        "AllCellsPassed and AllCellsTransited need cells (a `cells` section \
-                         with at least one file)"
+                        "AllCellsPassed, AllCellsTransited and MeasuredPassages need cells (a \
+                         `cells` section with at least one file or a suspension)"
                             .into(),
                     ));
                 }

@@ -121,6 +121,10 @@ pub enum StopSpec {
     /// Stop when every cell has travelled one box length (its transit velocity, the paper's
     /// Fig. 5, is then known), or at `max_time_s`.
     AllCellsTransited { max_time_s: f64 },
+    /// Stop once `count` passages through the branch station have been measured after the
+    /// warm-up (the first lap of every cell; [`crate::observe::partition`]), or at
+    /// `max_time_s`.
+    MeasuredPassages { count: usize, max_time_s: f64 },
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -16,6 +16,8 @@ pub struct CellState {
     pub start_centroid: [f64; 2],
     pub perimeter0_m: f64,
     pub passages_s: Vec<f64>,
+    /// The branch of each passage, `true` upper (one per `passages_s`).
+    pub passages_upper: Vec<bool>,
     /// `Some(true)` upper, `Some(false)` lower.
     pub first_branch_upper: Option<bool>,
     pub transit_s: Option<f64>,
@@ -50,6 +52,9 @@ pub struct Cell {
     pub perimeter0_m: f64,
     /// Times at which the centroid crossed the branch station (x = 70 um + k L).
     pub passages_s: Vec<f64>,
+    /// The branch each passage of `passages_s` took: the side of `split_y_m` the centroid was
+    /// on when it crossed.
+    pub passage_branches: Vec<Branch>,
     pub first_branch: Option<Branch>,
     /// Time at which the centroid had moved one box length.
     pub transit_s: Option<f64>,
@@ -83,6 +88,9 @@ impl Cell {
             start_centroid: self.start_centroid,
             perimeter0_m: self.perimeter0_m,
             passages_s: self.passages_s.clone(),
+            passages_upper: (self.passage_branches.iter())
+                .map(|&b| b == Branch::Upper)
+                .collect(),
             first_branch_upper: self.first_branch.map(|b| b == Branch::Upper),
             transit_s: self.transit_s,
             max_deformation: self.max_deformation,
@@ -105,12 +113,23 @@ impl Cell {
                 self.pos.len()
             ));
         }
+        if s.passages_upper.len() != s.passages_s.len() {
+            return Err(format!(
+                "cell {}: the checkpoint has {} passage times and {} passage branches",
+                self.id,
+                s.passages_s.len(),
+                s.passages_upper.len()
+            ));
+        }
         self.pos.clone_from(&s.pos);
         self.force.clone_from(&s.force);
         self.vel.clone_from(&s.vel);
         self.start_centroid = s.start_centroid;
         self.perimeter0_m = s.perimeter0_m;
         self.passages_s.clone_from(&s.passages_s);
+        self.passage_branches = (s.passages_upper.iter())
+            .map(|&u| if u { Branch::Upper } else { Branch::Lower })
+            .collect();
         self.first_branch = s
             .first_branch_upper
             .map(|u| if u { Branch::Upper } else { Branch::Lower });

@@ -293,15 +293,15 @@ impl CellSystem {
                 } else {
                     t_s
                 };
+                let branch = if cen[1] > station.split_y_m {
+                    Branch::Upper
+                } else {
+                    Branch::Lower
+                };
                 c.crossings = k;
                 c.passages_s.push(t);
-                if c.first_branch.is_none() {
-                    c.first_branch = Some(if cen[1] > station.split_y_m {
-                        Branch::Upper
-                    } else {
-                        Branch::Lower
-                    });
-                }
+                c.passage_branches.push(branch);
+                c.first_branch.get_or_insert(branch);
             }
             if c.transit_s.is_none() && cen[0] - c.start_centroid[0] >= l {
                 c.transit_s = Some(crossed_at(c.start_centroid[0] + l));

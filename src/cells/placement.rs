@@ -295,6 +295,7 @@ impl CellSystem {
                     force: vec![[0.0; 2]; n],
                     vel: vec![[0.0; 2]; n],
                     passages_s: vec![],
+                    passage_branches: vec![],
                     first_branch: None,
                     transit_s: None,
                     max_deformation: 0.0,

@@ -32,6 +32,11 @@ pub(crate) fn describe(scene: &Scene, est: &Estimate) -> String {
         StopSpec::AllCellsTransited { max_time_s } => {
             format!("when every cell has travelled one box length, at most t = {max_time_s:e} s")
         }
+        StopSpec::MeasuredPassages { count, max_time_s } => format!(
+            "when {count} passages through x = {:e} m have been measured after every cell's \
+             first lap, at most t = {max_time_s:e} s",
+            scene.case.observe.flux.branch_x_m
+        ),
         StopSpec::SteadyState {
             tolerance_per_s,
             max_time_s,

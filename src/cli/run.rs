@@ -228,4 +228,26 @@ pub(crate) fn print_partition(s: &rbcflow::io::summary::Summary) {
         );
     }
     eprintln!("{line}");
+    // The steady partition, once the warm-up lap is behind every cell.
+    if let Some(p) = s.partition.as_ref().filter(|p| p.window_start_s.is_some()) {
+        let f = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.3}"));
+        let ci = p
+            .fqe_upper_ci95
+            .map_or(String::new(), |[a, b]| format!(" [{a:.3}, {b:.3}]"));
+        let hd = |h: &Option<rbcflow::observe::partition::Hematocrits>| {
+            h.as_ref().map_or("-".into(), |h| {
+                format!("HD {} HT {:.3}", f(h.discharge), h.tube)
+            })
+        };
+        eprintln!(
+            "steady      {} passages measured: FQE upper {}{ci}, FQB upper {}; parent {}, \
+             upper {}, lower {}",
+            p.passages,
+            f(p.fqe_upper),
+            f(p.fqb_upper),
+            hd(&p.parent),
+            hd(&p.upper_branch),
+            hd(&p.lower_branch),
+        );
+    }
 }

@@ -54,6 +54,33 @@ pub fn rows(cells: &CellSystem) -> Vec<CellRow> {
 
 pub const CELLS_HEADER: &str = "cell_id,reduced_area,k_b_j_m,start_x_m,start_y_m,branch,first_passage_s,passages_s,transit_velocity_m_s,max_deformation,area_drift_rel,area_drift_max_rel,perimeter_change_rel,max_stretch";
 
+pub const PASSAGES_HEADER: &str = "cell_id,passage,time_s,branch,measured";
+
+/// `passages.csv`: every passage of every cell through the branch station, in time order, with
+/// the branch it took and whether it falls inside the partition's measurement window (after
+/// the last cell's warm-up lap, [`crate::observe::partition`]).
+pub fn write_passages_csv(path: &Path, cells: &CellSystem) -> io::Result<()> {
+    let t_w = crate::observe::partition::window_start_s(cells);
+    let mut rows: Vec<(f64, usize, usize, Branch)> = (cells.cells.iter())
+        .flat_map(|c| {
+            (c.passages_s.iter().zip(&c.passage_branches))
+                .enumerate()
+                .map(move |(k, (&t, &b))| (t, c.id, k + 1, b))
+        })
+        .collect();
+    rows.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut s = format!("{PASSAGES_HEADER}\n");
+    for (t, id, k, b) in rows {
+        let branch = match b {
+            Branch::Upper => "upper",
+            Branch::Lower => "lower",
+        };
+        let measured = t_w.is_some_and(|w| t > w);
+        s.push_str(&format!("{id},{k},{t:e},{branch},{measured}\n"));
+    }
+    crate::io::atomic_write(path, s.as_bytes())
+}
+
 pub fn write_csv(path: &Path, rows: &[CellRow]) -> io::Result<()> {
     let mut s = format!("{CELLS_HEADER}\n");
     let opt = |v: Option<f64>| v.map(|x| format!("{x:e}")).unwrap_or_default();

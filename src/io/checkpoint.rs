@@ -28,8 +28,8 @@ use serde::{Deserialize, Serialize};
 
 pub const MAGIC: &[u8; 8] = b"RBCFCKPT";
 /// Bump when the payload layout changes (2: `LoopState::source_digest`; 3:
-/// `CellState::max_stretch`).
-pub const FORMAT_VERSION: u32 = 3;
+/// `CellState::max_stretch`; 4: `CellState::passages_upper`, `LoopState::partition_samples`).
+pub const FORMAT_VERSION: u32 = 4;
 const HEADER: usize = 28;
 
 /// The checkpoint's file name inside a run directory.
@@ -41,6 +41,8 @@ pub struct LoopState {
     pub monitor_prev: Option<(Vec<f64>, Vec<f64>, f64)>,
     pub residual: Option<f64>,
     pub cfl_samples: Vec<(f64, f64)>,
+    /// The steady partition's samples so far ([`crate::observe::partition`]).
+    pub partition_samples: Vec<crate::observe::partition::PartitionSample>,
     /// Wall time of the run so far (summed over resumes).
     pub wall_s: f64,
     pub profiles_text: String,

@@ -27,10 +27,11 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> io::Result<()> {
 }
 
 /// The files `rbcflow run` writes at the top of its output directory.
-const RUN_FILES: [&str; 5] = [
+const RUN_FILES: [&str; 6] = [
     summary::SUMMARY_FILE,
     "profiles.csv",
     "cells.csv",
+    "passages.csv",
     checkpoint::FILE_NAME,
     animation::FILE_NAME,
 ];
@@ -153,6 +154,7 @@ mod tests {
             "profiles.csv",
             "profiles.csv.tmp",
             "cells.csv",
+            "passages.csv",
             "checkpoint.bin",
             "checkpoint.bin.tmp",
             "animation.gif",

@@ -78,6 +78,10 @@ pub struct Summary {
     pub separation_efficiency_passed: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cells: Option<CellsSummary>,
+    /// The steady partition over many passages ([`crate::observe::partition`]); runs with
+    /// cells only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub partition: Option<crate::observe::partition::PartitionSummary>,
     /// FNV-1a 64 (hex) of the bits of every population and membrane node position at the end:
     /// equal digests mean bit-identical final states.
     pub state_digest: String,

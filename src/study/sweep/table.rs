@@ -65,6 +65,20 @@ pub struct SweepRow {
     pub mean_transit_velocity_m_s: Option<f64>,
     pub cfl_thickness_m: Option<f64>,
     pub area_drift_max_rel: Option<f64>,
+    /// The steady partition (`partition` in summary.json): measured passages, FQE of the
+    /// upper branch with its 95 % interval, FQB of the upper branch, and the discharge and
+    /// tube hematocrits of the parent and of each branch.
+    pub passages: Option<u64>,
+    pub fqe_upper: Option<f64>,
+    pub fqe_upper_ci95_low: Option<f64>,
+    pub fqe_upper_ci95_high: Option<f64>,
+    pub fqb_upper: Option<f64>,
+    pub hd_parent: Option<f64>,
+    pub ht_parent: Option<f64>,
+    pub hd_upper: Option<f64>,
+    pub ht_upper: Option<f64>,
+    pub hd_lower: Option<f64>,
+    pub ht_lower: Option<f64>,
     pub state_digest: Option<String>,
     /// [`crate::SOURCE_DIGEST`] of the build that ran the point.
     pub source_digest: Option<String>,
@@ -139,6 +153,20 @@ pub fn read_row(p: &Point, dir: &Path, exit_code: Option<i32>) -> SweepRow {
         mean_transit_velocity_m_s: num(&["cells", "mean_transit_velocity_m_s"]),
         cfl_thickness_m: num(&["cells", "cfl_thickness_m"]),
         area_drift_max_rel: num(&["cells", "area_drift_max_rel"]),
+        passages: int(&["partition", "passages"])
+            .filter(|_| get(&v, &["partition", "window_start_s"]).is_some_and(|w| !w.is_null())),
+        fqe_upper: num(&["partition", "fqe_upper"]),
+        fqe_upper_ci95_low: get(&v, &["partition", "fqe_upper_ci95"])
+            .and_then(|x| x.get(0)?.as_f64()),
+        fqe_upper_ci95_high: get(&v, &["partition", "fqe_upper_ci95"])
+            .and_then(|x| x.get(1)?.as_f64()),
+        fqb_upper: num(&["partition", "fqb_upper"]),
+        hd_parent: num(&["partition", "parent", "discharge"]),
+        ht_parent: num(&["partition", "parent", "tube"]),
+        hd_upper: num(&["partition", "upper_branch", "discharge"]),
+        ht_upper: num(&["partition", "upper_branch", "tube"]),
+        hd_lower: num(&["partition", "lower_branch", "discharge"]),
+        ht_lower: num(&["partition", "lower_branch", "tube"]),
         state_digest: v
             .get("state_digest")
             .and_then(|x| x.as_str())
@@ -171,7 +199,9 @@ pub fn to_csv(rows: &[SweepRow]) -> String {
     }
     t += "status,reason,exit_code,time_s,steps,wall_s,fluid_mlups,cells,upper,lower,pending,\
           parent_flux_m2_s,flow_ratio,separation_efficiency,mean_transit_velocity_m_s,\
-          cfl_thickness_m,area_drift_max_rel,state_digest,source_digest\n";
+          cfl_thickness_m,area_drift_max_rel,passages,fqe_upper,fqe_upper_ci95_low,\
+          fqe_upper_ci95_high,fqb_upper,hd_parent,ht_parent,hd_upper,ht_upper,hd_lower,ht_lower,\
+          state_digest,source_digest\n";
     for r in rows {
         let reason = r.reason.replace(['"', ',', '\n'], ";");
         t += &format!("{},", r.case);
@@ -184,7 +214,7 @@ pub fn to_csv(rows: &[SweepRow]) -> String {
             t += &format!("{},", v.unwrap_or(""));
         }
         t += &format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.status,
             reason,
             opt(&r.exit_code),
@@ -202,6 +232,17 @@ pub fn to_csv(rows: &[SweepRow]) -> String {
             opt(&r.mean_transit_velocity_m_s),
             opt(&r.cfl_thickness_m),
             opt(&r.area_drift_max_rel),
+            opt(&r.passages),
+            opt(&r.fqe_upper),
+            opt(&r.fqe_upper_ci95_low),
+            opt(&r.fqe_upper_ci95_high),
+            opt(&r.fqb_upper),
+            opt(&r.hd_parent),
+            opt(&r.ht_parent),
+            opt(&r.hd_upper),
+            opt(&r.ht_upper),
+            opt(&r.hd_lower),
+            opt(&r.ht_lower),
             opt(&r.state_digest),
             opt(&r.source_digest),
         );
