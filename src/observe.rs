@@ -4,6 +4,7 @@
 //! Observers read the state; they never change it.
 
 pub mod partition;
+pub mod shape;
 
 use crate::case::units::Units;
 use crate::case::{FluxSpec, Station};

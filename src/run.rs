@@ -13,6 +13,7 @@ use crate::io::summary::{DivergenceSummary, LatticeSummary, Status, Summary, wri
 use crate::io::vtk::VtkSeries;
 use crate::lattice::{Precision, Storage};
 use crate::observe::partition::{self, PartitionAccumulator};
+use crate::observe::shape::ShapeAccumulator;
 use crate::observe::{self, Divergence, SteadyMonitor};
 use crate::sim::Simulation;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -132,14 +133,19 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     let flux_spec = scene.case.observe.flux.clone();
     let sections = partition::Sections::new(&scene.geometry, &flux_spec);
     let mut sim = Simulation::<T>::new(scene);
-    // Only a scene with cells has a partition to measure.
+    // Only a scene with cells has a partition to measure, and shapes to record.
     let sections = sim.cells().map(|_| sections);
+    let record_shapes = sim.cells().is_some_and(|c| {
+        (sim.scene().case.output.cell_shapes)
+            .unwrap_or(c.cells.len() <= crate::observe::shape::AUTO_MAX_CELLS)
+    });
     // One monitor sample at time `t`, from the moments just computed: the steady-state
     // residual, the cells' shapes, a sample of the cell-free layer and one of the partition.
     let monitor_sample = |sim: &mut Simulation<T>,
                           monitor: &mut SteadyMonitor,
                           cfl: &mut observe::CflAccumulator,
                           part: &mut Option<PartitionAccumulator>,
+                          shapes: &mut Option<ShapeAccumulator>,
                           residual: &mut Option<f64>,
                           t: f64| {
         *residual = monitor.update(sim.last_moments(), t).or(*residual);
@@ -157,10 +163,14 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             );
             acc.sample(t, q, cells);
         }
+        if let (Some(cells), Some(acc)) = (sim.cells(), shapes.as_mut()) {
+            acc.sample(t, cells);
+        }
     };
     let profiles_path = opts.out_dir.join("profiles.csv");
     let (mut profiles, mut vtk, mut cfl, mut monitor, mut residual, wall_before);
     let mut part: Option<PartitionAccumulator>;
+    let mut shapes: Option<ShapeAccumulator>;
     let (mut last_vtk_step, mut last_profile_step);
     let source_digest: String;
     match &opts.resume {
@@ -169,6 +179,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             vtk = VtkSeries::new(&opts.out_dir)?;
             cfl = observe::CflAccumulator::default();
             part = sections.map(|s| PartitionAccumulator::new(s, vec![]));
+            shapes = record_shapes.then(ShapeAccumulator::default);
             monitor = SteadyMonitor::default();
             residual = None;
             wall_before = 0.0;
@@ -195,6 +206,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             }
             cfl = observe::CflAccumulator::from_samples(r.cfl_samples.clone());
             part = sections.map(|s| PartitionAccumulator::new(s, r.partition_samples.clone()));
+            shapes = record_shapes.then(|| ShapeAccumulator::from_samples(r.shape_samples.clone()));
             monitor = SteadyMonitor::from_state(r.monitor_prev.clone());
             residual = r.residual;
             wall_before = r.wall_s;
@@ -236,6 +248,10 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
                 residual,
                 cfl_samples: cfl.samples().to_vec(),
                 partition_samples: part
+                    .as_ref()
+                    .map(|p| p.samples().to_vec())
+                    .unwrap_or_default(),
+                shape_samples: shapes
                     .as_ref()
                     .map(|p| p.samples().to_vec())
                     .unwrap_or_default(),
@@ -322,6 +338,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
                     &mut monitor,
                     &mut cfl,
                     &mut part,
+                    &mut shapes,
                     &mut residual,
                     t,
                 );
@@ -423,6 +440,7 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
             &mut monitor,
             &mut cfl,
             &mut part,
+            &mut shapes,
             &mut residual,
             t,
         );
@@ -474,6 +492,11 @@ fn run_with<T: Storage>(scene: Scene, opts: &RunOptions) -> io::Result<Summary> 
     });
     if let Some((_, rows)) = &cells_summary {
         crate::io::cells::write_csv(&opts.out_dir.join("cells.csv"), rows)?;
+    }
+    let mut cells_summary = cells_summary;
+    if let (Some((cs, _)), Some(acc), Some(c)) = (cells_summary.as_mut(), &shapes, sim.cells()) {
+        crate::io::atomic_write(&opts.out_dir.join("cells_shape.csv"), acc.csv().as_bytes())?;
+        cs.shape = acc.summarize(time_s, c.cells.len());
     }
     let partition =
         (sim.cells().zip(part.as_ref())).map(|(c, acc)| partition::summarize(acc, c, time_s));

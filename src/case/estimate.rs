@@ -15,8 +15,15 @@ impl Scene {
         let mu = self.case.fluid.viscosity_pa_s;
         let nu = mu / self.case.fluid.density_kg_m3;
         let g = self.case.drive.pressure_gradient_pa_m.abs();
-        // Plane Poiseuille peak in the widest cross-section: an upper bound for these scenes.
-        let u_max_m_s = g * w * w / (8.0 * mu);
+        // Plane Poiseuille peak in the widest cross-section, plus the faster moving wall (the
+        // Couette part never exceeds it): an upper bound for these scenes.
+        let walls = &self.case.walls;
+        let wall_m_s = walls
+            .top_velocity_m_s
+            .0
+            .abs()
+            .max(walls.bottom_velocity_m_s.0.abs());
+        let u_max_m_s = g * w * w / (8.0 * mu) + wall_m_s;
         let u_lat = self.units.velocity_to_lat(u_max_m_s);
         let end_s = match self.case.stop {
             StopSpec::Time { end_s } => end_s,

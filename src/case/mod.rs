@@ -27,5 +27,5 @@ pub use scene::{
 };
 pub use schema::{
     Case, DomainSpec, DriveSpec, FluidSpec, FluxSpec, LatticeSpec, MAGIC_POISEUILLE, MonitorSpec,
-    ObserveSpec, OutputSpec, Station, StopSpec, WallRule,
+    ObserveSpec, OutputSpec, Station, StopSpec, WallRule, WallsSpec,
 };

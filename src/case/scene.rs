@@ -369,6 +369,42 @@ impl Scene {
                 "has no fluid path from x = min to x = max: the flow would be blocked".into(),
             ));
         }
+        // A moving edge: tangential, finite, and where fluid meets it.
+        for (name, v, row) in [
+            (
+                "walls.top_velocity_m_s",
+                case.walls.top_velocity_m_s,
+                ny - 1,
+            ),
+            (
+                "walls.bottom_velocity_m_s",
+                case.walls.bottom_velocity_m_s,
+                0,
+            ),
+        ] {
+            if !v.0.is_finite() || !v.1.is_finite() {
+                return Err(err(name, format!("must be finite, got ({}, {})", v.0, v.1)));
+            }
+            if v.1 != 0.0 {
+                return Err(err(
+                    name,
+                    format!(
+                        "has a normal component {} m/s: a wall moves along itself only (the y \
+                         component must be 0)",
+                        v.1
+                    ),
+                ));
+            }
+            if v.0 != 0.0 && (0..nx).all(|i| geometry.solid[[row, i]]) {
+                return Err(err(
+                    name,
+                    "no fluid meets this edge of the box (the geometry leaves its row of nodes \
+                     solid), so there is no wall here to move: let the fluid reach the edge or \
+                     leave the velocity at (0, 0)"
+                        .into(),
+                ));
+            }
+        }
         let nu = case.fluid.viscosity_pa_s / case.fluid.density_kg_m3;
         let units = Units::diffusive(dx, tau, nu, case.fluid.density_kg_m3);
         let nu_lat = units::lattice_viscosity(tau);
@@ -455,18 +491,23 @@ impl Scene {
     }
 
     /// Every file's membrane constant per unit depth and its capillary numbers, at the mean
-    /// shear rate of plane Poiseuille flow across the channel at the parent flux station
-    /// ([`crate::cells::stiffness::mean_poiseuille_shear_rate`]). Empty for a case without cells.
+    /// shear rate across the channel at the parent flux station: of plane Poiseuille flow,
+    /// plus the moving walls' shear where they move
+    /// ([`crate::cells::stiffness::mean_shear_rate`]). Empty for a case without cells.
     pub fn stiffness(&self) -> Vec<crate::cells::stiffness::FileStiffness> {
-        use crate::cells::stiffness::{
-            FileStiffness, capillary_numbers, mean_poiseuille_shear_rate,
-        };
+        use crate::cells::stiffness::{FileStiffness, capillary_numbers, mean_shear_rate};
         let Some(cells) = &self.case.cells else {
             return vec![];
         };
         let mu = self.case.fluid.viscosity_pa_s;
         let width = self.geometry.width_at_m(self.case.observe.flux.parent_x_m);
-        let rate = mean_poiseuille_shear_rate(self.case.drive.pressure_gradient_pa_m, width, mu);
+        let walls = &self.case.walls;
+        let rate = mean_shear_rate(
+            self.case.drive.pressure_gradient_pa_m,
+            walls.top_velocity_m_s.0 - walls.bottom_velocity_m_s.0,
+            width,
+            mu,
+        );
         cells
             .files
             .iter()

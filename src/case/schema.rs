@@ -17,6 +17,10 @@ pub struct Case {
     pub fluid: FluidSpec,
     pub lattice: LatticeSpec,
     pub drive: DriveSpec,
+    /// Velocities of the box's two y edges (plane Couette flow); still by default, and then
+    /// left out of the case as written (so that the digests of older cases stay).
+    #[serde(default, skip_serializing_if = "WallsSpec::is_still")]
+    pub walls: WallsSpec,
     pub domain: DomainSpec,
     /// Applied in order to a box that starts all wall.
     pub geometry: Vec<Region>,
@@ -90,6 +94,26 @@ fn default_precision() -> Precision {
 pub struct DriveSpec {
     /// Body force density G = -dp/dx (Pa/m).
     pub pressure_gradient_pa_m: f64,
+}
+
+/// The tangential velocities of the box's two y edges, which are walls (m/s, `(u_x, u_y)`).
+/// Only the x component may be non-zero: a wall moves along itself. Moving-wall bounce-back
+/// (Ladd's momentum correction) carries the velocity into the fluid, with either wall rule
+/// ([`crate::lattice::bouzidi`]). Walls inside the box (the geometry's) stay still.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WallsSpec {
+    /// The edge at y = origin + size (the top of the box).
+    pub top_velocity_m_s: (f64, f64),
+    /// The edge at y = origin (the bottom of the box).
+    pub bottom_velocity_m_s: (f64, f64),
+}
+
+impl WallsSpec {
+    /// Whether neither edge moves.
+    pub fn is_still(&self) -> bool {
+        self.top_velocity_m_s == (0.0, 0.0) && self.bottom_velocity_m_s == (0.0, 0.0)
+    }
 }
 
 /// The lattice box. Periodic in x; its two y edges are walls.
@@ -219,4 +243,8 @@ pub struct OutputSpec {
     pub vtk_every_s: Option<f64>,
     /// Times at which a PNG picture goes into `snapshots/` (speed, walls, cell outlines).
     pub snapshot_times_s: Vec<f64>,
+    /// Record every cell's shape at the monitor's times (`cells_shape.csv`, summary.json's
+    /// `cells.shape`); left out, on for runs of at most
+    /// [`crate::observe::shape::AUTO_MAX_CELLS`] cells.
+    pub cell_shapes: Option<bool>,
 }

@@ -123,6 +123,26 @@ pub fn mean_poiseuille_shear_rate(
     pressure_gradient_pa_m * width_m / (4.0 * viscosity_pa_s)
 }
 
+/// The mean of |du/dy| across a channel of width `width_m` whose walls differ in velocity by
+/// `wall_du_m_s` (top minus bottom) and whose flow is driven by `pressure_gradient_pa_m`:
+/// `u = dU y/w + G y (w - y)/(2 mu)`, so `du/dy = a + b s` with `a = dU/w`, `b = G w/(2 mu)`
+/// and `s` uniform in [-1, 1]: `|a|` where `|a| >= |b|`, else `(a^2 + b^2)/(2 |b|)`. Plane
+/// Poiseuille gives [`mean_poiseuille_shear_rate`], plane Couette its shear rate `dU/w`.
+pub fn mean_shear_rate(
+    pressure_gradient_pa_m: f64,
+    wall_du_m_s: f64,
+    width_m: f64,
+    viscosity_pa_s: f64,
+) -> f64 {
+    let a = (wall_du_m_s / width_m).abs();
+    let b = (pressure_gradient_pa_m * width_m / (2.0 * viscosity_pa_s)).abs();
+    if a >= b {
+        a
+    } else {
+        (a * a + b * b) / (2.0 * b)
+    }
+}
+
 /// A bare number for [`Stiffness::PerDepth`], `Slab(energy_j: .., depth_m: ..)` for the other.
 impl Serialize for Stiffness {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
@@ -231,6 +251,26 @@ impl<'de> Visitor<'de> for SlabVisitor {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_mean_shear_rate_of_couette_poiseuille_flow() {
+        let (g, w, mu) = (1.2e6, 20e-6, 1.2e-3);
+        let p = mean_poiseuille_shear_rate(g, w, mu);
+        assert!((mean_shear_rate(g, 0.0, w, mu) - p).abs() < 1e-9 * p);
+        assert!((mean_shear_rate(0.0, 0.02, w, mu) - 1000.0).abs() < 1e-9);
+        assert!((mean_shear_rate(0.0, -0.02, w, mu) - 1000.0).abs() < 1e-9);
+        // Against a midpoint sum of |du/dy| across the channel.
+        let du = 0.02;
+        let n = 200_000;
+        let sum: f64 = (0..n)
+            .map(|k| {
+                let y = (k as f64 + 0.5) / n as f64 * w;
+                (du / w + g * (w - 2.0 * y) / (2.0 * mu)).abs()
+            })
+            .sum::<f64>()
+            / n as f64;
+        assert!((mean_shear_rate(g, du, w, mu) - sum).abs() < 1e-6 * sum);
+    }
 
     #[derive(Deserialize, Serialize, Debug, PartialEq)]
     struct Holder {

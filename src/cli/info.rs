@@ -72,9 +72,17 @@ pub(crate) fn describe(scene: &Scene, est: &Estimate) -> String {
         "drive       G = {:e} Pa/m = {:.4e} (lattice force density)\n",
         scene.case.drive.pressure_gradient_pa_m, scene.force_lat
     );
+    let walls = &scene.case.walls;
+    if !walls.is_still() {
+        s += &format!(
+            "walls       the box's top edge moves at {:e} m/s, its bottom edge at {:e} m/s (along \
+             x; moving-wall bounce-back)\n",
+            walls.top_velocity_m_s.0, walls.bottom_velocity_m_s.0
+        );
+    }
     s += &format!(
         "estimate    u_max <= {:.4} m/s = {:.3e} lattice, Mach <= {:.4}, Re <= {:.3} (plane Poiseuille \
-         in the widest cross-section: an upper bound)\n",
+         in the widest cross-section, plus the faster moving wall: an upper bound)\n",
         est.u_max_m_s, est.u_max_lat, est.mach, est.reynolds
     );
     s += &format!("stop        {stop}\n");
@@ -195,6 +203,7 @@ pub(crate) fn cmd_info(a: InfoArgs) -> ExitCode {
             "precision": scene.case.lattice.precision.name(),
             "force_lat": scene.force_lat,
             "boundary": scene.case.lattice.boundary.name(),
+            "walls": scene.case.walls,
             "stop": scene.case.stop,
             "cells": scene.cells.as_ref().map(|c| serde_json::json!({
                 "count": c.cells.len(),

@@ -142,6 +142,11 @@ pub fn summarize(
         cfl_thickness_m,
         stiffness: scene.stiffness(),
         reference: scene.case.cells.as_ref().and_then(|c| c.reference.clone()),
+        capillary_number: scene
+            .stiffness()
+            .first()
+            .map(|f| f.capillary_numbers.stretching),
+        shape: None,
     }
 }
 
@@ -192,6 +197,8 @@ mod tests {
             cfl_thickness_m: None,
             stiffness: vec![],
             reference: None,
+            capillary_number: None,
+            shape: None,
         }
     }
 

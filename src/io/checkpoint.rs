@@ -43,6 +43,8 @@ pub struct LoopState {
     pub cfl_samples: Vec<(f64, f64)>,
     /// The steady partition's samples so far ([`crate::observe::partition`]).
     pub partition_samples: Vec<crate::observe::partition::PartitionSample>,
+    /// The cells' shape series so far ([`crate::observe::shape`]).
+    pub shape_samples: Vec<crate::observe::shape::ShapeSample>,
     /// Wall time of the run so far (summed over resumes).
     pub wall_s: f64,
     pub profiles_text: String,

@@ -27,11 +27,12 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> io::Result<()> {
 }
 
 /// The files `rbcflow run` writes at the top of its output directory.
-const RUN_FILES: [&str; 6] = [
+const RUN_FILES: [&str; 7] = [
     summary::SUMMARY_FILE,
     "profiles.csv",
     "cells.csv",
     "passages.csv",
+    "cells_shape.csv",
     checkpoint::FILE_NAME,
     animation::FILE_NAME,
 ];
@@ -155,6 +156,7 @@ mod tests {
             "profiles.csv.tmp",
             "cells.csv",
             "passages.csv",
+            "cells_shape.csv",
             "checkpoint.bin",
             "checkpoint.bin.tmp",
             "animation.gif",

@@ -120,6 +120,13 @@ pub struct CellsSummary {
     /// The case's reference partition (`cells.reference`), if it gives one.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reference: Option<crate::cells::ReferencePartition>,
+    /// The first file's stretching capillary number `mu gammadot r0 / (k_l / l0)` at the
+    /// imposed shear rate (`stiffness[0].capillary_numbers.stretching`).
+    pub capillary_number: Option<f64>,
+    /// The cells' shapes over the second half of the run, when recorded
+    /// ([`crate::observe::shape`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shape: Option<crate::observe::shape::ShapeSummary>,
 }
 
 #[derive(Clone, Debug, Serialize)]

@@ -16,9 +16,16 @@
 //!
 //! The fractions come from the geometry's own description (the shapes, not the mask): each
 //! link is bisected on the region formula to 1e-12 of its length.
+//!
+//! **Moving walls** (Ladd's momentum correction, with Bouzidi's weighting for cut links): a
+//! wall moving at `u_w` adds `2 w_q rho_0 (c_q . u_w) / c_s^2` to the population that
+//! arrives along q, times `1/(2 delta)` where `delta > 1/2` ([`moving_wall_shift`]). At
+//! `delta = 1/2` this is Ladd's half-way rule. On a straight wall moving along itself the
+//! shifts of a node's links cancel in pairs (`c_q . u_w` is odd in `c_x`), so mass stays exact
+//! with half-way walls.
 
 use super::plan::StreamPlan;
-use super::stencil::{CX, CY, OPP, Q};
+use super::stencil::{CS2, CX, CY, OPP, Q, W};
 use crate::geometry::{Grid, Region, is_fluid};
 
 /// Fractions at or this close to 1/2 are taken as exactly 1/2 (half-way bounce-back), so a
@@ -79,6 +86,57 @@ pub fn link_fractions(plan: &StreamPlan, grid: &Grid, regions: &[Region]) -> Vec
         .collect()
 }
 
+/// What a wall moving at `u_w_lat` (lattice units) adds to the population arriving along `q`
+/// across a link cut at fraction `delta`: `2 w_q (c_q . u_w) / c_s^2`, over `2 delta` where
+/// `delta > 1/2`. The reference density is 1 (the lattice's), so the shift is linear in
+/// `u_w`.
+#[inline]
+pub fn moving_wall_shift(delta: f64, q: usize, u_w_lat: [f64; 2]) -> f64 {
+    let cu = CX[q] as f64 * u_w_lat[0] + CY[q] as f64 * u_w_lat[1];
+    let ladd = 2.0 * W[q] * cu / CS2;
+    if delta > 0.5 {
+        ladd / (2.0 * delta)
+    } else {
+        ladd
+    }
+}
+
+/// For every edge node of `plan` (row by row) and every pull direction `q` it bounces back,
+/// the velocity (lattice units) of the wall its link along `opp(q)` crosses: `top` for links
+/// that leave the box through its top edge, `bottom` through its bottom edge, at rest for the
+/// geometry's walls inside the box.
+pub fn edge_velocities(
+    plan: &StreamPlan,
+    top: [f64; 2],
+    bottom: [f64; 2],
+) -> Vec<Vec<[[f64; 2]; Q]>> {
+    let ny = plan.rows.len() as isize;
+    plan.rows
+        .iter()
+        .enumerate()
+        .map(|(j, row)| {
+            row.edge
+                .iter()
+                .map(|e| {
+                    let mut u = [[0.0; 2]; Q];
+                    for (q, uq) in u.iter_mut().enumerate().skip(1) {
+                        if e.walls & (1 << q) == 0 {
+                            continue;
+                        }
+                        let to = j as isize + CY[OPP[q]] as isize;
+                        if to >= ny {
+                            *uq = top;
+                        } else if to < 0 {
+                            *uq = bottom;
+                        }
+                    }
+                    u
+                })
+                .collect()
+        })
+        .collect()
+}
+
 /// The population arriving along `q` at a node with wall fraction `delta` on the link along
 /// `p = opp(q)`: `own_p = f*_p(x)`, `own_q = f*_q(x)`, `behind_p = f*_p(x - c_p)` (`None`
 /// where `x - c_p` is solid).
@@ -101,6 +159,23 @@ pub fn incoming(delta: f64, own_p: f64, own_q: f64, behind_p: Option<f64>) -> f6
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_moving_wall_shift_is_ladds_weighted_by_bouzidi() {
+        let u = [0.01, 0.0];
+        // Direction 5 is (1, 1), weight 1/36: 6 w (c . u) at half-way and closer.
+        let ladd = 6.0 / 36.0 * 0.01;
+        assert!((moving_wall_shift(0.5, 5, u) - ladd).abs() < 1e-18);
+        assert_eq!(moving_wall_shift(0.3, 5, u), moving_wall_shift(0.5, 5, u));
+        assert!((moving_wall_shift(0.8, 5, u) - ladd / 1.6).abs() < 1e-18);
+        // The three links into a node below a top wall moving along x: their shifts cancel.
+        let total: f64 = [4, 7, 8]
+            .iter()
+            .map(|&q| moving_wall_shift(0.5, q, u))
+            .sum();
+        assert_eq!(total, 0.0);
+        assert_eq!(moving_wall_shift(0.5, 4, u), 0.0);
+    }
     use crate::geometry::{Geometry, Shape};
 
     #[test]

@@ -68,12 +68,30 @@ impl<T: Storage> Simulation<T> {
             scene.grid().ny,
         );
         let mut fluid = Fluid::<T>::at_rest(plan);
-        if scene.case.lattice.boundary == crate::case::WallRule::Bouzidi {
-            fluid.set_link_fractions(crate::lattice::bouzidi::link_fractions(
+        let fractions =
+            (scene.case.lattice.boundary == crate::case::WallRule::Bouzidi).then(|| {
+                crate::lattice::bouzidi::link_fractions(
+                    fluid.plan(),
+                    &scene.geometry.grid,
+                    &scene.case.geometry,
+                )
+            });
+        let walls = &scene.case.walls;
+        let velocities = (!walls.is_still()).then(|| {
+            let lat = |v: (f64, f64)| {
+                [
+                    scene.units.velocity_to_lat(v.0),
+                    scene.units.velocity_to_lat(v.1),
+                ]
+            };
+            crate::lattice::bouzidi::edge_velocities(
                 fluid.plan(),
-                &scene.geometry.grid,
-                &scene.case.geometry,
-            ));
+                lat(walls.top_velocity_m_s),
+                lat(walls.bottom_velocity_m_s),
+            )
+        });
+        if fractions.is_some() || velocities.is_some() {
+            fluid.set_wall_links(fractions, velocities);
         }
         let force = UniformForce {
             fx: scene.force_lat,

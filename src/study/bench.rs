@@ -73,6 +73,7 @@ fn base_case(name: &str, dx_m: f64, size_m: (f64, f64), geometry: Vec<Region>) -
         drive: DriveSpec {
             pressure_gradient_pa_m: 1.2e6,
         },
+        walls: Default::default(),
         domain: DomainSpec {
             origin_m: (0.0, 0.0),
             size_m,

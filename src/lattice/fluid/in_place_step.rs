@@ -43,6 +43,8 @@ pub(super) struct InPlaceStep<'a, T> {
     now: &'a [(usize, usize, Option<usize>)],
     next: &'a [(usize, usize, Option<usize>)],
     delta: &'a [f64],
+    /// Per link, the moving wall's shift ([`WallLinks::shift`]).
+    shift: &'a [f64],
     /// Per row, the range of its interpolated links.
     links: &'a [std::ops::Range<usize>],
 }
@@ -92,7 +94,8 @@ impl<T: Storage> InPlaceStep<'_, T> {
                 let own_q = kept.add(k).read().to_f64();
                 let behind = behind.map(|b| p.add(b).read().to_f64());
                 let v =
-                    bouzidi::incoming(self.delta[k], p.add(own_p).read().to_f64(), own_q, behind);
+                    bouzidi::incoming(self.delta[k], p.add(own_p).read().to_f64(), own_q, behind)
+                        + self.shift[k];
                 p.add(own_p).write(T::from_f64(v));
             }
         }
@@ -165,7 +168,11 @@ impl<T: Storage> Fluid<T> {
         let a = RowWriter(self.src.as_mut_ptr());
         let kept = RowWriter(self.links.kept.as_mut_ptr());
         let WallLinks {
-            delta, at, rows, ..
+            delta,
+            shift,
+            at,
+            rows,
+            ..
         } = &self.links;
         let steps = InPlaceSteps {
             start,
@@ -180,6 +187,7 @@ impl<T: Storage> Fluid<T> {
                 now: &at[layout_slot(Some(start))],
                 next: &at[layout_slot(Some(start.after(1)))],
                 delta,
+                shift,
                 links: rows,
             },
         };

@@ -1,5 +1,6 @@
-//! The interpolated (Bouzidi) wall links: their fractions and the storage indices of the
-//! populations each needs in every layout, and the pass that writes their incoming
+//! The wall links that need more than half-way bounce-back: interpolated (Bouzidi) links and
+//! links on a moving wall. Their fractions, their moving-wall shifts, the storage indices of
+//! the populations each needs in every layout, and the pass that writes their incoming
 //! populations before a two-grid step.
 
 use super::Fluid;
@@ -17,6 +18,9 @@ use rayon::prelude::*;
 #[derive(Clone, Debug)]
 pub(super) struct WallLinks<T> {
     pub(super) delta: Vec<f64>,
+    /// Per link, what the wall's motion adds to the incoming population
+    /// ([`bouzidi::moving_wall_shift`]); 0 on a wall at rest.
+    pub(super) shift: Vec<f64>,
     /// Per layout (two grids, in place swapped, in place pushed; [`layout_slot`]), per link:
     /// the storage indices of `f*_p(x)`, `f*_q(x)` and `f*_p(x - c_p)`, the last `None` where
     /// `x - c_p` is solid.
@@ -38,6 +42,7 @@ impl<T> Default for WallLinks<T> {
     fn default() -> Self {
         WallLinks {
             delta: Vec::new(),
+            shift: Vec::new(),
             at: Default::default(),
             rows: Vec::new(),
             kept: Vec::new(),
@@ -79,10 +84,11 @@ impl<T: Storage> Fluid<T> {
         let min_len = 256;
         at.par_iter()
             .zip(&links.delta)
+            .zip(&links.shift)
             .with_min_len(min_len)
-            .map(|(&(own_p, own_q, behind), &d)| {
+            .map(|((&(own_p, own_q, behind), &d), &shift)| {
                 let behind = behind.map(|b| read[b].to_f64());
-                bouzidi::incoming(d, read[own_p].to_f64(), read[own_q].to_f64(), behind)
+                bouzidi::incoming(d, read[own_p].to_f64(), read[own_q].to_f64(), behind) + shift
             })
             .collect_into_vec(&mut links.values);
         for (&(own_p, _, _), &v) in at.iter().zip(&links.values) {
@@ -94,17 +100,42 @@ impl<T: Storage> Fluid<T> {
     /// node of the plan, row by row ([`crate::lattice::bouzidi::link_fractions`]), with either
     /// streaming scheme. Links with fraction 1/2 stay half-way.
     pub fn set_link_fractions(&mut self, fractions: Vec<Vec<[f64; Q]>>) {
-        assert_eq!(fractions.len(), self.plan.rows.len(), "one list per row");
+        self.set_wall_links(Some(fractions), None);
+    }
+
+    /// The wall links: interpolated where `fractions` (as [`Fluid::set_link_fractions`]) says
+    /// the wall does not lie half-way, and moving where `velocities` (lattice units, one array
+    /// per edge node, [`crate::lattice::bouzidi::edge_velocities`]) gives a wall velocity.
+    /// Without either, every link is half-way at rest, as with no call.
+    pub fn set_wall_links(
+        &mut self,
+        fractions: Option<Vec<Vec<[f64; Q]>>>,
+        velocities: Option<Vec<Vec<[[f64; 2]; Q]>>>,
+    ) {
+        let rows = self.plan.rows.len();
         let nx = self.plan.nx;
         let mut links = WallLinks::default();
-        for (j, (f, r)) in fractions.iter().zip(&self.plan.rows).enumerate() {
-            assert_eq!(f.len(), r.edge.len(), "one entry per edge node");
+        for (j, r) in self.plan.rows.iter().enumerate() {
+            let f = fractions.as_ref().map(|f| {
+                assert_eq!(f.len(), rows, "one list per row");
+                assert_eq!(f[j].len(), r.edge.len(), "one entry per edge node");
+                &f[j]
+            });
+            let v = velocities.as_ref().map(|v| {
+                assert_eq!(v.len(), rows, "one list per row");
+                assert_eq!(v[j].len(), r.edge.len(), "one entry per edge node");
+                &v[j]
+            });
             let first = links.delta.len();
-            for (e, d) in r.edge.iter().zip(f) {
+            for (k, e) in r.edge.iter().enumerate() {
                 let (i, walls) = (e.i as usize, e.walls);
-                for q in (1..Q).filter(|&q| walls & (1 << q) != 0 && d[q] != 0.5) {
+                let d = f.map_or([0.5; Q], |f| f[k]);
+                let u = v.map_or([[0.0; 2]; Q], |v| v[k]);
+                let moving = |q: usize| u[q] != [0.0, 0.0];
+                for q in (1..Q).filter(|&q| walls & (1 << q) != 0 && (d[q] != 0.5 || moving(q))) {
                     let p = OPP[q];
                     links.delta.push(d[q]);
+                    links.shift.push(bouzidi::moving_wall_shift(d[q], q, u[q]));
                     let layouts = [None, Some(Layout::Swapped), Some(Layout::Pushed)];
                     for (at, layout) in links.at.iter_mut().zip(layouts) {
                         // x - c_p, fluid where bit p is clear; its own bit q is clear, as x
