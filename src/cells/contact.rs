@@ -166,10 +166,65 @@ pub(crate) fn boxes_within(a: [f64; 4], b: [f64; 4], r: f64, l: f64) -> Option<f
     (!apart).then_some(shift)
 }
 
-/// A worker's scratch for one cell's contact forces: the points of the other cell near it.
+/// A membrane's contact points ([`sample_membrane`]) and the bounding boxes of their runs of
+/// [`CHUNK`] consecutive points (the last run may be shorter): the search skips runs whose
+/// boxes are out of range before it looks at their points.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub(crate) struct MembraneSamples {
+    pub points: Vec<Sample>,
+    /// `[x_min, y_min, x_max, y_max]` of points `k * CHUNK .. (k + 1) * CHUNK`.
+    pub chunks: Vec<[f64; 4]>,
+}
+
+/// Points per run in [`MembraneSamples::chunks`].
+pub(crate) const CHUNK: usize = 8;
+
+impl MembraneSamples {
+    /// Sample the closed membrane `pos` (rest spring length `l0`) and box the runs.
+    pub(crate) fn fill(&mut self, pos: &[[f64; 2]], l0: f64) {
+        sample_membrane(pos, l0, &mut self.points);
+        self.chunks.clear();
+        self.chunks.extend(self.points.chunks(CHUNK).map(|run| {
+            let mut b = [
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            ];
+            for q in run {
+                b[0] = b[0].min(q.p[0]);
+                b[1] = b[1].min(q.p[1]);
+                b[2] = b[2].max(q.p[0]);
+                b[3] = b[3].max(q.p[1]);
+            }
+            b
+        }));
+    }
+
+    /// The points of run `k`.
+    #[inline]
+    fn run(&self, k: usize) -> &[Sample] {
+        let end = ((k + 1) * CHUNK).min(self.points.len());
+        &self.points[k * CHUNK..end]
+    }
+}
+
+/// Whether box `a`, shifted by `shift` in x, is surely `r` or more apart from box `b` along
+/// either axis, so that no pair of their points is within `r`: every difference is taken as
+/// the pair's own (`fl(fl(x_a + shift) - x_b)`, which rounding keeps monotone in both
+/// points), so a pair this skips would have its computed `dx` or `dy` at least `r` in size,
+/// and `pair_push` gives it nothing.
+#[inline(always)]
+fn apart(a: &[f64; 4], shift: f64, b: &[f64; 4], r: f64) -> bool {
+    (a[0] + shift) - b[2] >= r || b[0] - (a[2] + shift) >= r || a[1] - b[3] >= r || b[1] - a[3] >= r
+}
+
+/// A worker's scratch for one cell's contact forces: the runs of the other cell near this
+/// cell's box, and those near one run of this cell.
 #[derive(Default)]
 pub(crate) struct ContactScratch {
-    other: Vec<Sample>,
+    near_me: Vec<usize>,
+    near_run: Vec<usize>,
 }
 
 /// What the contact forces of one cell read: every cell's bounding box and membrane points
@@ -179,8 +234,9 @@ pub(crate) struct Contact<'a> {
     pub wall: &'a WallDistance,
     pub box_length_m: f64,
     pub boxes: &'a [[f64; 4]],
-    /// Every cell's points ([`sample_membrane`]); they lie inside its nodes' box.
-    pub samples: &'a [Vec<Sample>],
+    /// Every cell's points and their runs' boxes ([`MembraneSamples`]); they lie inside its
+    /// nodes' box.
+    pub samples: &'a [MembraneSamples],
 }
 
 impl Contact<'_> {
@@ -202,18 +258,24 @@ impl Contact<'_> {
         let me = boxes[ci];
         let mine = &self.samples[ci];
         // A cell whose bounding box lies in blocks of the lattice with no point in range of
-        // the walls feels none (most cells, away from the walls). Otherwise every point is
-        // looked up; where it is surely out of range, `at_if_closer` reads one flag.
+        // the walls feels none (most cells, away from the walls), and so does a run of its
+        // points whose box does. Otherwise every point is looked up; where it is surely out
+        // of range, `at_if_closer` reads one flag.
         // (Skipping a whole cell by the distance at its centre cannot work here: the distance
         // field saturates a few spacings beyond the range, short of any cell's radius plus
         // the range.)
         if wall.any_near_in(me) {
-            for a in mine {
-                let Some((d, n)) = wall.at_if_closer(a.p[0], a.p[1]) else {
-                    continue; // at least rc from the walls: no force
-                };
-                if let Some(push) = wall_push(contact, d, n) {
-                    hand_out(out, a, [a.w * push[0], a.w * push[1]]);
+            for (k, rb) in mine.chunks.iter().enumerate() {
+                if !wall.any_near_in(*rb) {
+                    continue;
+                }
+                for a in mine.run(k) {
+                    let Some((d, n)) = wall.at_if_closer(a.p[0], a.p[1]) else {
+                        continue; // at least rc from the walls: no force
+                    };
+                    if let Some(push) = wall_push(contact, d, n) {
+                        hand_out(out, a, [a.w * push[0], a.w * push[1]]);
+                    }
                 }
             }
         }
@@ -224,43 +286,58 @@ impl Contact<'_> {
             let Some(shift) = boxes_within(me, ob, rc, l) else {
                 continue;
             };
+            let theirs = &self.samples[oj];
             // When both cells and the range fit in half the box, the image `shift` that brings
             // the boxes together is every in-range pair's minimal image, and no per-pair wrap
             // is needed.
             let one_image = (me[2] - me[0]) + (ob[2] - ob[0]) + 2.0 * rc < 0.5 * l;
-            if one_image {
-                // Only the other cell's points near this cell's box (its image) can push any
-                // of its points; kept in order, so each point sums the same pushes in the same
-                // order. (A margin of two ranges leaves rounding no say.)
-                let m = 2.0 * rc;
-                s.other.clear();
-                s.other.extend(self.samples[oj].iter().filter(|q| {
-                    q.p[1] >= me[1] - m
-                        && q.p[1] <= me[3] + m
-                        && q.p[0] >= me[0] + shift - m
-                        && q.p[0] <= me[2] + shift + m
-                }));
+            if !one_image {
+                for a in &mine.points {
+                    for b in &theirs.points {
+                        let dx = wrap_dx(a.p[0] - b.p[0], l);
+                        if let Some(push) = pair_push(contact, dx, a.p[1] - b.p[1]) {
+                            let w = a.w * b.w;
+                            hand_out(out, a, [w * push[0], w * push[1]]);
+                        }
+                    }
+                }
+                continue;
             }
-            let other = if one_image {
-                &s.other[..]
-            } else {
-                &self.samples[oj][..]
-            };
-            for a in mine {
-                // Only points within range of the other cell's box can feel it.
-                let (px, py) = (a.p[0] + shift, a.p[1]);
-                if px < ob[0] - rc || px > ob[2] + rc || py < ob[1] - rc || py > ob[3] + rc {
+            // The other cell's runs near this cell's box (its image), then for each run of
+            // this cell those near it, then for each point those near it: only pairs that
+            // cannot push are skipped ([`apart`]), and each point meets the other cell's
+            // points in their order, so each point sums the same pushes in the same order.
+            s.near_me.clear();
+            s.near_me.extend(
+                (theirs.chunks.iter().enumerate())
+                    .filter(|(_, cb)| !apart(&me, shift, cb, rc))
+                    .map(|(k, _)| k),
+            );
+            if s.near_me.is_empty() {
+                continue;
+            }
+            for (ka, ab) in mine.chunks.iter().enumerate() {
+                s.near_run.clear();
+                s.near_run.extend(
+                    (s.near_me.iter().copied())
+                        .filter(|&k| !apart(ab, shift, &theirs.chunks[k], rc)),
+                );
+                if s.near_run.is_empty() {
                     continue;
                 }
-                for b in other {
-                    let dx = if one_image {
-                        px - b.p[0]
-                    } else {
-                        wrap_dx(a.p[0] - b.p[0], l)
-                    };
-                    if let Some(push) = pair_push(contact, dx, py - b.p[1]) {
-                        let w = a.w * b.w;
-                        hand_out(out, a, [w * push[0], w * push[1]]);
+                for a in mine.run(ka) {
+                    let (px, py) = (a.p[0] + shift, a.p[1]);
+                    let pb = [a.p[0], py, a.p[0], py];
+                    for &kb in &s.near_run {
+                        if apart(&pb, shift, &theirs.chunks[kb], rc) {
+                            continue;
+                        }
+                        for b in theirs.run(kb) {
+                            if let Some(push) = pair_push(contact, px - b.p[0], py - b.p[1]) {
+                                let w = a.w * b.w;
+                                hand_out(out, a, [w * push[0], w * push[1]]);
+                            }
+                        }
                     }
                 }
             }

@@ -35,9 +35,7 @@ pub use timing::IbPhases;
 use timing::timed;
 
 pub use crate::cells::contact::ContactSpec;
-use crate::cells::contact::{
-    Contact, ContactScratch, Sample, boxes_within, sample_membrane, wrap_dx,
-};
+use crate::cells::contact::{Contact, ContactScratch, MembraneSamples, boxes_within, wrap_dx};
 use crate::geometry::WallDistance;
 use ib::Kernel;
 
@@ -76,7 +74,7 @@ pub struct CellSystem {
     /// Every cell's bounding box and the points where contact samples its membrane
     /// ([`crate::cells::contact::sample_membrane`]), for contact (scratch, reused every step).
     boxes: Vec<[f64; 4]>,
-    samples: Vec<Vec<Sample>>,
+    samples: Vec<MembraneSamples>,
     /// Whether `boxes` and `samples` match the cells' positions: the move writes them, in
     /// parallel, so that the next spread needs no serial pass.
     snapshot_fresh: bool,
@@ -115,8 +113,8 @@ impl CellSystem {
             // Left by the move; positions changed since then without `positions_changed` would
             // make contact read stale points.
             debug_assert!(self.cells.iter().zip(&self.samples).all(|(c, s)| {
-                let mut again = Vec::new();
-                sample_membrane(&c.pos, c.params.l0_m, &mut again);
+                let mut again = MembraneSamples::default();
+                again.fill(&c.pos, c.params.l0_m);
                 again == *s
             }));
             return;
@@ -126,7 +124,7 @@ impl CellSystem {
             &mut self.samples,
             &mut self.boxes,
         )) {
-            sample_membrane(&c.pos, c.params.l0_m, s);
+            s.fill(&c.pos, c.params.l0_m);
             *b = bbox(&c.pos);
         }
     }
@@ -263,7 +261,7 @@ impl CellSystem {
                 p[1] += dt_s * v[1];
             }
             if let Some((samples, b)) = slot {
-                sample_membrane(&c.pos, c.params.l0_m, samples);
+                samples.fill(&c.pos, c.params.l0_m);
                 *b = bbox(&c.pos);
             }
             let before = c.centroid_m;
@@ -448,10 +446,10 @@ const PARALLEL_NODES: usize = 2048;
 /// cell order, for the caller to fill.
 fn snapshot_slots<'a>(
     cells: usize,
-    samples: &'a mut Vec<Vec<Sample>>,
+    samples: &'a mut Vec<MembraneSamples>,
     boxes: &'a mut Vec<[f64; 4]>,
-) -> Vec<(&'a mut Vec<Sample>, &'a mut [f64; 4])> {
-    samples.resize_with(cells, Vec::new);
+) -> Vec<(&'a mut MembraneSamples, &'a mut [f64; 4])> {
+    samples.resize_with(cells, Default::default);
     boxes.resize(cells, [0.0; 4]);
     samples.iter_mut().zip(boxes.iter_mut()).collect()
 }
@@ -619,8 +617,8 @@ mod tests {
         let (ux, uy) = (vec![1e-3; n], vec![-2e-4; n]);
         let matches = |sys: &CellSystem| {
             sys.cells.iter().enumerate().all(|(k, c)| {
-                let mut want = Vec::new();
-                sample_membrane(&c.pos, c.params.l0_m, &mut want);
+                let mut want = MembraneSamples::default();
+                want.fill(&c.pos, c.params.l0_m);
                 sys.samples[k] == want && sys.boxes[k] == bbox(&c.pos)
             })
         };
