@@ -28,6 +28,7 @@
 //! sampled at its nodes alone, with weights `L / l0`: at rest, the node-node law.
 
 use crate::geometry::WallDistance;
+use crate::lattice::simd::{Simd, dispatch};
 use serde::{Deserialize, Serialize};
 
 /// Contact repulsion (see the module docs).
@@ -73,7 +74,18 @@ pub(crate) struct Sample {
 
 /// The contact points of a closed membrane `pos` whose rest spring length is `l0` (see the
 /// module docs), edge after edge, into `out`.
+#[inline(always)]
 pub(crate) fn sample_membrane(pos: &[[f64; 2]], l0: f64, out: &mut Vec<Sample>) {
+    out.clear();
+    if sample_at_nodes(pos, l0, out) {
+        return;
+    }
+    sample_edges(pos, l0, out);
+}
+
+/// [`sample_membrane`], edge by edge, whatever the edges' lengths.
+#[inline(always)]
+fn sample_edges(pos: &[[f64; 2]], l0: f64, out: &mut Vec<Sample>) {
     out.clear();
     let n = pos.len();
     for (i, a) in pos.iter().enumerate() {
@@ -97,6 +109,51 @@ pub(crate) fn sample_membrane(pos: &[[f64; 2]], l0: f64, out: &mut Vec<Sample>) 
             });
         }
     }
+}
+
+/// [`sample_membrane`] of a membrane none of whose edges is longer than `SPACING_IN_L0 * l0`
+/// (nearly every membrane, every step): one point per node, the same numbers the general
+/// loop gives an edge with `m = 1` (`t = 0`, `w = len / (1 l0)`), computed in blocks whose
+/// lengths and weights run as unit-stride loops over arrays (which the compiler
+/// vectorises). Returns false, with `out` partly written, if an edge is longer (or NaN).
+#[inline(always)]
+fn sample_at_nodes(pos: &[[f64; 2]], l0: f64, out: &mut Vec<Sample>) -> bool {
+    const B: usize = 64;
+    let n = pos.len();
+    let lim = SPACING_IN_L0 * l0;
+    out.reserve(n);
+    let mut start = 0;
+    while start < n {
+        let k = (n - start).min(B);
+        let (mut ex, mut ey, mut w) = ([0.0f64; B], [0.0f64; B], [0.0f64; B]);
+        let mut short = true;
+        for i in 0..k {
+            let j = start + i + 1;
+            let b = if j == n { pos[0] } else { pos[j] };
+            let a = pos[start + i];
+            ex[i] = b[0] - a[0];
+            ey[i] = b[1] - a[1];
+        }
+        for i in 0..k {
+            let len = (ex[i] * ex[i] + ey[i] * ey[i]).sqrt();
+            short &= len <= lim;
+            w[i] = len / (1.0 * l0);
+        }
+        if !short {
+            return false;
+        }
+        out.extend((0..k).map(|i| {
+            let a = pos[start + i];
+            Sample {
+                p: [a[0] + 0.0 * ex[i], a[1] + 0.0 * ey[i]],
+                w: w[i],
+                node: start + i,
+                t: 0.0,
+            }
+        }));
+        start += k;
+    }
+    true
 }
 
 /// The force `f` on point `a` of a membrane of `out.len()` nodes, handed to its edge's nodes.
@@ -176,12 +233,24 @@ pub(crate) struct MembraneSamples {
     pub chunks: Vec<[f64; 4]>,
 }
 
+dispatch!(
+    /// [`MembraneSamples::fill`] compiled for the instruction set `simd`.
+    fn fill_simd<>(s: &mut MembraneSamples, pos: &[[f64; 2]], l0: f64) => MembraneSamples::fill_body
+);
+
 /// Points per run in [`MembraneSamples::chunks`].
 pub(crate) const CHUNK: usize = 8;
 
 impl MembraneSamples {
-    /// Sample the closed membrane `pos` (rest spring length `l0`) and box the runs.
+    /// Sample the closed membrane `pos` (rest spring length `l0`) and box the runs, compiled
+    /// for the widest instruction set this CPU runs ([`Simd::active`]; every level gives the
+    /// same bits).
     pub(crate) fn fill(&mut self, pos: &[[f64; 2]], l0: f64) {
+        fill_simd(Simd::active(), self, pos, l0)
+    }
+
+    #[inline(always)]
+    fn fill_body(&mut self, pos: &[[f64; 2]], l0: f64) {
         sample_membrane(pos, l0, &mut self.points);
         self.chunks.clear();
         self.chunks.extend(self.points.chunks(CHUNK).map(|run| {
@@ -401,6 +470,31 @@ mod tests {
             MAX_POINTS_PER_EDGE
         );
         assert_eq!(s.iter().filter(|p| p.node == 30).count(), 1);
+    }
+
+    /// The per-node fast path gives the general loop's points to the bit, on membranes of
+    /// more nodes than one of its blocks, and leaves stretched ones to the general loop.
+    #[test]
+    fn sampling_at_the_nodes_equals_the_edge_loop() {
+        for n in [3, 64, 76, 150] {
+            let mut pos = ring(n, 2.8e-6, [31.7e-6, -4.1e-6]);
+            let l0 = 2.0 * 2.8e-6 * (std::f64::consts::PI / n as f64).sin();
+            for (k, p) in pos.iter_mut().enumerate() {
+                p[0] += 0.01 * l0 * ((k * 7919) % 13) as f64;
+                p[1] -= 0.01 * l0 * ((k * 104729) % 11) as f64;
+            }
+            let (mut fast, mut general) = (Vec::new(), Vec::new());
+            assert!(sample_at_nodes(&pos, l0, &mut fast));
+            sample_edges(&pos, l0, &mut general);
+            assert_eq!(fast.len(), general.len());
+            for (a, b) in fast.iter().zip(&general) {
+                assert_eq!((a.node, a.t.to_bits()), (b.node, b.t.to_bits()));
+                assert_eq!(a.w.to_bits(), b.w.to_bits());
+                assert_eq!(a.p.map(f64::to_bits), b.p.map(f64::to_bits));
+            }
+            pos[n / 2][0] += 2.0 * l0;
+            assert!(!sample_at_nodes(&pos, l0, &mut fast));
+        }
     }
 
     /// A node of one membrane that sits 0.1 um above the middle of another's spring stretched
