@@ -150,22 +150,30 @@ pub fn add_patches<T: Sync>(
                 rx.fill(0.0);
                 ry.fill(0.0);
             }
-            *d = add_row(j, owners.iter().map(&patch), rx, ry);
+            let patches: Vec<&Patch> = owners.iter().map(&patch).collect();
+            *d = add_row(j, &patches, rx, ry);
         });
 }
 
 /// Add row `j` of every patch in `patches`, in order, onto `rx`, `ry` (one lattice row);
-/// whether any patch covers the row.
+/// whether any patch covers the row. Compiled for the widest instruction set this CPU runs
+/// ([`Simd::active`]; every level gives the same bits).
 #[inline]
-pub(super) fn add_row<'p>(
-    j: usize,
-    patches: impl Iterator<Item = &'p Patch>,
-    rx: &mut [f64],
-    ry: &mut [f64],
-) -> bool {
+pub(super) fn add_row(j: usize, patches: &[&Patch], rx: &mut [f64], ry: &mut [f64]) -> bool {
+    add_row_simd(Simd::active(), j, patches, rx, ry)
+}
+
+dispatch!(
+    /// [`add_row`] compiled for the instruction set `simd`.
+    fn add_row_simd<>(j: usize, patches: &[&Patch], rx: &mut [f64], ry: &mut [f64]) -> bool
+        => add_row_body
+);
+
+#[inline(always)]
+fn add_row_body(j: usize, patches: &[&Patch], rx: &mut [f64], ry: &mut [f64]) -> bool {
     let nx = rx.len();
     let mut any = false;
-    for p in patches.filter(|p| p.rows().contains(&j)) {
+    for p in patches.iter().filter(|p| p.rows().contains(&j)) {
         any = true;
         let at = (j - p.j0) * p.width;
         let src = &p.f[at..at + p.width];
@@ -189,7 +197,7 @@ pub fn covered_rows<'p>(patches: impl IntoIterator<Item = &'p Patch>, rows: &mut
 }
 
 /// `dx[k] += src[k][0]` and `dy[k] += src[k][1]`.
-#[inline]
+#[inline(always)]
 fn add_to(dx: &mut [f64], dy: &mut [f64], src: &[[f64; 2]]) {
     for ((x, y), s) in dx.iter_mut().zip(dy.iter_mut()).zip(src) {
         *x += s[0];

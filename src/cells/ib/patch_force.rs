@@ -64,12 +64,22 @@ impl BodyForce for PatchForce<'_> {
                 None => &mut spare,
             };
             let t0 = self.clock.map(|_| Instant::now());
-            for r in [&mut *rx, &mut *ry] {
-                r.clear();
-                r.resize(self.nx, 0.0);
+            // The buffer is zero outside the columns its last row covered (`cols`, kept from
+            // then): only those are cleared, not the whole row. A new buffer, or one of
+            // another width, is cleared whole.
+            if rx.len() == self.nx && ry.len() == self.nx {
+                for c in cols.iter() {
+                    rx[c.clone()].fill(0.0);
+                    ry[c.clone()].fill(0.0);
+                }
+            } else {
+                for r in [&mut *rx, &mut *ry] {
+                    r.clear();
+                    r.resize(self.nx, 0.0);
+                }
             }
-            add_row(j, self.patches.iter().copied(), rx, ry);
             row_columns(j, self.patches.iter().copied(), self.nx, cols);
+            add_row(j, self.patches, rx, ry);
             if let (Some(clock), Some(t0)) = (self.clock, t0) {
                 clock[j].store(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
             }
