@@ -306,6 +306,55 @@ pub(crate) struct Contact<'a> {
     /// Every cell's points and their runs' boxes ([`MembraneSamples`]); they lie inside its
     /// nodes' box.
     pub samples: &'a [MembraneSamples],
+    /// Every box's centre in x wrapped into `[0, L)` and its half width, for a quick test
+    /// that sets most pairs of boxes apart without a division; NaN (no quick test) for a box
+    /// that is not finite or lies a thousand box lengths out ([`Contact::new`]).
+    spans: Vec<[f64; 2]>,
+}
+
+impl<'a> Contact<'a> {
+    pub(crate) fn new(
+        spec: ContactSpec,
+        wall: &'a WallDistance,
+        box_length_m: f64,
+        boxes: &'a [[f64; 4]],
+        samples: &'a [MembraneSamples],
+    ) -> Contact<'a> {
+        let l = box_length_m;
+        let spans = (boxes.iter())
+            .map(|b| {
+                let c = 0.5 * (b[0] + b[2]);
+                if b.iter().all(|v| v.is_finite()) && c.abs() < 1e3 * l {
+                    [c.rem_euclid(l), 0.5 * (b[2] - b[0])]
+                } else {
+                    [f64::NAN; 2]
+                }
+            })
+            .collect();
+        Contact {
+            spec,
+            wall,
+            box_length_m,
+            boxes,
+            samples,
+            spans,
+        }
+    }
+
+    /// Whether boxes `i` and `j` are surely further apart in x than `r`, through their
+    /// nearest periodic images: the distance of their wrapped centres against the half widths,
+    /// with a slack (a billionth of the box length) far above the rounding of either that or
+    /// [`boxes_within`]'s test, so that this never sets apart boxes that it keeps.
+    #[inline(always)]
+    fn surely_apart_in_x(&self, i: usize, j: usize, r: f64) -> bool {
+        let l = self.box_length_m;
+        let ([ca, ha], [cb, hb]) = (self.spans[i], self.spans[j]);
+        let mut d = (ca - cb).abs();
+        if d > 0.5 * l {
+            d = l - d;
+        }
+        d > ha + hb + r + 1e-9 * l
+    }
 }
 
 impl Contact<'_> {
@@ -350,6 +399,10 @@ impl Contact<'_> {
         }
         for (oj, &ob) in boxes.iter().enumerate() {
             if oj == ci {
+                continue;
+            }
+            // (boxes_within's own first test, then one without a division.)
+            if me[1] > ob[3] + rc || ob[1] > me[3] + rc || self.surely_apart_in_x(ci, oj, rc) {
                 continue;
             }
             let Some(shift) = boxes_within(me, ob, rc, l) else {

@@ -147,12 +147,14 @@ impl CellSystem {
     ) {
         let parallel = self.node_count() >= PARALLEL_NODES;
         self.snapshot_for_contact();
-        let contact = self.contact.enabled.then(|| Contact {
-            spec: self.contact,
-            wall: &self.wall,
-            box_length_m: self.box_length_m,
-            boxes: &self.boxes,
-            samples: &self.samples,
+        let contact = self.contact.enabled.then(|| {
+            Contact::new(
+                self.contact,
+                &self.wall,
+                self.box_length_m,
+                &self.boxes,
+                &self.samples,
+            )
         });
         let (kernel, on) = (self.kernel, self.timing);
         for_each_cell(&mut self.cells, parallel, |ci, c| {
@@ -691,13 +693,13 @@ mod tests {
             }
         }
         sys.snapshot_for_contact();
-        let contact = Contact {
-            spec: sys.contact,
-            wall: &sys.wall,
-            box_length_m: sys.box_length_m,
-            boxes: &sys.boxes,
-            samples: &sys.samples,
-        };
+        let contact = Contact::new(
+            sys.contact,
+            &sys.wall,
+            sys.box_length_m,
+            &sys.boxes,
+            &sys.samples,
+        );
         let (mut in_range, mut total) = (0, 0);
         let (mut got, mut scratch) = (Vec::new(), ContactScratch::default());
         for ci in 0..sys.cells.len() {
