@@ -171,6 +171,52 @@ dispatch!(
 
 #[inline(always)]
 fn add_row_body(j: usize, patches: &[&Patch], rx: &mut [f64], ry: &mut [f64]) -> bool {
+    add_row_runs(j, patches, rx, ry, None)
+}
+
+/// [`add_row`], and the column runs it adds to (one or two per patch that covers the row,
+/// in the patches' order) pushed onto `runs`.
+#[inline]
+pub(super) fn add_row_with_runs(
+    j: usize,
+    patches: &[&Patch],
+    rx: &mut [f64],
+    ry: &mut [f64],
+    runs: &mut Vec<std::ops::Range<usize>>,
+) -> bool {
+    add_row_with_runs_simd(Simd::active(), j, patches, rx, ry, runs)
+}
+
+dispatch!(
+    /// [`add_row_with_runs`] compiled for the instruction set `simd`.
+    fn add_row_with_runs_simd<>(
+        j: usize,
+        patches: &[&Patch],
+        rx: &mut [f64],
+        ry: &mut [f64],
+        runs: &mut Vec<std::ops::Range<usize>>
+    ) -> bool => add_row_with_runs_body
+);
+
+#[inline(always)]
+fn add_row_with_runs_body(
+    j: usize,
+    patches: &[&Patch],
+    rx: &mut [f64],
+    ry: &mut [f64],
+    runs: &mut Vec<std::ops::Range<usize>>,
+) -> bool {
+    add_row_runs(j, patches, rx, ry, Some(runs))
+}
+
+#[inline(always)]
+fn add_row_runs(
+    j: usize,
+    patches: &[&Patch],
+    rx: &mut [f64],
+    ry: &mut [f64],
+    mut runs: Option<&mut Vec<std::ops::Range<usize>>>,
+) -> bool {
     let nx = rx.len();
     let mut any = false;
     for p in patches.iter().filter(|p| p.rows().contains(&j)) {
@@ -184,6 +230,12 @@ fn add_row_body(j: usize, patches: &[&Patch], rx: &mut [f64], ry: &mut [f64]) ->
         let rest = p.width - first;
         add_to(&mut rx[i..i + first], &mut ry[i..i + first], &src[..first]);
         add_to(&mut rx[..rest], &mut ry[..rest], &src[first..]);
+        if let Some(runs) = runs.as_deref_mut() {
+            runs.push(i..i + first);
+            if rest > 0 {
+                runs.push(0..rest);
+            }
+        }
     }
     any
 }

@@ -1,7 +1,7 @@
 //! [`PatchForce`]: the lattice force of a step with cells, each row summed from the patches
 //! into a per-thread buffer just before the lattice pass updates it.
 
-use super::patch::{Patch, add_row};
+use super::patch::{Patch, add_row_with_runs};
 use crate::lattice::{BodyForce, FieldForce, RowTask, UniformForce};
 use std::cell::RefCell;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -78,8 +78,9 @@ impl BodyForce for PatchForce<'_> {
                     r.resize(self.nx, 0.0);
                 }
             }
-            row_columns(j, self.patches.iter().copied(), self.nx, cols);
-            add_row(j, self.patches, rx, ry);
+            cols.clear();
+            add_row_with_runs(j, self.patches, rx, ry, cols);
+            merge_runs(cols);
             if let (Some(clock), Some(t0)) = (self.clock, t0) {
                 clock[j].store(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
             }
@@ -99,24 +100,10 @@ impl BodyForce for PatchForce<'_> {
 /// patches cover ([`row_columns`]).
 type RowBuffer = (Vec<f64>, Vec<f64>, Vec<std::ops::Range<usize>>);
 
-/// The columns of row `j` (of a lattice `nx` wide) that `patches` cover, as sorted, disjoint
-/// runs, into `out`: where the row's force has a field and the interpolation reads velocities
-/// (each patch is the rectangle its cell's kernel stencils cover).
-fn row_columns<'p>(
-    j: usize,
-    patches: impl Iterator<Item = &'p Patch>,
-    nx: usize,
-    out: &mut Vec<std::ops::Range<usize>>,
-) {
-    out.clear();
-    for p in patches.filter(|p| p.rows().contains(&j)) {
-        let i = p.i0.rem_euclid(nx as i64) as usize;
-        let first = (nx - i).min(p.width);
-        out.push(i..i + first);
-        if p.width > first {
-            out.push(0..(p.width - first).min(nx));
-        }
-    }
+/// The column runs of a row that its patches cover ([`add_row_with_runs`]: each patch is the
+/// rectangle its cell's kernel stencils cover), made sorted and disjoint in place: where the
+/// row's force has a field and the interpolation reads velocities.
+fn merge_runs(out: &mut Vec<std::ops::Range<usize>>) {
     out.sort_unstable_by_key(|r| r.start);
     let mut merged = 0;
     for k in 0..out.len() {

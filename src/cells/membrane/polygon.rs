@@ -57,8 +57,10 @@ pub fn centroid(pos: &[[f64; 2]]) -> [f64; 2] {
     let mut twice_a = 0.0;
     let (mut cx, mut cy) = (0.0, 0.0);
     for i in 0..n {
+        // (Not `(i + 1) % n`: an integer division per node, run on every cell each step.)
+        let next = if i + 1 == n { 0 } else { i + 1 };
         let p = sub(pos[i], o);
-        let q = sub(pos[(i + 1) % n], o);
+        let q = sub(pos[next], o);
         let c = cross(p, q);
         twice_a += c;
         cx += (p[0] + q[0]) * c;
