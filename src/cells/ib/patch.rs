@@ -80,10 +80,26 @@ fn spread_patch(p: &mut Patch, grid: &Grid, stencils: &[Stencil], forces: &[[f64
     p.f.clear();
     p.f.resize(len, [0.0; 2]);
     let inv_area = scale / (grid.dx_m * grid.dx_m);
+    let width = p.width;
     for (st, f) in stencils.iter().zip(forces) {
         let (gx, gy) = (f[0] * inv_area, f[1] * inv_area);
         let len = st.len as usize;
         let col0 = (st.col - p.i0) as usize;
+        // A full 4 x 4 support inside the rows (nearly every node, unless folded): the same
+        // updates in the same order, over one slice holding its four rows, with no per-row
+        // checks.
+        if !folded && len == 4 && st.row >= 0 && st.row as i64 + 4 <= ny {
+            let at = (st.row as usize - p.j0) * width + col0;
+            let pf = &mut p.f[at..at + 3 * width + 4];
+            for (n, &wyn) in st.wy.iter().enumerate() {
+                let (ax, ay) = (gx * wyn, gy * wyn);
+                let row = &mut pf[n * width..n * width + 4];
+                for (e, &w) in row.iter_mut().zip(&st.wx) {
+                    add_pair(e, ax, ay, w);
+                }
+            }
+            continue;
+        }
         let cols = if folded { st.cols(grid.nx) } else { [0; 4] };
         for (n, &wyn) in st.wy[..len].iter().enumerate() {
             let j = st.row as i64 + n as i64;
