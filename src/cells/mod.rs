@@ -37,6 +37,7 @@ use timing::timed;
 pub use crate::cells::contact::ContactSpec;
 use crate::cells::contact::{Contact, ContactScratch, MembraneSamples, boxes_within, wrap_dx};
 use crate::geometry::WallDistance;
+use crate::lattice::simd::{Simd, dispatch};
 use ib::Kernel;
 
 /// Where the branch decision is taken.
@@ -256,12 +257,7 @@ impl CellSystem {
                 ib::stencils(kernel, grid, &c.pos, &mut c.stencils);
             }
             ib::interpolate_stencils(grid, ux, uy, &c.stencils, &mut c.vel);
-            for (p, v) in c.pos.iter_mut().zip(c.vel.iter_mut()) {
-                v[0] *= vel_scale;
-                v[1] *= vel_scale;
-                p[0] += dt_s * v[0];
-                p[1] += dt_s * v[1];
-            }
+            move_nodes(&mut c.pos, &mut c.vel, vel_scale, dt_s);
             if let Some((samples, b)) = slot {
                 samples.fill(&c.pos, c.params.l0_m);
                 *b = bbox(&c.pos);
@@ -492,8 +488,42 @@ fn sys_crossings(x: f64, xb: f64, l: f64) -> i64 {
     (((x - xb) / l).floor() as i64).saturating_add(1)
 }
 
-/// Axis-aligned bounding box (x unwrapped) of a node set.
+/// Scale the interpolated velocities `vel` by `vel_scale` (to m/s) and move the nodes `pos`
+/// by explicit Euler over `dt_s`, compiled for the widest instruction set this CPU runs
+/// ([`Simd::active`]; every level gives the same bits).
+fn move_nodes(pos: &mut [[f64; 2]], vel: &mut [[f64; 2]], vel_scale: f64, dt_s: f64) {
+    move_nodes_simd(Simd::active(), pos, vel, vel_scale, dt_s)
+}
+
+dispatch!(
+    /// [`move_nodes`] compiled for the instruction set `simd`.
+    fn move_nodes_simd<>(pos: &mut [[f64; 2]], vel: &mut [[f64; 2]], vel_scale: f64, dt_s: f64)
+        => move_nodes_body
+);
+
+#[inline(always)]
+fn move_nodes_body(pos: &mut [[f64; 2]], vel: &mut [[f64; 2]], vel_scale: f64, dt_s: f64) {
+    for (p, v) in pos.iter_mut().zip(vel.iter_mut()) {
+        v[0] *= vel_scale;
+        v[1] *= vel_scale;
+        p[0] += dt_s * v[0];
+        p[1] += dt_s * v[1];
+    }
+}
+
+/// Axis-aligned bounding box (x unwrapped) of a node set, compiled for the widest
+/// instruction set this CPU runs ([`Simd::active`]; every level gives the same bits).
 fn bbox(pos: &[[f64; 2]]) -> [f64; 4] {
+    bbox_simd(Simd::active(), pos)
+}
+
+dispatch!(
+    /// [`bbox`] compiled for the instruction set `simd`.
+    fn bbox_simd<>(pos: &[[f64; 2]]) -> [f64; 4] => bbox_body
+);
+
+#[inline(always)]
+fn bbox_body(pos: &[[f64; 2]]) -> [f64; 4] {
     let mut b = [
         f64::INFINITY,
         f64::INFINITY,
