@@ -524,6 +524,50 @@ dispatch!(
 
 #[inline(always)]
 fn bbox_body(pos: &[[f64; 2]]) -> [f64; 4] {
+    // Eight running boxes over interleaved nodes, then their box: eight independent min and
+    // max chains instead of one. `min` and `max` return the other argument for a NaN and are
+    // exact otherwise, so any grouping gives the same extremes, except that a zero extreme
+    // may come out with the other sign: then the box is taken node by node, as it always was.
+    const K: usize = 8;
+    let empty = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    let mut part = [empty; K];
+    let mut runs = pos.chunks_exact(K);
+    for run in &mut runs {
+        for (b, p) in part.iter_mut().zip(run) {
+            *b = [
+                b[0].min(p[0]),
+                b[1].min(p[1]),
+                b[2].max(p[0]),
+                b[3].max(p[1]),
+            ];
+        }
+    }
+    let mut b = empty;
+    for q in part
+        .iter()
+        .chain(std::iter::once(&bbox_serial(runs.remainder())))
+    {
+        b = [
+            b[0].min(q[0]),
+            b[1].min(q[1]),
+            b[2].max(q[2]),
+            b[3].max(q[3]),
+        ];
+    }
+    if b.contains(&0.0) {
+        return bbox_serial(pos);
+    }
+    b
+}
+
+/// [`bbox`] node by node.
+#[inline(always)]
+fn bbox_serial(pos: &[[f64; 2]]) -> [f64; 4] {
     let mut b = [
         f64::INFINITY,
         f64::INFINITY,
@@ -629,6 +673,29 @@ mod tests {
             }
         }
         out
+    }
+
+    /// The box of interleaved runs is the box taken node by node, to the bit: with NaN
+    /// nodes, zero coordinates of either sign, and node counts around the run length.
+    #[test]
+    fn the_box_equals_the_node_by_node_box() {
+        let mut lcg = Lcg(11);
+        for n in [0, 1, 7, 8, 9, 76, 150] {
+            let mut pos: Vec<[f64; 2]> = (0..n)
+                .map(|_| [40e-6 * lcg.next_sym(), 20e-6 + 5e-6 * lcg.next_sym()])
+                .collect();
+            let same = |pos: &[[f64; 2]]| {
+                bbox(pos).map(f64::to_bits) == bbox_serial(pos).map(f64::to_bits)
+            };
+            assert!(same(&pos), "{n} nodes");
+            if n > 3 {
+                pos[1][0] = f64::NAN;
+                assert!(same(&pos), "{n} nodes, one NaN");
+                pos[2] = [-0.0, 0.0];
+                pos[3] = [0.0, -0.0];
+                assert!(same(&pos), "{n} nodes, zeros");
+            }
+        }
     }
 
     /// The snapshot contact reads is every cell's current nodes and box: after a move (which
