@@ -28,6 +28,7 @@
 //! sampled at its nodes alone, with weights `L / l0`: at rest, the node-node law.
 
 use crate::geometry::WallDistance;
+use crate::lattice::simd::{Simd, dispatch};
 use serde::{Deserialize, Serialize};
 
 /// Contact repulsion (see the module docs).
@@ -73,7 +74,18 @@ pub(crate) struct Sample {
 
 /// The contact points of a closed membrane `pos` whose rest spring length is `l0` (see the
 /// module docs), edge after edge, into `out`.
+#[inline(always)]
 pub(crate) fn sample_membrane(pos: &[[f64; 2]], l0: f64, out: &mut Vec<Sample>) {
+    out.clear();
+    if sample_at_nodes(pos, l0, out) {
+        return;
+    }
+    sample_edges(pos, l0, out);
+}
+
+/// [`sample_membrane`], edge by edge, whatever the edges' lengths.
+#[inline(always)]
+fn sample_edges(pos: &[[f64; 2]], l0: f64, out: &mut Vec<Sample>) {
     out.clear();
     let n = pos.len();
     for (i, a) in pos.iter().enumerate() {
@@ -97,6 +109,51 @@ pub(crate) fn sample_membrane(pos: &[[f64; 2]], l0: f64, out: &mut Vec<Sample>) 
             });
         }
     }
+}
+
+/// [`sample_membrane`] of a membrane none of whose edges is longer than `SPACING_IN_L0 * l0`
+/// (nearly every membrane, every step): one point per node, the same numbers the general
+/// loop gives an edge with `m = 1` (`t = 0`, `w = len / (1 l0)`), computed in blocks whose
+/// lengths and weights run as unit-stride loops over arrays (which the compiler
+/// vectorises). Returns false, with `out` partly written, if an edge is longer (or NaN).
+#[inline(always)]
+fn sample_at_nodes(pos: &[[f64; 2]], l0: f64, out: &mut Vec<Sample>) -> bool {
+    const B: usize = 64;
+    let n = pos.len();
+    let lim = SPACING_IN_L0 * l0;
+    out.reserve(n);
+    let mut start = 0;
+    while start < n {
+        let k = (n - start).min(B);
+        let (mut ex, mut ey, mut w) = ([0.0f64; B], [0.0f64; B], [0.0f64; B]);
+        let mut short = true;
+        for i in 0..k {
+            let j = start + i + 1;
+            let b = if j == n { pos[0] } else { pos[j] };
+            let a = pos[start + i];
+            ex[i] = b[0] - a[0];
+            ey[i] = b[1] - a[1];
+        }
+        for i in 0..k {
+            let len = (ex[i] * ex[i] + ey[i] * ey[i]).sqrt();
+            short &= len <= lim;
+            w[i] = len / (1.0 * l0);
+        }
+        if !short {
+            return false;
+        }
+        out.extend((0..k).map(|i| {
+            let a = pos[start + i];
+            Sample {
+                p: [a[0] + 0.0 * ex[i], a[1] + 0.0 * ey[i]],
+                w: w[i],
+                node: start + i,
+                t: 0.0,
+            }
+        }));
+        start += k;
+    }
+    true
 }
 
 /// The force `f` on point `a` of a membrane of `out.len()` nodes, handed to its edge's nodes.
@@ -166,10 +223,77 @@ pub(crate) fn boxes_within(a: [f64; 4], b: [f64; 4], r: f64, l: f64) -> Option<f
     (!apart).then_some(shift)
 }
 
-/// A worker's scratch for one cell's contact forces: the points of the other cell near it.
+/// A membrane's contact points ([`sample_membrane`]) and the bounding boxes of their runs of
+/// [`CHUNK`] consecutive points (the last run may be shorter): the search skips runs whose
+/// boxes are out of range before it looks at their points.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub(crate) struct MembraneSamples {
+    pub points: Vec<Sample>,
+    /// `[x_min, y_min, x_max, y_max]` of points `k * CHUNK .. (k + 1) * CHUNK`.
+    pub chunks: Vec<[f64; 4]>,
+}
+
+dispatch!(
+    /// [`MembraneSamples::fill`] compiled for the instruction set `simd`.
+    fn fill_simd<>(s: &mut MembraneSamples, pos: &[[f64; 2]], l0: f64) => MembraneSamples::fill_body
+);
+
+/// Points per run in [`MembraneSamples::chunks`].
+pub(crate) const CHUNK: usize = 8;
+
+impl MembraneSamples {
+    /// Sample the closed membrane `pos` (rest spring length `l0`) and box the runs, compiled
+    /// for the widest instruction set this CPU runs ([`Simd::active`]; every level gives the
+    /// same bits).
+    pub(crate) fn fill(&mut self, pos: &[[f64; 2]], l0: f64) {
+        fill_simd(Simd::active(), self, pos, l0)
+    }
+
+    #[inline(always)]
+    fn fill_body(&mut self, pos: &[[f64; 2]], l0: f64) {
+        sample_membrane(pos, l0, &mut self.points);
+        self.chunks.clear();
+        self.chunks.extend(self.points.chunks(CHUNK).map(|run| {
+            let mut b = [
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            ];
+            for q in run {
+                b[0] = b[0].min(q.p[0]);
+                b[1] = b[1].min(q.p[1]);
+                b[2] = b[2].max(q.p[0]);
+                b[3] = b[3].max(q.p[1]);
+            }
+            b
+        }));
+    }
+
+    /// The points of run `k`.
+    #[inline]
+    fn run(&self, k: usize) -> &[Sample] {
+        let end = ((k + 1) * CHUNK).min(self.points.len());
+        &self.points[k * CHUNK..end]
+    }
+}
+
+/// Whether box `a`, shifted by `shift` in x, is surely `r` or more apart from box `b` along
+/// either axis, so that no pair of their points is within `r`: every difference is taken as
+/// the pair's own (`fl(fl(x_a + shift) - x_b)`, which rounding keeps monotone in both
+/// points), so a pair this skips would have its computed `dx` or `dy` at least `r` in size,
+/// and `pair_push` gives it nothing.
+#[inline(always)]
+fn apart(a: &[f64; 4], shift: f64, b: &[f64; 4], r: f64) -> bool {
+    (a[0] + shift) - b[2] >= r || b[0] - (a[2] + shift) >= r || a[1] - b[3] >= r || b[1] - a[3] >= r
+}
+
+/// A worker's scratch for one cell's contact forces: the runs of the other cell near this
+/// cell's box, and those near one run of this cell.
 #[derive(Default)]
 pub(crate) struct ContactScratch {
-    other: Vec<Sample>,
+    near_me: Vec<usize>,
+    near_run: Vec<usize>,
 }
 
 /// What the contact forces of one cell read: every cell's bounding box and membrane points
@@ -179,8 +303,58 @@ pub(crate) struct Contact<'a> {
     pub wall: &'a WallDistance,
     pub box_length_m: f64,
     pub boxes: &'a [[f64; 4]],
-    /// Every cell's points ([`sample_membrane`]); they lie inside its nodes' box.
-    pub samples: &'a [Vec<Sample>],
+    /// Every cell's points and their runs' boxes ([`MembraneSamples`]); they lie inside its
+    /// nodes' box.
+    pub samples: &'a [MembraneSamples],
+    /// Every box's centre in x wrapped into `[0, L)` and its half width, for a quick test
+    /// that sets most pairs of boxes apart without a division; NaN (no quick test) for a box
+    /// that is not finite or lies a thousand box lengths out ([`Contact::new`]).
+    spans: Vec<[f64; 2]>,
+}
+
+impl<'a> Contact<'a> {
+    pub(crate) fn new(
+        spec: ContactSpec,
+        wall: &'a WallDistance,
+        box_length_m: f64,
+        boxes: &'a [[f64; 4]],
+        samples: &'a [MembraneSamples],
+    ) -> Contact<'a> {
+        let l = box_length_m;
+        let spans = (boxes.iter())
+            .map(|b| {
+                let c = 0.5 * (b[0] + b[2]);
+                if b.iter().all(|v| v.is_finite()) && c.abs() < 1e3 * l {
+                    [c.rem_euclid(l), 0.5 * (b[2] - b[0])]
+                } else {
+                    [f64::NAN; 2]
+                }
+            })
+            .collect();
+        Contact {
+            spec,
+            wall,
+            box_length_m,
+            boxes,
+            samples,
+            spans,
+        }
+    }
+
+    /// Whether boxes `i` and `j` are surely further apart in x than `r`, through their
+    /// nearest periodic images: the distance of their wrapped centres against the half widths,
+    /// with a slack (a billionth of the box length) far above the rounding of either that or
+    /// [`boxes_within`]'s test, so that this never sets apart boxes that it keeps.
+    #[inline(always)]
+    fn surely_apart_in_x(&self, i: usize, j: usize, r: f64) -> bool {
+        let l = self.box_length_m;
+        let ([ca, ha], [cb, hb]) = (self.spans[i], self.spans[j]);
+        let mut d = (ca - cb).abs();
+        if d > 0.5 * l {
+            d = l - d;
+        }
+        d > ha + hb + r + 1e-9 * l
+    }
 }
 
 impl Contact<'_> {
@@ -202,18 +376,24 @@ impl Contact<'_> {
         let me = boxes[ci];
         let mine = &self.samples[ci];
         // A cell whose bounding box lies in blocks of the lattice with no point in range of
-        // the walls feels none (most cells, away from the walls). Otherwise every point is
-        // looked up; where it is surely out of range, `at_if_closer` reads one flag.
+        // the walls feels none (most cells, away from the walls), and so does a run of its
+        // points whose box does. Otherwise every point is looked up; where it is surely out
+        // of range, `at_if_closer` reads one flag.
         // (Skipping a whole cell by the distance at its centre cannot work here: the distance
         // field saturates a few spacings beyond the range, short of any cell's radius plus
         // the range.)
         if wall.any_near_in(me) {
-            for a in mine {
-                let Some((d, n)) = wall.at_if_closer(a.p[0], a.p[1]) else {
-                    continue; // at least rc from the walls: no force
-                };
-                if let Some(push) = wall_push(contact, d, n) {
-                    hand_out(out, a, [a.w * push[0], a.w * push[1]]);
+            for (k, rb) in mine.chunks.iter().enumerate() {
+                if !wall.any_near_in(*rb) {
+                    continue;
+                }
+                for a in mine.run(k) {
+                    let Some((d, n)) = wall.at_if_closer(a.p[0], a.p[1]) else {
+                        continue; // at least rc from the walls: no force
+                    };
+                    if let Some(push) = wall_push(contact, d, n) {
+                        hand_out(out, a, [a.w * push[0], a.w * push[1]]);
+                    }
                 }
             }
         }
@@ -221,46 +401,65 @@ impl Contact<'_> {
             if oj == ci {
                 continue;
             }
+            // (boxes_within's own first test, then one without a division.)
+            if me[1] > ob[3] + rc || ob[1] > me[3] + rc || self.surely_apart_in_x(ci, oj, rc) {
+                continue;
+            }
             let Some(shift) = boxes_within(me, ob, rc, l) else {
                 continue;
             };
+            let theirs = &self.samples[oj];
             // When both cells and the range fit in half the box, the image `shift` that brings
             // the boxes together is every in-range pair's minimal image, and no per-pair wrap
             // is needed.
             let one_image = (me[2] - me[0]) + (ob[2] - ob[0]) + 2.0 * rc < 0.5 * l;
-            if one_image {
-                // Only the other cell's points near this cell's box (its image) can push any
-                // of its points; kept in order, so each point sums the same pushes in the same
-                // order. (A margin of two ranges leaves rounding no say.)
-                let m = 2.0 * rc;
-                s.other.clear();
-                s.other.extend(self.samples[oj].iter().filter(|q| {
-                    q.p[1] >= me[1] - m
-                        && q.p[1] <= me[3] + m
-                        && q.p[0] >= me[0] + shift - m
-                        && q.p[0] <= me[2] + shift + m
-                }));
+            if !one_image {
+                for a in &mine.points {
+                    for b in &theirs.points {
+                        let dx = wrap_dx(a.p[0] - b.p[0], l);
+                        if let Some(push) = pair_push(contact, dx, a.p[1] - b.p[1]) {
+                            let w = a.w * b.w;
+                            hand_out(out, a, [w * push[0], w * push[1]]);
+                        }
+                    }
+                }
+                continue;
             }
-            let other = if one_image {
-                &s.other[..]
-            } else {
-                &self.samples[oj][..]
-            };
-            for a in mine {
-                // Only points within range of the other cell's box can feel it.
-                let (px, py) = (a.p[0] + shift, a.p[1]);
-                if px < ob[0] - rc || px > ob[2] + rc || py < ob[1] - rc || py > ob[3] + rc {
+            // The other cell's runs near this cell's box (its image), then for each run of
+            // this cell those near it, then for each point those near it: only pairs that
+            // cannot push are skipped ([`apart`]), and each point meets the other cell's
+            // points in their order, so each point sums the same pushes in the same order.
+            s.near_me.clear();
+            s.near_me.extend(
+                (theirs.chunks.iter().enumerate())
+                    .filter(|(_, cb)| !apart(&me, shift, cb, rc))
+                    .map(|(k, _)| k),
+            );
+            if s.near_me.is_empty() {
+                continue;
+            }
+            for (ka, ab) in mine.chunks.iter().enumerate() {
+                s.near_run.clear();
+                s.near_run.extend(
+                    (s.near_me.iter().copied())
+                        .filter(|&k| !apart(ab, shift, &theirs.chunks[k], rc)),
+                );
+                if s.near_run.is_empty() {
                     continue;
                 }
-                for b in other {
-                    let dx = if one_image {
-                        px - b.p[0]
-                    } else {
-                        wrap_dx(a.p[0] - b.p[0], l)
-                    };
-                    if let Some(push) = pair_push(contact, dx, py - b.p[1]) {
-                        let w = a.w * b.w;
-                        hand_out(out, a, [w * push[0], w * push[1]]);
+                for a in mine.run(ka) {
+                    let (px, py) = (a.p[0] + shift, a.p[1]);
+                    let pb = [a.p[0], py, a.p[0], py];
+                    for &kb in &s.near_run {
+                        if apart(&pb, shift, &theirs.chunks[kb], rc) {
+                            continue;
+                        }
+                        for b in theirs.run(kb) {
+                            if let Some(push) = pair_push(contact, px - b.p[0], py - b.p[1]) {
+                                let w = a.w * b.w;
+                                hand_out(out, a, [w * push[0], w * push[1]]);
+                            }
+                        }
                     }
                 }
             }
@@ -324,6 +523,31 @@ mod tests {
             MAX_POINTS_PER_EDGE
         );
         assert_eq!(s.iter().filter(|p| p.node == 30).count(), 1);
+    }
+
+    /// The per-node fast path gives the general loop's points to the bit, on membranes of
+    /// more nodes than one of its blocks, and leaves stretched ones to the general loop.
+    #[test]
+    fn sampling_at_the_nodes_equals_the_edge_loop() {
+        for n in [3, 64, 76, 150] {
+            let mut pos = ring(n, 2.8e-6, [31.7e-6, -4.1e-6]);
+            let l0 = 2.0 * 2.8e-6 * (std::f64::consts::PI / n as f64).sin();
+            for (k, p) in pos.iter_mut().enumerate() {
+                p[0] += 0.01 * l0 * ((k * 7919) % 13) as f64;
+                p[1] -= 0.01 * l0 * ((k * 104729) % 11) as f64;
+            }
+            let (mut fast, mut general) = (Vec::new(), Vec::new());
+            assert!(sample_at_nodes(&pos, l0, &mut fast));
+            sample_edges(&pos, l0, &mut general);
+            assert_eq!(fast.len(), general.len());
+            for (a, b) in fast.iter().zip(&general) {
+                assert_eq!((a.node, a.t.to_bits()), (b.node, b.t.to_bits()));
+                assert_eq!(a.w.to_bits(), b.w.to_bits());
+                assert_eq!(a.p.map(f64::to_bits), b.p.map(f64::to_bits));
+            }
+            pos[n / 2][0] += 2.0 * l0;
+            assert!(!sample_at_nodes(&pos, l0, &mut fast));
+        }
     }
 
     /// A node of one membrane that sits 0.1 um above the middle of another's spring stretched

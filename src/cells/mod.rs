@@ -35,10 +35,9 @@ pub use timing::IbPhases;
 use timing::timed;
 
 pub use crate::cells::contact::ContactSpec;
-use crate::cells::contact::{
-    Contact, ContactScratch, Sample, boxes_within, sample_membrane, wrap_dx,
-};
+use crate::cells::contact::{Contact, ContactScratch, MembraneSamples, boxes_within, wrap_dx};
 use crate::geometry::WallDistance;
+use crate::lattice::simd::{Simd, dispatch};
 use ib::Kernel;
 
 /// Where the branch decision is taken.
@@ -76,7 +75,7 @@ pub struct CellSystem {
     /// Every cell's bounding box and the points where contact samples its membrane
     /// ([`crate::cells::contact::sample_membrane`]), for contact (scratch, reused every step).
     boxes: Vec<[f64; 4]>,
-    samples: Vec<Vec<Sample>>,
+    samples: Vec<MembraneSamples>,
     /// Whether `boxes` and `samples` match the cells' positions: the move writes them, in
     /// parallel, so that the next spread needs no serial pass.
     snapshot_fresh: bool,
@@ -115,8 +114,8 @@ impl CellSystem {
             // Left by the move; positions changed since then without `positions_changed` would
             // make contact read stale points.
             debug_assert!(self.cells.iter().zip(&self.samples).all(|(c, s)| {
-                let mut again = Vec::new();
-                sample_membrane(&c.pos, c.params.l0_m, &mut again);
+                let mut again = MembraneSamples::default();
+                again.fill(&c.pos, c.params.l0_m);
                 again == *s
             }));
             return;
@@ -126,7 +125,7 @@ impl CellSystem {
             &mut self.samples,
             &mut self.boxes,
         )) {
-            sample_membrane(&c.pos, c.params.l0_m, s);
+            s.fill(&c.pos, c.params.l0_m);
             *b = bbox(&c.pos);
         }
     }
@@ -149,12 +148,14 @@ impl CellSystem {
     ) {
         let parallel = self.node_count() >= PARALLEL_NODES;
         self.snapshot_for_contact();
-        let contact = self.contact.enabled.then(|| Contact {
-            spec: self.contact,
-            wall: &self.wall,
-            box_length_m: self.box_length_m,
-            boxes: &self.boxes,
-            samples: &self.samples,
+        let contact = self.contact.enabled.then(|| {
+            Contact::new(
+                self.contact,
+                &self.wall,
+                self.box_length_m,
+                &self.boxes,
+                &self.samples,
+            )
         });
         let (kernel, on) = (self.kernel, self.timing);
         for_each_cell(&mut self.cells, parallel, |ci, c| {
@@ -256,14 +257,9 @@ impl CellSystem {
                 ib::stencils(kernel, grid, &c.pos, &mut c.stencils);
             }
             ib::interpolate_stencils(grid, ux, uy, &c.stencils, &mut c.vel);
-            for (p, v) in c.pos.iter_mut().zip(c.vel.iter_mut()) {
-                v[0] *= vel_scale;
-                v[1] *= vel_scale;
-                p[0] += dt_s * v[0];
-                p[1] += dt_s * v[1];
-            }
+            move_nodes(&mut c.pos, &mut c.vel, vel_scale, dt_s);
             if let Some((samples, b)) = slot {
-                sample_membrane(&c.pos, c.params.l0_m, samples);
+                samples.fill(&c.pos, c.params.l0_m);
                 *b = bbox(&c.pos);
             }
             let before = c.centroid_m;
@@ -448,10 +444,10 @@ const PARALLEL_NODES: usize = 2048;
 /// cell order, for the caller to fill.
 fn snapshot_slots<'a>(
     cells: usize,
-    samples: &'a mut Vec<Vec<Sample>>,
+    samples: &'a mut Vec<MembraneSamples>,
     boxes: &'a mut Vec<[f64; 4]>,
-) -> Vec<(&'a mut Vec<Sample>, &'a mut [f64; 4])> {
-    samples.resize_with(cells, Vec::new);
+) -> Vec<(&'a mut MembraneSamples, &'a mut [f64; 4])> {
+    samples.resize_with(cells, Default::default);
     boxes.resize(cells, [0.0; 4]);
     samples.iter_mut().zip(boxes.iter_mut()).collect()
 }
@@ -492,8 +488,86 @@ fn sys_crossings(x: f64, xb: f64, l: f64) -> i64 {
     (((x - xb) / l).floor() as i64).saturating_add(1)
 }
 
-/// Axis-aligned bounding box (x unwrapped) of a node set.
+/// Scale the interpolated velocities `vel` by `vel_scale` (to m/s) and move the nodes `pos`
+/// by explicit Euler over `dt_s`, compiled for the widest instruction set this CPU runs
+/// ([`Simd::active`]; every level gives the same bits).
+fn move_nodes(pos: &mut [[f64; 2]], vel: &mut [[f64; 2]], vel_scale: f64, dt_s: f64) {
+    move_nodes_simd(Simd::active(), pos, vel, vel_scale, dt_s)
+}
+
+dispatch!(
+    /// [`move_nodes`] compiled for the instruction set `simd`.
+    fn move_nodes_simd<>(pos: &mut [[f64; 2]], vel: &mut [[f64; 2]], vel_scale: f64, dt_s: f64)
+        => move_nodes_body
+);
+
+#[inline(always)]
+fn move_nodes_body(pos: &mut [[f64; 2]], vel: &mut [[f64; 2]], vel_scale: f64, dt_s: f64) {
+    for (p, v) in pos.iter_mut().zip(vel.iter_mut()) {
+        v[0] *= vel_scale;
+        v[1] *= vel_scale;
+        p[0] += dt_s * v[0];
+        p[1] += dt_s * v[1];
+    }
+}
+
+/// Axis-aligned bounding box (x unwrapped) of a node set, compiled for the widest
+/// instruction set this CPU runs ([`Simd::active`]; every level gives the same bits).
 fn bbox(pos: &[[f64; 2]]) -> [f64; 4] {
+    bbox_simd(Simd::active(), pos)
+}
+
+dispatch!(
+    /// [`bbox`] compiled for the instruction set `simd`.
+    fn bbox_simd<>(pos: &[[f64; 2]]) -> [f64; 4] => bbox_body
+);
+
+#[inline(always)]
+fn bbox_body(pos: &[[f64; 2]]) -> [f64; 4] {
+    // Eight running boxes over interleaved nodes, then their box: eight independent min and
+    // max chains instead of one. `min` and `max` return the other argument for a NaN and are
+    // exact otherwise, so any grouping gives the same extremes, except that a zero extreme
+    // may come out with the other sign: then the box is taken node by node, as it always was.
+    const K: usize = 8;
+    let empty = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    let mut part = [empty; K];
+    let mut runs = pos.chunks_exact(K);
+    for run in &mut runs {
+        for (b, p) in part.iter_mut().zip(run) {
+            *b = [
+                b[0].min(p[0]),
+                b[1].min(p[1]),
+                b[2].max(p[0]),
+                b[3].max(p[1]),
+            ];
+        }
+    }
+    let mut b = empty;
+    for q in part
+        .iter()
+        .chain(std::iter::once(&bbox_serial(runs.remainder())))
+    {
+        b = [
+            b[0].min(q[0]),
+            b[1].min(q[1]),
+            b[2].max(q[2]),
+            b[3].max(q[3]),
+        ];
+    }
+    if b.contains(&0.0) {
+        return bbox_serial(pos);
+    }
+    b
+}
+
+/// [`bbox`] node by node.
+#[inline(always)]
+fn bbox_serial(pos: &[[f64; 2]]) -> [f64; 4] {
     let mut b = [
         f64::INFINITY,
         f64::INFINITY,
@@ -601,6 +675,29 @@ mod tests {
         out
     }
 
+    /// The box of interleaved runs is the box taken node by node, to the bit: with NaN
+    /// nodes, zero coordinates of either sign, and node counts around the run length.
+    #[test]
+    fn the_box_equals_the_node_by_node_box() {
+        let mut lcg = Lcg(11);
+        for n in [0, 1, 7, 8, 9, 76, 150] {
+            let mut pos: Vec<[f64; 2]> = (0..n)
+                .map(|_| [40e-6 * lcg.next_sym(), 20e-6 + 5e-6 * lcg.next_sym()])
+                .collect();
+            let same = |pos: &[[f64; 2]]| {
+                bbox(pos).map(f64::to_bits) == bbox_serial(pos).map(f64::to_bits)
+            };
+            assert!(same(&pos), "{n} nodes");
+            if n > 3 {
+                pos[1][0] = f64::NAN;
+                assert!(same(&pos), "{n} nodes, one NaN");
+                pos[2] = [-0.0, 0.0];
+                pos[3] = [0.0, -0.0];
+                assert!(same(&pos), "{n} nodes, zeros");
+            }
+        }
+    }
+
     /// The snapshot contact reads is every cell's current nodes and box: after a move (which
     /// writes it), and after the nodes are changed by hand and `positions_changed` is called
     /// (which makes the next spread copy them), with rings of two node counts.
@@ -619,8 +716,8 @@ mod tests {
         let (ux, uy) = (vec![1e-3; n], vec![-2e-4; n]);
         let matches = |sys: &CellSystem| {
             sys.cells.iter().enumerate().all(|(k, c)| {
-                let mut want = Vec::new();
-                sample_membrane(&c.pos, c.params.l0_m, &mut want);
+                let mut want = MembraneSamples::default();
+                want.fill(&c.pos, c.params.l0_m);
                 sys.samples[k] == want && sys.boxes[k] == bbox(&c.pos)
             })
         };
@@ -693,13 +790,13 @@ mod tests {
             }
         }
         sys.snapshot_for_contact();
-        let contact = Contact {
-            spec: sys.contact,
-            wall: &sys.wall,
-            box_length_m: sys.box_length_m,
-            boxes: &sys.boxes,
-            samples: &sys.samples,
-        };
+        let contact = Contact::new(
+            sys.contact,
+            &sys.wall,
+            sys.box_length_m,
+            &sys.boxes,
+            &sys.samples,
+        );
         let (mut in_range, mut total) = (0, 0);
         let (mut got, mut scratch) = (Vec::new(), ContactScratch::default());
         for ci in 0..sys.cells.len() {

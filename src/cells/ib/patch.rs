@@ -80,10 +80,26 @@ fn spread_patch(p: &mut Patch, grid: &Grid, stencils: &[Stencil], forces: &[[f64
     p.f.clear();
     p.f.resize(len, [0.0; 2]);
     let inv_area = scale / (grid.dx_m * grid.dx_m);
+    let width = p.width;
     for (st, f) in stencils.iter().zip(forces) {
         let (gx, gy) = (f[0] * inv_area, f[1] * inv_area);
         let len = st.len as usize;
         let col0 = (st.col - p.i0) as usize;
+        // A full 4 x 4 support inside the rows (nearly every node, unless folded): the same
+        // updates in the same order, over one slice holding its four rows, with no per-row
+        // checks.
+        if !folded && len == 4 && st.row >= 0 && st.row as i64 + 4 <= ny {
+            let at = (st.row as usize - p.j0) * width + col0;
+            let pf = &mut p.f[at..at + 3 * width + 4];
+            for (n, &wyn) in st.wy.iter().enumerate() {
+                let (ax, ay) = (gx * wyn, gy * wyn);
+                let row = &mut pf[n * width..n * width + 4];
+                for (e, &w) in row.iter_mut().zip(&st.wx) {
+                    add_pair(e, ax, ay, w);
+                }
+            }
+            continue;
+        }
         let cols = if folded { st.cols(grid.nx) } else { [0; 4] };
         for (n, &wyn) in st.wy[..len].iter().enumerate() {
             let j = st.row as i64 + n as i64;
@@ -150,22 +166,76 @@ pub fn add_patches<T: Sync>(
                 rx.fill(0.0);
                 ry.fill(0.0);
             }
-            *d = add_row(j, owners.iter().map(&patch), rx, ry);
+            let patches: Vec<&Patch> = owners.iter().map(&patch).collect();
+            *d = add_row(j, &patches, rx, ry);
         });
 }
 
 /// Add row `j` of every patch in `patches`, in order, onto `rx`, `ry` (one lattice row);
-/// whether any patch covers the row.
+/// whether any patch covers the row. Compiled for the widest instruction set this CPU runs
+/// ([`Simd::active`]; every level gives the same bits).
 #[inline]
-pub(super) fn add_row<'p>(
+pub(super) fn add_row(j: usize, patches: &[&Patch], rx: &mut [f64], ry: &mut [f64]) -> bool {
+    add_row_simd(Simd::active(), j, patches, rx, ry)
+}
+
+dispatch!(
+    /// [`add_row`] compiled for the instruction set `simd`.
+    fn add_row_simd<>(j: usize, patches: &[&Patch], rx: &mut [f64], ry: &mut [f64]) -> bool
+        => add_row_body
+);
+
+#[inline(always)]
+fn add_row_body(j: usize, patches: &[&Patch], rx: &mut [f64], ry: &mut [f64]) -> bool {
+    add_row_runs(j, patches, rx, ry, None)
+}
+
+/// [`add_row`], and the column runs it adds to (one or two per patch that covers the row,
+/// in the patches' order) pushed onto `runs`.
+#[inline]
+pub(super) fn add_row_with_runs(
     j: usize,
-    patches: impl Iterator<Item = &'p Patch>,
+    patches: &[&Patch],
     rx: &mut [f64],
     ry: &mut [f64],
+    runs: &mut Vec<std::ops::Range<usize>>,
+) -> bool {
+    add_row_with_runs_simd(Simd::active(), j, patches, rx, ry, runs)
+}
+
+dispatch!(
+    /// [`add_row_with_runs`] compiled for the instruction set `simd`.
+    fn add_row_with_runs_simd<>(
+        j: usize,
+        patches: &[&Patch],
+        rx: &mut [f64],
+        ry: &mut [f64],
+        runs: &mut Vec<std::ops::Range<usize>>
+    ) -> bool => add_row_with_runs_body
+);
+
+#[inline(always)]
+fn add_row_with_runs_body(
+    j: usize,
+    patches: &[&Patch],
+    rx: &mut [f64],
+    ry: &mut [f64],
+    runs: &mut Vec<std::ops::Range<usize>>,
+) -> bool {
+    add_row_runs(j, patches, rx, ry, Some(runs))
+}
+
+#[inline(always)]
+fn add_row_runs(
+    j: usize,
+    patches: &[&Patch],
+    rx: &mut [f64],
+    ry: &mut [f64],
+    mut runs: Option<&mut Vec<std::ops::Range<usize>>>,
 ) -> bool {
     let nx = rx.len();
     let mut any = false;
-    for p in patches.filter(|p| p.rows().contains(&j)) {
+    for p in patches.iter().filter(|p| p.rows().contains(&j)) {
         any = true;
         let at = (j - p.j0) * p.width;
         let src = &p.f[at..at + p.width];
@@ -176,6 +246,12 @@ pub(super) fn add_row<'p>(
         let rest = p.width - first;
         add_to(&mut rx[i..i + first], &mut ry[i..i + first], &src[..first]);
         add_to(&mut rx[..rest], &mut ry[..rest], &src[first..]);
+        if let Some(runs) = runs.as_deref_mut() {
+            runs.push(i..i + first);
+            if rest > 0 {
+                runs.push(0..rest);
+            }
+        }
     }
     any
 }
@@ -189,7 +265,7 @@ pub fn covered_rows<'p>(patches: impl IntoIterator<Item = &'p Patch>, rows: &mut
 }
 
 /// `dx[k] += src[k][0]` and `dy[k] += src[k][1]`.
-#[inline]
+#[inline(always)]
 fn add_to(dx: &mut [f64], dy: &mut [f64], src: &[[f64; 2]]) {
     for ((x, y), s) in dx.iter_mut().zip(dy.iter_mut()).zip(src) {
         *x += s[0];
