@@ -29,6 +29,8 @@ are the same run: see validation/common.py):
     python3 validation/depth.py
     python3 validation/stretch.py
     python3 validation/end_to_end.py
+    python3 validation/phase_separation.py
+    python3 validation/capsule.py
 
 `--full` records each finished step in out/report_full.json with the source digest of the
 binary (`rbcflow --version`) and a digest of the step's inputs (its script, cases/, and the
@@ -175,6 +177,8 @@ STUDIES = [
     ["depth.py"],
     ["stretch.py"],
     ["end_to_end.py"],
+    ["phase_separation.py"],
+    ["capsule.py"],
 ]
 
 
@@ -434,6 +438,9 @@ def main():
                "The two all-or-nothing misses on a finer lattice (dx = 0.125 um)")
     L += embed("transit.md", "Fig. 5: transit velocity against stiffness")
     L += embed("hematocrit.md", "Fig. 9: cell-free layer and separation efficiency")
+    L += embed("phase_separation.md",
+               "Beyond the paper: the phase-separation law of 2D red cells (FQE against FQB)")
+    L += embed("capsule.md", "The capsule in shear against an independent Stokes solution")
     L += embed("figures.md", "The paper's snapshot figures")
     L += embed("cell_time_step.md", "The time step of the cell cases")
     L += embed("depth.md", "How much the stiffness reading matters (depth study)")

@@ -230,7 +230,8 @@ pub(crate) fn print_partition(s: &rbcflow::io::summary::Summary) {
     eprintln!("{line}");
     // The steady partition, once the warm-up lap is behind every cell.
     if let Some(p) = s.partition.as_ref().filter(|p| p.window_start_s.is_some()) {
-        let f = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.3}"));
+        // `+ 0.0` turns a negative zero (no cells carried: -0 / Q) into 0.
+        let f = |v: Option<f64>| v.map_or("-".into(), |v| format!("{:.3}", v + 0.0));
         let ci = p
             .fqe_upper_ci95
             .map_or(String::new(), |[a, b]| format!(" [{a:.3}, {b:.3}]"));

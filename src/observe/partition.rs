@@ -479,11 +479,13 @@ pub fn summarize(acc: &PartitionAccumulator, cells: &CellSystem, t_end: f64) -> 
         s.fqb_lower = Some(q[2] / branches);
     }
     let duration = t_end - t_w;
+    // `+ 0.0`: an empty sum is -0.0, which would print as a negative zero.
     let carried = |b: Option<Branch>| -> f64 {
         (passages.iter())
             .filter(|p| b.is_none_or(|b| p.1 == b))
             .map(|p| p.2)
-            .sum()
+            .sum::<f64>()
+            + 0.0
     };
     let secs = &acc.sections;
     let pair = |k: usize, sec: &Section, b: Option<Branch>| {
