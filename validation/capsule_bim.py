@@ -192,7 +192,15 @@ def initial(reduced_area, n=N, r0=R0):
         h = ((a - bb) / (a + bb)) ** 2
         per = math.pi * (a + bb) * (1 + 3 * h / (10 + math.sqrt(4 - 3 * h)))
         lo, hi = (k, hi) if per < target_p else (lo, k)
-    return np.stack([a * np.cos(th), bb * np.sin(th)], axis=1)
+    # Nodes equally spaced along the ellipse, so that every spring starts near its rest
+    # length (equal parameter steps would stretch those at the tips).
+    fine = 2 * math.pi * np.arange(20000) / 20000
+    pts = np.stack([a * np.cos(fine), bb * np.sin(fine)], axis=1)
+    seg = np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1)
+    s_along = np.concatenate([[0.0], np.cumsum(seg)[:-1]])
+    want = s_along[-1] * np.arange(n) / n
+    t = np.interp(want, s_along, fine)
+    return np.stack([a * np.cos(t), bb * np.sin(t)], axis=1)
 
 
 def run(ca, reduced_area, t_end_gamma=50.0, dt_factor=0.02, gauss=6, sub=2, far_gauss=4,

@@ -274,13 +274,16 @@ fn cell_shape(s: &[&ShapeSample]) -> Option<CellShape> {
     } else {
         ("steady", None, None)
     };
-    // The mean inclination is taken modulo 180 degrees into (-90, 90] for a tumbling cell.
-    let inclination_deg = if motion == "tumbling" {
-        let m = mean_incl.rem_euclid(180.0);
-        if m > 90.0 { m - 180.0 } else { m }
+    // The continued angle may have picked up whole half turns (a tumbling cell's, or a
+    // near-circle's ill-defined early axis): the mean goes back into (-90, 90], the range
+    // with it.
+    let shift = if motion == "tumbling" {
+        180.0 * (mean_incl / 180.0).round()
     } else {
-        mean_incl
+        180.0 * ((mean_incl - 1e-12) / 180.0).round()
     };
+    let inclination_deg = mean_incl - shift;
+    let (lo, hi) = (lo - shift, hi - shift);
     Some(CellShape {
         samples: s.len(),
         motion,
@@ -401,6 +404,11 @@ mod tests {
             (s.tank_treading_period_s.unwrap() - 1.3e-3).abs() < 2e-6,
             "{s:?}"
         );
+        // The same steady cell whose continued angle picked up a half turn early on.
+        let acc = ShapeAccumulator::from_samples(series(|t| (0.1, -150.0, -360.0 * t / 1e-3)));
+        let s = acc.summarize(4e-3, 1).unwrap();
+        assert!((s.inclination_deg - 30.0).abs() < 1e-12, "{s:?}");
+        assert!((s.inclination_range_deg[0] - 30.0).abs() < 1e-12);
         // Tumbling: the axis turns half a turn per 0.5 ms, the membrane with it.
         let acc =
             ShapeAccumulator::from_samples(series(|t| (0.3, -180.0 * t / 5e-4, -180.0 * t / 5e-4)));
