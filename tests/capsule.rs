@@ -129,3 +129,23 @@ fn the_capsule_at_ca_0_1_deforms_as_the_stokes_reference_on_the_coarse_lattice()
     assert!(out.join("cells_shape.csv").is_file());
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+/// Moving walls and a recorded shape change nothing between thread counts: the same bits,
+/// the same shape series.
+#[test]
+fn the_capsule_run_does_not_depend_on_the_thread_count() {
+    let dir = fresh_tmp("capsule", "threads");
+    let text = shipped_text("capsule_shear.ron")
+        .replace("end_s: 16.0e-3", "end_s: 4.0e-4")
+        .replace("output: (vtk_every_s: 2.0e-3)", "output: ()");
+    let case = write_case(&dir, "capsule.ron", &text);
+    let (a, b) = (dir.join("t1"), dir.join("t2"));
+    for (out, t) in [(&a, "1"), (&b, "2")] {
+        let o = run_case(&case, out, &["--dx", "0.5e-6", "--threads", t]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    assert_eq!(summary(&a)["state_digest"], summary(&b)["state_digest"]);
+    let read = |d: &std::path::Path| std::fs::read_to_string(d.join("cells_shape.csv")).unwrap();
+    assert_eq!(read(&a), read(&b));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

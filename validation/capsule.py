@@ -9,8 +9,9 @@ gammadot = 2 U / H = 2500 /s, particle Reynolds number 0.016, TRT tau = 3), agai
 solution of the same membrane in unbounded Stokes shear at viscosity ratio 1. Runs:
 - s* = 1 (a circular capsule) at Ca = 0.025, 0.05, 0.1 and 0.2, at dx = 0.5 and 0.25 um, in
   the shipped 56 x 56 um box (H = 20 r0);
-- the box: H and the box length L halved and doubled, one at a time, at Ca = 0.1, dx = 0.5 um;
-- the particle Reynolds number four times larger (gammadot = 1e4 /s), Ca = 0.1, dx = 0.5 um;
+- the box: H and the box length L halved and doubled, one at a time and together, at
+  Ca = 0.1, dx = 0.5 um;
+- the particle Reynolds number a quarter and four times the shipped one, Ca = 0.1, dx = 0.5 um;
 - the four IB kernels at Ca = 0.1, dx = 0.5 um;
 - the paper's s* = 0.481 cell at Ca = 0.05 and 0.1, dx = 0.5 um: tank-treading or tumbling.
 Each LBM run lasts 40 / gammadot (16 ms); summary.json's cells.shape gives D, the inclination
@@ -104,17 +105,19 @@ def main():
     plan = []
     for ca in CAS:
         for dx in (0.5e-6, 0.25e-6):
-            plan.append(("ca", ca, dx, 28.0, 28.0, "Cosine", 1.0))
-    for h, l in ((56.0, 28.0), (28.0, 56.0), (56.0, 56.0)):
+            plan.append(("ca", ca, dx, 56.0, 56.0, "Cosine", 1.0))
+    # The box: H and L halved and doubled, one at a time and together, at dx = 0.5 um.
+    for h, l in ((28.0, 28.0), (28.0, 56.0), (56.0, 28.0), (112.0, 56.0), (56.0, 112.0),
+                 (112.0, 112.0)):
         plan.append(("box", 0.1, 0.5e-6, h, l, "Cosine", 1.0))
     for k in ("Peskin4", "Roma3", "Linear2"):
-        plan.append(("kernel", 0.1, 0.5e-6, 28.0, 28.0, k, 1.0))
+        plan.append(("kernel", 0.1, 0.5e-6, 56.0, 56.0, k, 1.0))
     for ca in (0.05, 0.1):
-        plan.append(("rbc", ca, 0.5e-6, 28.0, 28.0, "Cosine", 0.481))
-    work = []
-    # The particle Reynolds number: a quarter of the shear rate, in the 56 um box.
+        plan.append(("rbc", ca, 0.5e-6, 56.0, 56.0, "Cosine", 0.481))
+    # The particle Reynolds number: a quarter and four times the shear rate (0.004, 0.065).
     plan.append(("reynolds", 0.1, 0.5e-6, 56.0, 56.0, "Cosine", 1.0, GAMMA / 4))
-    plan.append(("box", 0.1, 0.5e-6, 112.0, 112.0, "Cosine", 1.0))
+    plan.append(("reynolds", 0.1, 0.5e-6, 56.0, 56.0, "Cosine", 1.0, 4 * GAMMA))
+    work = []
     for (kind, ca, dx, h, l, k, s, *g) in plan:
         gamma = g[0] if g else GAMMA
 
@@ -173,6 +176,8 @@ def main():
         L.append(f"| {ca} | {s} | {f(r['taylor_deformation'])} | {f(r['inclination_deg'], '.2f')} | "
                  f"{f(r['tank_treading_period_s'] and r['tank_treading_period_s'] * r['shear_rate_per_s'], '.2f')} | "
                  f"{r['motion']} | {r['area_drift_rel']:.1e} | {r.get('_wall_s', 0):.0f} |")
+    import capsule_bim
+    translation = capsule_bim.check_translation()
     chk = refs.get((0.1, 1.0), {}).get("refined")
     if chk:
         r = refs[(0.1, 1.0)]
@@ -180,7 +185,9 @@ def main():
               f"change D by {abs(chk['taylor_deformation'] - r['taylor_deformation']):.1e} and "
               f"the inclination by {abs(chk['inclination_deg'] - r['inclination_deg']):.1e} "
               f"degrees; its forces match finite differences of its energy to "
-              f"{r['force_check_rel']:.1e} of the largest."]
+              f"{r['force_check_rel']:.1e} of the largest"
+              + f", and a circle under a uniform force density moves at its exact velocity "
+                f"to {translation:.1e} (the 76-gon against the circle)."]
     L += ["", "## rbcflow against it", "",
           "| study | Ca | s* | dx (um) | H x L (um) | kernel | Re | D | D err | inclination "
           "(deg) | incl. err (deg) | TT period (ms) [ref] | motion | area drift | wall (s) |",
@@ -195,6 +202,46 @@ def main():
             f"{f(r['tank_treading_period_s'] and r['tank_treading_period_s'] * 1e3, '.3f')} "
             f"[{f(r['period_bim_s'] and r['period_bim_s'] * 1e3, '.3f')}] | {r['motion']} | "
             f"{f(r['area_drift_max_rel'], '.1e')} | {r['wall_s']} |")
+    fine = [r for r in rows if r["study"] == "ca" and r["dx_um"] == 0.25 and r["D_err_rel"]]
+    box = {(r["h_um"], r["l_um"]): r for r in rows
+           if r["study"] in ("box", "ca") and r["dx_um"] == 0.5 and r["ca"] == 0.1
+           and r["kernel"] == "Cosine" and r["reduced_area"] == 1.0
+           and r["shear_rate_per_s"] == GAMMA}
+    L += ["", "## What must hold", ""]
+    if fine:
+        wd = max(fine, key=lambda r: abs(r["D_err_rel"]))
+        wi = max(fine, key=lambda r: abs(r["inclination_err_deg"] or 0))
+        L.append(f"- At dx = 0.25 um in the shipped box, D is within {abs(wd['D_err_rel']) * 100:.2f} % "
+                 f"of the reference at every Ca (the largest at Ca = {wd['ca']}; the bar is 2 %) "
+                 f"and the inclination within {abs(wi['inclination_err_deg']):.2f} degrees (at "
+                 f"Ca = {wi['ca']}; the bar is 1 degree).")
+        tt = [r for r in fine if r["tank_treading_period_s"] and r["period_bim_s"]]
+        if tt:
+            e = [r["tank_treading_period_s"] / r["period_bim_s"] - 1 for r in tt]
+            L.append(f"- The tank-treading period is {min(e) * 100:+.1f} to {max(e) * 100:+.1f} % "
+                     "off the reference's (the LBM membrane turns more slowly); where it is empty, "
+                     "the second half of the run held fewer than two half turns.")
+        ad = max(r["area_drift_max_rel"] for r in fine)
+        L.append(f"- The area drifts by at most {ad:.1e} at dx = 0.25 um (the bound the suite "
+                 "holds on the coarse lattice is 2e-3).")
+    rbc = [r for r in rows if r["study"] == "rbc"]
+    if rbc:
+        L.append("- The paper's s* = 0.481 cell, at dx = 0.5 um only: "
+                 + "; ".join(f"Ca {r['ca']}: {r['motion']} (the reference: {r['motion_bim']}), "
+                             f"D {f(r['D'], '.3f')} against {f(r['D_bim'], '.3f')}"
+                             for r in rbc)
+                 + ". The coarse lattice puts two spacings across the cell's thin waist, and the "
+                 "reference starts from an ellipse, not the biconcave rest shape; the two do not "
+                 "agree here, and this study does not settle which of the two causes it is.")
+    base = box.get((56.0, 56.0))
+    if base:
+        for (h, l), what in (((112.0, 56.0), "H doubled"), ((56.0, 112.0), "L doubled"),
+                             ((112.0, 112.0), "both doubled")):
+            r = box.get((h, l))
+            if r:
+                L.append(f"- Box at dx = 0.5 um, {what}: D changes by "
+                         f"{(r['D'] / base['D'] - 1) * 100:+.2f} % and the inclination by "
+                         f"{r['inclination_deg'] - base['inclination_deg']:+.2f} degrees.")
     L += ["", "## Orders in dx", "",
           "The error against the reference at dx = 0.5 and 0.25 um and the observed order "
           "log2(e(0.5)/e(0.25)); an order that is not positive means the error does not "
@@ -209,6 +256,20 @@ def main():
                      f"{e[0.25]['D_err_rel'] * 100:+.2f} % | {o:.2f} | "
                      f"{f(e[0.5]['inclination_err_deg'], '+.2f')} | "
                      f"{f(e[0.25]['inclination_err_deg'], '+.2f')} |")
+    d_lo = refs.get((0.025, 1.0), {}).get("taylor_deformation")
+    d_hi = refs.get((0.2, 1.0), {}).get("taylor_deformation")
+    slope = math.log(d_hi / d_lo) / math.log(8.0) if d_lo and d_hi else float("nan")
+    L += ["", "## Published results", "",
+          "Published 2D capsule-in-shear results (Breyiannis & Pozrikidis 2000, and the IB-LBM "
+          "papers that compare with them) use continuum membrane laws: an in-plane tension "
+          "from the stretch through an elastic modulus and an area-dilatation term, with no "
+          "or a separate bending modulus. This membrane is a discrete ring of 76 Hookean "
+          "springs whose bending constant equals the spring constant and whose enclosed area "
+          "is held by a penalty 1e4 times stiffer; at s* = 1 its deformation needs the "
+          "perimeter to stretch, so D grows much more slowly than Ca (as Ca^"
+          f"{slope:.2f} between Ca = 0.025 and 0.2 in the reference), not in proportion to Ca "
+          "at small Ca as a capsule whose membrane resists shear does. The laws differ, so no published number is the same quantity: the "
+          "boundary-integral solution of this very membrane is the reference here."]
     L += ["", f"- {len(rows)} LBM runs and {len(refs)} references in {wall:.0f} s of wall "
           f"time, {a.jobs} at a time (0 for what an earlier call of this build reused)."]
     open(os.path.join(C.HERE, "capsule.md"), "w").write("\n".join(L) + "\n")

@@ -22,8 +22,9 @@ sub-panels of `--gauss` points each, the others with `--far-gauss` points; the t
 panels that end at the node by the exact integrals of the logarithm along a straight panel
 (int_0^1 ln t dt = -1, int_0^1 t ln t dt = -1/4) and of the constant r r^T/|r|^2. The nodes
 are advanced by classical fourth-order Runge-Kutta. `--check` halves the time step and
-doubles the quadrature and reports the change in D and the inclination: the reference's own
-convergence.
+doubles the quadrature and reports the change in D and the inclination (the reference's own
+convergence), checks the forces against finite differences of the energy, and the velocity of
+a circle under a uniform force density against its exact value.
 
 Writes one JSON line to stdout: D (Taylor, from the polygon's inertia tensor, as rbcflow's
 cells_shape.csv), the inclination (degrees, long axis to the flow), the tank-treading period
@@ -288,6 +289,27 @@ def check_forces():
     return worst / scale
 
 
+def check_translation():
+    """The single-layer velocity of a uniform force density f0 on a circle of radius a is
+    f0 a (1 - 2 ln a) / (4 mu) everywhere on it (int -ln r ds = -2 pi a ln a and
+    int r r^T / r^2 ds = pi a I on the circle): the relative error on the 76-gon."""
+    global forces
+    x = initial(1.0)
+    b = np.roll(x, -1, axis=0) - x
+    L = np.linalg.norm(b, axis=1)
+    ds = 0.5 * (L + np.roll(L, 1))
+    f = np.zeros_like(x)
+    f[:, 0] = ds
+    saved = forces
+    forces = lambda x_, p_: f          # noqa: E731
+    try:
+        u = velocity(x, None, Quadrature(len(x), 6, 2), gamma=0.0)
+    finally:
+        forces = saved
+    exact = R0 * (1 - 2 * math.log(R0)) / (4 * MU)
+    return float(np.max(np.abs(u[:, 0] - exact)) / exact)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--ca", type=float, default=0.1)
@@ -304,6 +326,7 @@ def main():
     r = run(a.ca, a.reduced_area, a.t_end, a.dt_factor, a.gauss, a.sub, a.far_gauss)
     if a.check:
         r["force_check_rel"] = check_forces()
+        r["translation_check_rel"] = check_translation()
         fine = run(a.ca, a.reduced_area, a.t_end, a.dt_factor / 2, a.gauss * 2, a.sub * 2,
                    a.far_gauss * 2)
         r["refined"] = {k: fine[k] for k in ("taylor_deformation", "inclination_deg",

@@ -31,6 +31,7 @@ are the same run: see validation/common.py):
     python3 validation/end_to_end.py
     python3 validation/phase_separation.py
     python3 validation/capsule.py
+    python3 validation/ib_cost.py
 
 `--full` records each finished step in out/report_full.json with the source digest of the
 binary (`rbcflow --version`) and a digest of the step's inputs (its script, cases/, and the
@@ -179,6 +180,7 @@ STUDIES = [
     ["end_to_end.py"],
     ["phase_separation.py"],
     ["capsule.py"],
+    ["ib_cost.py"],
 ]
 
 
@@ -447,6 +449,7 @@ def main():
     L += embed("stretch.md", "The stretch guard")
     L += embed("pareto.md", "The speed/accuracy trade")
     L += embed("stability.md", "Stability at the extremes", sections=["Findings"])
+    L += embed("ib_cost.md", "The cost of cells: IB wall time per membrane node and step")
     meta = load("bench_meta.json")
     when = ""
     if meta:
