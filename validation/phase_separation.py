@@ -521,9 +521,20 @@ def main():
                      f"{fmt(cr['hd_parent'])} / {fmt(fr['hd_parent'])} | "
                      f"{fmt(cr['ht_over_hd'])} / {fmt(fr['ht_over_hd'])} | "
                      f"{cr['wall_s']:.0f} / {fr['wall_s']:.0f} |")
-        if fine_wall is not None:
-            L.append(f"\n- The fine runs took {fine_wall:.0f} s of wall time here, "
-                     f"{a.jobs} at a time (one thread each).")
+        fw = [fr["wall_s"] for fr in fine_rows if fr.get("wall_s")]
+        pairs = [(fr, next((r for r in rows if r["delta_um"] == fr["delta_um"]
+                            and r["hct_target"] == fr["hct_target"]), None)) for fr in fine_rows]
+        inside = all(cr and fr["ci_upper"] and fr["ci_upper"][0] <= cr["fqe_upper"]
+                     <= fr["ci_upper"][1] for fr, cr in pairs)
+        worst = max((abs(fr[k] / cr[k] - 1) for fr, cr in pairs if cr
+                     for k in ("fqb_upper", "hd_parent", "ht_over_hd") if cr[k] and fr[k]),
+                    default=float("nan"))
+        if fw:
+            L.append(f"\n- At dx = 0.25 um (tau = 3, the shipped settings) a point took "
+                     f"{min(fw):.0f}-{max(fw):.0f} s of run wall time on one thread, against "
+                     "the coarse runs' in the table. The coarse FQE lies "
+                     + ("inside" if inside else "outside") + " the fine runs' 95 % intervals"
+                     f"; FQB, HD and HT/HD differ by at most {worst * 100:.1f} %.")
 
     slow = max(rows, key=lambda r: r["wall_s"])
     L += ["", "## Cost", "",

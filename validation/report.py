@@ -614,31 +614,20 @@ def main():
                              "(common subexpressions eliminated, -Ofast) does fewer operations "
                              "per node than rbcflow's auto-vectorised loops, which keep IEEE "
                              "order so that every instruction set gives the same bits.")
-    hct = next((x for x in ours if x["name"] == "hct32_asym" and x["precision"] == "f64"), None)
-    if hct and hct["ib_fraction"] > 0.15:
-        step_s = hct["seconds"] / hct["steps"]
-        ib_s, fluid_s = step_s * hct["ib_fraction"], step_s * (1 - hct["ib_fraction"])
-        nodes = 80 * 76
-        need_s = 0.15 / 0.85 * fluid_s
-        spread = (hct.get("ib_phases_ns_per_node") or {}).get("spread")
-        alone = (f", and spreading alone, {spread:.1f} ns of the threads' time per node, is "
-                 f"{spread / hct['threads']:.1f} ns of wall time on {hct['threads']} threads, "
-                 + ("more than" if spread / hct['threads'] > need_s / nodes * 1e9
-                    else "a large part of") + " the whole budget" if spread else "")
-        short.append(f"- `ib_fraction` for hct32_asym is {hct['ib_fraction']:.2f} (target 0.15): "
-                     f"the cells' part of a step takes {ib_s * 1e3:.3f} ms ({ib_s / nodes * 1e9:.0f} "
-                     f"ns per membrane node on {hct['threads']} threads; the part inside the "
-                     "lattice pass, each row's force summed from the cells' patches, counted as "
-                     "its threads' time over their number) against the fluid's "
-                     f"{fluid_s * 1e3:.3f} ms; the target needs {need_s / nodes * 1e9:.1f} ns per node. "
-                     "Per node and step, the cosine kernel's 4 x 4 stencil is built, spread and "
-                     "interpolated, and the membrane, wall and contact forces are summed"
-                     + (" (the phase table above: no phase dominates" + alone + ")" if phased else "")
-                     + ". Counting the lattice pass at its time before the rows' summing moved "
-                     "into it gives a larger share (0.61-0.65 in f64 in docs/validation.md's A/B rounds). "
-                     "Prefetching the velocities the interpolation reads, and recomputing the "
-                     "stencils in the move instead of keeping them, were tried (2026-12-17) and "
-                     "gained nothing measurable.")
+    # The cost of cells (issue 4's ib_fraction <= 0.15 is withdrawn): at most 20 ns of wall
+    # time per membrane node and step on 2 threads, measured by ib_cost.py.
+    cost = load_json(os.path.join(HERE, "ib_cost.json"))
+    if cost:
+        two = cost["threads"]["2"]["ib_wall_ns_per_node_step"]
+        if two > 20.0:
+            shared = max(cost["meta"]["load_average_start"], cost["meta"]["load_average_end"])
+            short.append(f"- The cells' cost for hct32_asym is {two:.1f} ns of wall time per "
+                         "membrane node and step on 2 threads (target 20; "
+                         f"[ib_cost.md](ib_cost.md), load average up to {shared:.1f} while it "
+                         "ran). The floor while results stay bitwise what they were is about "
+                         "40 ns of CPU time a node-step: the interpolation's gathers, the "
+                         "fixed-order sums of spreading and the patch additions; below it needs "
+                         "summation orders that change the last bits.")
     e2e = load("end_to_end.json")
     if e2e and e2e["wall_s"] > 600:
         short.append(f"- End to end, the 18 Table 2-3 cases took {e2e['wall_s']:.0f} s "
