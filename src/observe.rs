@@ -58,24 +58,9 @@ impl FlowField {
         }
     }
 
-    /// `sum over fluid nodes of column i with y accepted by keep(y) of ux dx` (m^2/s).
-    pub fn column_flux(&self, i: usize, keep: impl Fn(f64) -> bool) -> f64 {
-        let g = &self.grid;
-        (0..g.ny)
-            .filter(|&j| !self.solid[j * g.nx + i] && keep(g.y_m(j)))
-            .map(|j| self.ux_m_s[j * g.nx + i] * g.dx_m)
-            .sum()
-    }
-
     /// Flow rates per unit depth at the case's flux stations.
     pub fn fluxes(&self, spec: &FluxSpec) -> Fluxes {
-        let ip = self.grid.column_nearest(spec.parent_x_m);
-        let ib = self.grid.column_nearest(spec.branch_x_m);
-        Fluxes {
-            parent: self.column_flux(ip, |_| true),
-            upper: self.column_flux(ib, |y| y > spec.split_y_m),
-            lower: self.column_flux(ib, |y| y < spec.split_y_m),
-        }
+        station_fluxes(&self.grid, &self.solid, &self.ux_m_s, 1.0, spec)
     }
 
     /// One row per fluid node on the column nearest each station.
@@ -330,6 +315,32 @@ impl CflAccumulator {
             .map(|(_, d)| *d)
             .collect();
         (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    }
+}
+
+/// Flow rates per unit depth (m^2/s) at the case's flux stations: the sum of `u_x dx` over
+/// the fluid on the column nearest `parent_x_m`, and on the column nearest `branch_x_m` above
+/// and below `split_y_m`. `ux` times `scale_m_s` is in m/s (1 for an SI field, the velocity
+/// scale for lattice moments).
+pub fn station_fluxes(
+    grid: &Grid,
+    solid: &[bool],
+    ux: &[f64],
+    scale_m_s: f64,
+    spec: &FluxSpec,
+) -> Fluxes {
+    let column = |i: usize, keep: &dyn Fn(f64) -> bool| -> f64 {
+        (0..grid.ny)
+            .filter(|&j| !solid[j * grid.nx + i] && keep(grid.y_m(j)))
+            .map(|j| ux[j * grid.nx + i] * scale_m_s * grid.dx_m)
+            .sum()
+    };
+    let ip = grid.column_nearest(spec.parent_x_m);
+    let ib = grid.column_nearest(spec.branch_x_m);
+    Fluxes {
+        parent: column(ip, &|_| true),
+        upper: column(ib, &|y| y > spec.split_y_m),
+        lower: column(ib, &|y| y < spec.split_y_m),
     }
 }
 

@@ -14,18 +14,13 @@ fn capsule(dx: f64, end_s: f64) -> Scene {
     let text = shipped_text("capsule_shear.ron")
         .replace("end_s: 16.0e-3", &format!("end_s: {end_s:e}"))
         .replace("output: (vtk_every_s: 2.0e-3)", "output: ()");
-    let dir = fresh_tmp("capsule", &format!("{dx}_{end_s}"));
-    let path = write_case(&dir, "capsule.ron", &text);
-    let s = Scene::load(
-        &path,
+    scene_from_text(
+        &text,
         &Overrides {
             dx_m: Some(dx),
             ..Default::default()
         },
     )
-    .expect("valid case");
-    std::fs::remove_dir_all(&dir).unwrap();
-    s
 }
 
 /// With its forces off the membrane is a material curve: the exact Couette flow maps the

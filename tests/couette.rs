@@ -19,10 +19,8 @@ fn couette(g: f64, dx: f64, tau: f64, c: CollisionKind, boundary: WallRule) -> S
         "pressure_gradient_pa_m: 0.0",
         &format!("pressure_gradient_pa_m: {g:e}"),
     );
-    let dir = fresh_tmp("couette", &format!("{g}_{dx}_{tau}_{c:?}_{boundary:?}"));
-    let path = write_case(&dir, "couette.ron", &text);
-    let s = Scene::load(
-        &path,
+    scene_from_text(
+        &text,
         &Overrides {
             dx_m: Some(dx),
             tau: Some(tau),
@@ -31,9 +29,6 @@ fn couette(g: f64, dx: f64, tau: f64, c: CollisionKind, boundary: WallRule) -> S
             ..Default::default()
         },
     )
-    .expect("valid case");
-    std::fs::remove_dir_all(&dir).unwrap();
-    s
 }
 
 /// The analytic profile (m/s) at height y above the bottom wall: Couette plus Poiseuille.

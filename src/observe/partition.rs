@@ -220,23 +220,13 @@ pub fn fluxes_from_moments(
     geometry: &Geometry,
     spec: &FluxSpec,
 ) -> Fluxes {
-    let g = geometry.grid;
-    let solid = geometry.solid_slice();
-    let column = |i: usize, keep: &dyn Fn(f64) -> bool| -> f64 {
-        (0..g.ny)
-            .filter(|&j| !solid[j * g.nx + i] && keep(g.y_m(j)))
-            .map(|j| m.ux[j * g.nx + i])
-            .sum::<f64>()
-            * units.velocity_scale()
-            * g.dx_m
-    };
-    let ip = g.column_nearest(spec.parent_x_m);
-    let ib = g.column_nearest(spec.branch_x_m);
-    Fluxes {
-        parent: column(ip, &|_| true),
-        upper: column(ib, &|y| y > spec.split_y_m),
-        lower: column(ib, &|y| y < spec.split_y_m),
-    }
+    super::station_fluxes(
+        &geometry.grid,
+        geometry.solid_slice(),
+        &m.ux,
+        units.velocity_scale(),
+        spec,
+    )
 }
 
 /// The samples of a run so far, one per monitor sample, and the sections they measure.

@@ -18,6 +18,14 @@ pub fn scene(name: &str, over: Overrides) -> Scene {
     Scene::load(&case_path(name), &over).expect("shipped case is valid")
 }
 
+/// A case given as text, with overrides, validated (no file needed).
+pub fn scene_from_text(text: &str, over: &Overrides) -> Scene {
+    let mut case = Case::parse(text, "test case").expect("case parses");
+    over.check(&case).expect("overrides apply");
+    over.apply(&mut case);
+    Scene::new(case, "test case").expect("valid case")
+}
+
 /// A shipped case at lattice spacing `dx_m`, nothing else overridden.
 pub fn scene_at(name: &str, dx_m: f64) -> Scene {
     scene(
